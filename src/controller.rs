@@ -1,0 +1,186 @@
+//! The receding-horizon controller: every control step forks fresh rollouts from the current
+//! state, takes the weighted average of their first inputs as the control, and keeps the
+//! weighted average of the whole input sequence, shifted by one step, as the next warm start.
+
+use crate::error::{Error, Result};
+use crate::estimator::{self, Estimate};
+use crate::plant::{Plant, PlantState};
+use crate::problem::Problem;
+use crate::rng::{Purpose, StreamKey};
+use crate::rollout::{self, Rollout, RolloutRequest};
+use crate::sampler::{Proposal, SamplerKind};
+
+/// How the controller samples.
+#[derive(Clone, Debug)]
+pub struct Settings {
+    /// Rollouts per control step.
+    pub samples: usize,
+    pub sampler: SamplerKind,
+    /// Receding horizon in seconds; `None` rolls out to `t_f` (the paper's setting).
+    pub horizon: Option<f64>,
+    pub seed: u64,
+    /// Control window in steps: the control is the weighted average of each rollout's inputs
+    /// over its first `window` steps. 1 is the paper's first-increment estimator, unbiased but
+    /// with variance `nu / (dt ESS)`; a window of W steps divides the variance by up to W and
+    /// is exact while no cost or obstacle acts inside it (the Brownian-bridge argument), else
+    /// biased by the change of the optimal control over the window.
+    pub window: usize,
+    /// Keep each rollout's path in the step outcome (for recording).
+    pub keep_paths: bool,
+}
+
+impl Settings {
+    pub fn new(samples: usize, sampler: SamplerKind, seed: u64) -> Self {
+        Self {
+            samples,
+            sampler,
+            horizon: None,
+            seed,
+            window: 1,
+            keep_paths: false,
+        }
+    }
+}
+
+/// What one control step (or one estimate) produced: plain data, for printing or recording.
+#[derive(Clone, Debug)]
+pub struct StepOutcome {
+    pub estimate: Estimate,
+    pub rollouts: Vec<Rollout>,
+    /// Steps each rollout ran (to `t_f` or the horizon).
+    pub rollout_steps: usize,
+    /// Every rollout died: the control is the warm start's.
+    pub all_dead: bool,
+}
+
+/// Path-integral controller for a [`Problem`]. Embed it in a simulation loop: call
+/// [`Controller::step`] with the current state and time, apply `estimate.control`.
+pub struct Controller<P: Plant> {
+    problem: Problem<P>,
+    settings: Settings,
+    /// Warm start aligned with the next call's time (`steps x channels`).
+    plan: Vec<f64>,
+    episode: u64,
+    step: u64,
+}
+
+impl<P: Plant> Controller<P> {
+    pub fn new(problem: Problem<P>, settings: Settings) -> Result<Self> {
+        if settings.samples == 0 {
+            return Err(Error::input("samples must be at least 1"));
+        }
+        if settings.window == 0 {
+            return Err(Error::input("the control window must be at least one step"));
+        }
+        if let Some(h) = settings.horizon {
+            if !(h.is_finite() && h >= problem.dt) {
+                return Err(Error::input(format!(
+                    "horizon must be at least one time step ({} s), got {h}",
+                    problem.dt
+                )));
+            }
+        }
+        Ok(Self {
+            problem,
+            settings,
+            plan: Vec::new(),
+            episode: 0,
+            step: 0,
+        })
+    }
+
+    pub fn problem(&self) -> &Problem<P> {
+        &self.problem
+    }
+    pub fn settings(&self) -> &Settings {
+        &self.settings
+    }
+    pub fn settings_mut(&mut self) -> &mut Settings {
+        &mut self.settings
+    }
+
+    /// The current warm-start control sequence (`steps x channels`).
+    pub fn plan(&self) -> &[f64] {
+        &self.plan
+    }
+
+    /// Replaces the warm start, e.g. with a known good control sequence for the `nominal`
+    /// sampler. Shorter sequences are padded with zeros when used.
+    pub fn set_plan(&mut self, plan: Vec<f64>) {
+        self.plan = plan;
+    }
+
+    /// Starts a new episode: forgets the warm start and restarts the step counter. Streams of
+    /// different episodes are independent.
+    pub fn reset(&mut self, episode: u64) {
+        self.plan.clear();
+        self.episode = episode;
+        self.step = 0;
+    }
+
+    /// Estimates `psi`, `J` and `u` at `state` and `time` without changing the warm start.
+    pub fn estimate(&self, state: &PlantState, time: f64) -> Result<StepOutcome> {
+        self.sample(state, time, self.settings.window.max(1))
+    }
+
+    /// One receding-horizon control step: returns the control for `state` at `time` and
+    /// shifts the warm start for the next step.
+    pub fn step(&mut self, state: &PlantState, time: f64) -> Result<StepOutcome> {
+        let steps = self.problem.rollout_steps(time, self.settings.horizon)?;
+        let outcome = self.sample(state, time, steps)?;
+        let m = self.problem.channels();
+        let plan = self.aligned_plan(steps);
+        let updated =
+            estimator::control_sequence(&outcome.rollouts, m, &plan, self.settings.window);
+        self.plan = updated[m.min(updated.len())..].to_vec();
+        self.step += 1;
+        Ok(outcome)
+    }
+
+    /// The warm start resized to `steps`.
+    fn aligned_plan(&self, steps: usize) -> Vec<f64> {
+        let mut plan = self.plan.clone();
+        plan.resize(steps * self.problem.channels(), 0.0);
+        plan
+    }
+
+    fn sample(&self, state: &PlantState, time: f64, kept_inputs: usize) -> Result<StepOutcome> {
+        self.problem.check_state(state)?;
+        let steps = self.problem.rollout_steps(time, self.settings.horizon)?;
+        let m = self.problem.channels();
+        let plan = self.aligned_plan(steps);
+        let proposal = match self.settings.sampler {
+            SamplerKind::Naive => Proposal::naive(),
+            SamplerKind::Nominal => Proposal::nominal(plan.clone()),
+        };
+        let request = RolloutRequest {
+            start: state,
+            steps,
+            proposal: &proposal,
+            samples: self.settings.samples,
+            key: StreamKey {
+                seed: self.settings.seed,
+                purpose: Purpose::Rollout,
+                episode: self.episode,
+                step: self.step,
+                index: 0,
+            },
+            kept_inputs,
+            keep_paths: self.settings.keep_paths,
+        };
+        let rollouts = rollout::sample(&self.problem, &request);
+        let estimate = estimator::estimate(
+            &rollouts,
+            self.problem.noise.lambda(),
+            &plan[..m],
+            self.settings.window,
+        );
+        let all_dead = !estimate.cost_to_go.is_finite();
+        Ok(StepOutcome {
+            estimate,
+            rollouts,
+            rollout_steps: steps,
+            all_dead,
+        })
+    }
+}

@@ -1,0 +1,157 @@
+//! Closed-loop episodes: the true plant (a Rapier world of its own, with its own seeded noise)
+//! driven by the controller from `t = 0` to `t_f`.
+
+use crate::controller::{Controller, StepOutcome};
+use crate::error::Result;
+use crate::plant::{Plant, PlantState, RolloutBatch};
+use crate::rng::{Purpose, StreamKey};
+use crate::rollout::running_rate;
+use parry3d::math::Pose;
+use serde::Serialize;
+use std::time::Instant;
+
+/// What happened in one episode.
+#[derive(Clone, Debug, Serialize)]
+pub struct EpisodeReport {
+    /// The plant never touched a killing set.
+    pub survived: bool,
+    /// Total cost `control_cost + running_cost + terminal_cost`; `inf` if killed.
+    #[serde(serialize_with = "crate::report::finite_or_string")]
+    pub cost: f64,
+    /// `sum 1/2 u^T R u dt` over the executed controls.
+    pub control_cost: f64,
+    /// `sum V dt` along the executed path (potentials and running costs).
+    pub running_cost: f64,
+    /// `phi` at the final state (`inf` if killed).
+    #[serde(serialize_with = "crate::report::finite_or_string")]
+    pub terminal_cost: f64,
+    /// Control steps executed.
+    pub steps: usize,
+    /// Control steps in which every rollout died (the warm start was applied).
+    pub dead_steps: usize,
+    /// Median wall time of a control step, milliseconds.
+    pub median_step_ms: f64,
+    /// Wall time of each control step, milliseconds.
+    #[serde(skip)]
+    pub step_ms: Vec<f64>,
+    /// The plant's state after each step, the start included.
+    #[serde(skip)]
+    pub states: Vec<PlantState>,
+    /// The executed controls.
+    #[serde(skip)]
+    pub controls: Vec<Vec<f64>>,
+}
+
+/// Called after every control step with the step index, the time, the plant state the
+/// control was computed for, and the outcome.
+pub type StepObserver<'a> = dyn FnMut(usize, f64, &PlantState, &StepOutcome) + 'a;
+
+/// Runs one episode from `start` at time 0. The plant noise is drawn from the stream
+/// (seed, episode), independent of the rollouts' streams.
+pub fn run_episode<P: Plant>(
+    controller: &mut Controller<P>,
+    start: &PlantState,
+    episode: u64,
+    observer: Option<&mut StepObserver>,
+) -> Result<EpisodeReport> {
+    let mut observer = observer;
+    controller.reset(episode);
+    let problem = controller.problem();
+    problem.check_state(start)?;
+    let dt = problem.dt;
+    let m = problem.channels();
+    let total_steps = problem.total_steps();
+    let mut plant = problem.plant.batch(1, dt);
+    plant.restore(0, start);
+    let probes = problem.plant.probes().to_vec();
+    let mut poses = vec![Pose::IDENTITY; probes.len()];
+    let mut next_poses = poses.clone();
+    plant.probe_poses(0, &mut poses);
+    let mut rng = StreamKey {
+        seed: controller.settings().seed,
+        purpose: Purpose::Plant,
+        episode,
+        step: 0,
+        index: 0,
+    }
+    .rng();
+
+    let mut state = start.clone();
+    let mut report = EpisodeReport {
+        survived: !probes
+            .iter()
+            .zip(&poses)
+            .any(|(s, p)| problem.costs.hazards.kills(&**s, p, p)),
+        cost: f64::INFINITY,
+        control_cost: 0.0,
+        running_cost: 0.0,
+        terminal_cost: f64::INFINITY,
+        steps: 0,
+        dead_steps: 0,
+        median_step_ms: 0.0,
+        step_ms: Vec::with_capacity(total_steps),
+        states: vec![start.clone()],
+        controls: Vec::with_capacity(total_steps),
+    };
+    let mut eps = vec![0.0; m];
+    let mut input = vec![0.0; m];
+
+    for k in 0..total_steps {
+        if !report.survived {
+            break;
+        }
+        let time = k as f64 * dt;
+        let clock = Instant::now();
+        let outcome = controller.step(&state, time)?;
+        report.step_ms.push(clock.elapsed().as_secs_f64() * 1e3);
+        let problem = controller.problem();
+        let u = outcome.estimate.control.clone();
+        report.dead_steps += outcome.all_dead as usize;
+        report.control_cost += problem.noise.control_cost_rate(&u) * dt;
+        report.running_cost += running_rate(problem, &state, &poses) * dt;
+        if let Some(obs) = observer.as_deref_mut() {
+            obs(k, time, &state, &outcome);
+        }
+
+        problem.noise.sample(&mut rng, dt, &mut eps);
+        for i in 0..m {
+            input[i] = u[i] + eps[i];
+        }
+        plant.apply(0, &input);
+        plant.step();
+        plant.read(0, &mut state);
+        plant.probe_poses(0, &mut next_poses);
+        let killed = probes
+            .iter()
+            .zip(poses.iter().zip(&next_poses))
+            .any(|(s, (a, b))| problem.costs.hazards.kills(&**s, a, b));
+        poses.copy_from_slice(&next_poses);
+        report.states.push(state.clone());
+        report.controls.push(u);
+        report.steps += 1;
+        if killed {
+            report.survived = false;
+        }
+    }
+    if report.survived {
+        report.terminal_cost = controller.problem().costs.terminal(&state);
+        report.cost = report.control_cost + report.running_cost + report.terminal_cost;
+    }
+    report.median_step_ms = median(&report.step_ms);
+    Ok(report)
+}
+
+/// Median of a sample (0 for an empty one).
+pub fn median(xs: &[f64]) -> f64 {
+    if xs.is_empty() {
+        return 0.0;
+    }
+    let mut v = xs.to_vec();
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}

@@ -1,0 +1,274 @@
+//! From weighted rollouts to `psi`, `J`, the control, the effective sample size and standard
+//! errors, all in log space.
+//!
+//! With weights `w_i` (importance ratio times `exp(-(phi + int V)/lambda)`):
+//! `psi = mean(w)`, `J = -lambda log psi`, `u = sum w_i v_i0 / sum w_i` (the weighted average
+//! of the first input), `ESS = (sum w)^2 / sum w^2`, and the standard error of J by the delta
+//! method, `lambda se(psi)/psi`.
+
+use crate::rollout::Rollout;
+use serde::Serialize;
+
+/// `log sum exp` of the terms, stable for large magnitudes; `-inf` for none or all `-inf`.
+pub fn log_sum_exp(terms: impl Iterator<Item = f64> + Clone) -> f64 {
+    let max = terms.clone().fold(f64::NEG_INFINITY, f64::max);
+    if max == f64::NEG_INFINITY {
+        return max;
+    }
+    max + terms.map(|t| (t - max).exp()).sum::<f64>().ln()
+}
+
+/// The estimate at one state and time.
+#[derive(Clone, Debug, Serialize)]
+pub struct Estimate {
+    /// `log psi`; `-inf` when every rollout died.
+    #[serde(serialize_with = "crate::report::finite_or_string")]
+    pub log_psi: f64,
+    /// `J = -lambda log psi`; `inf` when every rollout died.
+    #[serde(serialize_with = "crate::report::finite_or_string")]
+    pub cost_to_go: f64,
+    /// The optimal control, one value per actuated channel (the fallback when all died).
+    pub control: Vec<f64>,
+    /// Standard error of each control component (`inf` when no rollout survived).
+    #[serde(serialize_with = "crate::report::finite_or_string_vec")]
+    pub control_std_error: Vec<f64>,
+    /// Effective sample size `(sum w)^2 / sum w^2`.
+    pub ess: f64,
+    /// Fraction of rollouts not killed.
+    pub alive_fraction: f64,
+    /// Standard error of `J` (`lambda se(psi)/psi`); `inf` when no rollout survived.
+    #[serde(serialize_with = "crate::report::finite_or_string")]
+    pub std_error: f64,
+    /// Number of rollouts.
+    pub samples: usize,
+}
+
+/// Normalised weights (summing to one over the survivors, zero for the dead), or `None` when
+/// every rollout died.
+pub fn normalized_weights(rollouts: &[Rollout]) -> Option<Vec<f64>> {
+    let max = rollouts
+        .iter()
+        .map(|r| r.log_weight)
+        .fold(f64::NEG_INFINITY, f64::max);
+    if max == f64::NEG_INFINITY {
+        return None;
+    }
+    let raw: Vec<f64> = rollouts
+        .iter()
+        .map(|r| (r.log_weight - max).exp())
+        .collect();
+    let total: f64 = raw.iter().sum();
+    Some(raw.into_iter().map(|w| w / total).collect())
+}
+
+/// Combines rollouts into an estimate. `fallback` is the control reported when no rollout
+/// survived (the warm start's first control). The control is the weighted average of each
+/// rollout's inputs over its first `window` steps (1: the paper's first-increment estimator).
+pub fn estimate(rollouts: &[Rollout], lambda: f64, fallback: &[f64], window: usize) -> Estimate {
+    let n = rollouts.len();
+    let m = fallback.len();
+    let alive = rollouts.iter().filter(|r| r.alive()).count();
+    let alive_fraction = if n == 0 { 0.0 } else { alive as f64 / n as f64 };
+    let dead = Estimate {
+        log_psi: f64::NEG_INFINITY,
+        cost_to_go: f64::INFINITY,
+        control: fallback.to_vec(),
+        control_std_error: vec![f64::INFINITY; m],
+        ess: 0.0,
+        alive_fraction,
+        std_error: f64::INFINITY,
+        samples: n,
+    };
+    let max = rollouts
+        .iter()
+        .map(|r| r.log_weight)
+        .fold(f64::NEG_INFINITY, f64::max);
+    if max == f64::NEG_INFINITY {
+        return dead;
+    }
+    // Scaled weights w_i / w_max in [0, 1].
+    let w: Vec<f64> = rollouts
+        .iter()
+        .map(|r| (r.log_weight - max).exp())
+        .collect();
+    let sum: f64 = w.iter().sum();
+    let sum_sq: f64 = w.iter().map(|x| x * x).sum();
+    let nf = n as f64;
+    let log_psi = max + (sum / nf).ln();
+    let ess = sum * sum / sum_sq;
+
+    // se(psi)/psi with the unbiased sample variance of w.
+    let var = if n > 1 {
+        ((sum_sq - sum * sum / nf) / (nf - 1.0)).max(0.0)
+    } else {
+        f64::INFINITY
+    };
+    let rel_se = (var / nf).sqrt() / (sum / nf);
+
+    // The window ends where the first rollout died: past it the weights depend on the path
+    // inside the window, and the bridge argument that makes the average exact fails.
+    let window = effective_window(rollouts, window);
+    // Each rollout's input averaged over the control window (the first `window` steps).
+    let mut averaged = vec![0.0; n * m];
+    for (r, a) in rollouts.iter().zip(averaged.chunks_exact_mut(m.max(1))) {
+        let steps = (r.inputs.len() / m.max(1)).min(window.max(1));
+        if steps == 0 {
+            continue;
+        }
+        for k in 0..steps {
+            for (ai, v) in a.iter_mut().zip(&r.inputs[k * m..(k + 1) * m]) {
+                *ai += v;
+            }
+        }
+        a.iter_mut().for_each(|ai| *ai /= steps as f64);
+    }
+    let mut control = vec![0.0; m];
+    for (a, wi) in averaged.chunks_exact(m.max(1)).zip(&w) {
+        if *wi > 0.0 {
+            for (c, v) in control.iter_mut().zip(a) {
+                *c += wi * v;
+            }
+        }
+    }
+    control.iter_mut().for_each(|c| *c /= sum);
+    // Self-normalised importance sampling: var(u) ~ sum w_i^2 (a_i - u)^2 / (sum w)^2.
+    let mut control_var = vec![0.0; m];
+    for (a, wi) in averaged.chunks_exact(m.max(1)).zip(&w) {
+        if *wi > 0.0 {
+            for ((cv, v), u) in control_var.iter_mut().zip(a).zip(&control) {
+                *cv += (wi * (v - u)).powi(2);
+            }
+        }
+    }
+    let control_std_error = control_var.iter().map(|v| v.sqrt() / sum).collect();
+
+    Estimate {
+        log_psi,
+        cost_to_go: -lambda * log_psi,
+        control,
+        control_std_error,
+        ess,
+        alive_fraction,
+        std_error: lambda * rel_se,
+        samples: n,
+    }
+}
+
+/// The weighted average of every kept input, averaged forward over `window` steps like the
+/// control: the updated control sequence (`steps x channels`). Steps with no surviving weight
+/// keep the `fallback` values.
+pub fn control_sequence(
+    rollouts: &[Rollout],
+    channels: usize,
+    fallback: &[f64],
+    window: usize,
+) -> Vec<f64> {
+    let Some(w) = normalized_weights(rollouts) else {
+        return fallback.to_vec();
+    };
+    let mut plan = vec![0.0; fallback.len()];
+    let mut mass = vec![0.0; fallback.len() / channels.max(1)];
+    for (r, wi) in rollouts.iter().zip(&w) {
+        if *wi == 0.0 {
+            continue;
+        }
+        let kept = r.inputs.len().min(plan.len());
+        for (p, v) in plan[..kept].iter_mut().zip(&r.inputs[..kept]) {
+            *p += wi * v;
+        }
+        for k in 0..kept / channels {
+            mass[k] += wi;
+        }
+    }
+    for (k, total) in mass.iter().enumerate() {
+        for c in 0..channels {
+            let i = k * channels + c;
+            plan[i] = if *total > 0.0 {
+                plan[i] / total
+            } else {
+                fallback[i]
+            };
+        }
+    }
+    forward_average(&plan, channels, window)
+}
+
+/// The control window cut at the step in which the first rollout was killed (at least 1).
+pub fn effective_window(rollouts: &[Rollout], window: usize) -> usize {
+    let first_death = rollouts
+        .iter()
+        .filter_map(|r| r.death_step)
+        .min()
+        .unwrap_or(usize::MAX);
+    window.min(first_death).max(1)
+}
+
+/// `out_k = mean(x_k .. x_{k+window-1})`, the window cut at the end of the sequence.
+fn forward_average(x: &[f64], channels: usize, window: usize) -> Vec<f64> {
+    let steps = x.len() / channels.max(1);
+    let window = window.max(1);
+    let mut out = vec![0.0; x.len()];
+    for k in 0..steps {
+        let end = (k + window).min(steps);
+        for c in 0..channels {
+            let total: f64 = (k..end).map(|j| x[j * channels + c]).sum();
+            out[k * channels + c] = total / (end - k) as f64;
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rollout(log_weight: f64, input: f64) -> Rollout {
+        Rollout {
+            log_weight,
+            state_cost: 0.0,
+            death_step: if log_weight.is_finite() {
+                None
+            } else {
+                Some(0)
+            },
+            inputs: vec![input],
+            path: vec![],
+            component: None,
+        }
+    }
+
+    #[test]
+    fn log_sum_exp_is_stable() {
+        let v = [1000.0, 1000.0];
+        assert!((log_sum_exp(v.iter().copied()) - (1000.0 + 2f64.ln())).abs() < 1e-12);
+        assert_eq!(
+            log_sum_exp([f64::NEG_INFINITY].into_iter()),
+            f64::NEG_INFINITY
+        );
+    }
+
+    #[test]
+    fn all_dead_is_infinite_cost_and_no_nan() {
+        let rs = vec![rollout(f64::NEG_INFINITY, 1.0); 4];
+        let e = estimate(&rs, 0.5, &[0.25], 1);
+        assert_eq!(e.cost_to_go, f64::INFINITY);
+        assert_eq!(e.ess, 0.0);
+        assert_eq!(e.control, vec![0.25]);
+        assert_eq!(e.alive_fraction, 0.0);
+    }
+
+    #[test]
+    fn equal_weights_average_the_inputs() {
+        let rs = vec![
+            rollout(-3.0, 1.0),
+            rollout(-3.0, 3.0),
+            rollout(f64::NEG_INFINITY, 9.0),
+        ];
+        let e = estimate(&rs, 2.0, &[0.0], 1);
+        assert!((e.control[0] - 2.0).abs() < 1e-12);
+        assert!((e.ess - 2.0).abs() < 1e-12);
+        // psi = (2/3) e^-3
+        assert!((e.log_psi - (-3.0 + (2.0f64 / 3.0).ln())).abs() < 1e-12);
+        assert!((e.alive_fraction - 2.0 / 3.0).abs() < 1e-12);
+    }
+}

@@ -1,0 +1,380 @@
+//! The `pathint` command line: parse, call the library, print.
+
+use clap::{Args, Parser, Subcommand};
+use pathint::controller::Controller;
+use pathint::episode::{EpisodeReport, median, run_episode};
+use pathint::error::{Error, Result};
+use pathint::estimator::Estimate;
+use pathint::sampler::SamplerKind;
+use pathint::scenario::Scenario;
+use serde::Serialize;
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// Path-integral stochastic optimal control (Kappen 2005) of Rapier-simulated plants.
+#[derive(Parser)]
+#[command(name = "pathint", version, about, long_about = None)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Estimate psi, the cost-to-go J = -lambda log psi and the optimal control at one state.
+    Estimate(EstimateArgs),
+    /// Run closed-loop episodes: the simulated plant, with its own noise, driven by the
+    /// receding-horizon controller from t = 0 to the scenario's duration.
+    Run(RunArgs),
+}
+
+#[derive(Args)]
+struct Common {
+    /// Scenario file (TOML).
+    scenario: PathBuf,
+    /// Start position X,Y,Z, overriding the scenario's (every axis, the forward one too).
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    start: Option<[f64; 3]>,
+    /// Rollouts per estimate or control step [default: the scenario's controller.samples].
+    #[arg(long)]
+    samples: Option<usize>,
+    /// Proposal of the rollouts: naive (uncontrolled diffusion) or nominal (drift along the
+    /// warm start) [default: the scenario's controller.sampler].
+    #[arg(long)]
+    sampler: Option<String>,
+    /// Seed of every random stream [default: the scenario's controller.seed].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Worker threads for the rollouts (results do not depend on it) [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Print one JSON object on stdout instead of the readable report.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct EstimateArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Time of the state (s); rollouts run from it to the scenario's duration. Independent of
+    /// --start: the slit particle at t = 1.5 is `--start 1.5,Y,0 --time 1.5`.
+    #[arg(long, default_value_t = 0.0)]
+    time: f64,
+    /// Control sequence for the nominal sampler: a text file with one line per time step from
+    /// --time on, each the comma-separated controls of the actuated channels. Steps past its
+    /// end have zero drift.
+    #[arg(long)]
+    nominal: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct RunArgs {
+    #[command(flatten)]
+    common: Common,
+    /// Number of episodes (each with independent plant and rollout noise).
+    #[arg(long, default_value_t = 1)]
+    episodes: usize,
+}
+
+fn parse_vec3(s: &str) -> std::result::Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|p| {
+            p.trim()
+                .parse::<f64>()
+                .map_err(|_| format!("\"{p}\" is not a number"))
+        })
+        .collect::<std::result::Result<_, _>>()?;
+    match v.as_slice() {
+        [x, y, z] if v.iter().all(|a| a.is_finite()) => Ok([*x, *y, *z]),
+        _ => Err(format!("expected three finite numbers X,Y,Z, got \"{s}\"")),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match dispatch(cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+fn dispatch(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Estimate(a) => with_threads(a.common.threads, || estimate(&a)),
+        Command::Run(a) => with_threads(a.common.threads, || run(&a)),
+    }
+}
+
+fn with_threads(threads: Option<usize>, job: impl FnOnce() -> Result<()> + Send) -> Result<()> {
+    let mut builder = rayon::ThreadPoolBuilder::new();
+    if let Some(n) = threads {
+        if n == 0 {
+            return Err(Error::Input("--threads must be at least 1".into()));
+        }
+        builder = builder.num_threads(n);
+    }
+    let pool = builder
+        .build()
+        .map_err(|e| Error::Input(format!("cannot start the thread pool: {e}")))?;
+    pool.install(job)
+}
+
+/// Loads the scenario and applies the command-line overrides.
+fn scenario(common: &Common) -> Result<Scenario> {
+    let mut scenario = Scenario::load(&common.scenario)?;
+    let s = &mut scenario.settings;
+    if let Some(n) = common.samples {
+        if n == 0 {
+            return Err(Error::Input("--samples must be at least 1".into()));
+        }
+        s.samples = n;
+    }
+    if let Some(name) = &common.sampler {
+        s.sampler = SamplerKind::parse(name)?;
+    }
+    if let Some(seed) = common.seed {
+        s.seed = seed;
+    }
+    Ok(scenario)
+}
+
+#[derive(Serialize)]
+struct EstimateOutput<'a> {
+    scenario: &'a str,
+    sampler: &'a str,
+    seed: u64,
+    time: f64,
+    state: &'a [f64],
+    channels: &'a [String],
+    #[serde(flatten)]
+    estimate: &'a Estimate,
+}
+
+fn estimate(args: &EstimateArgs) -> Result<()> {
+    let scenario = scenario(&args.common)?;
+    let start = scenario.start_state(args.common.start);
+    let problem = scenario.point_mass_problem()?;
+    let channels = scenario.channels();
+    let mut controller = Controller::new(problem, scenario.settings.clone())?;
+    if let Some(path) = &args.nominal {
+        controller.set_plan(read_sequence(path, channels.len())?);
+    }
+    let outcome = controller.estimate(&start, args.time)?;
+    let out = EstimateOutput {
+        scenario: &scenario.name,
+        sampler: scenario.settings.sampler.name(),
+        seed: scenario.settings.seed,
+        time: args.time,
+        state: &start.q,
+        channels: &channels,
+        estimate: &outcome.estimate,
+    };
+    if args.common.json {
+        println!(
+            "{}",
+            serde_json::to_string(&out).expect("estimates serialise")
+        );
+        return Ok(());
+    }
+    let e = &outcome.estimate;
+    println!("scenario        {}", out.scenario);
+    println!("state           q = {:?} at t = {}", start.q, args.time);
+    println!(
+        "sampler         {} ({} rollouts of {} steps, seed {})",
+        out.sampler, e.samples, outcome.rollout_steps, out.seed
+    );
+    println!("log_psi         {:.6}", e.log_psi);
+    println!(
+        "cost_to_go      {:.6} (std error {:.6})",
+        e.cost_to_go, e.std_error
+    );
+    for (i, name) in channels.iter().enumerate() {
+        println!(
+            "control {:<7} {:.6} (std error {:.6})",
+            name, e.control[i], e.control_std_error[i]
+        );
+    }
+    println!("ess             {:.2}", e.ess);
+    println!("alive_fraction  {:.6}", e.alive_fraction);
+    if outcome.all_dead {
+        println!(
+            "every rollout died: J is infinite for this sample; try more samples or another sampler"
+        );
+    }
+    Ok(())
+}
+
+/// A control sequence file: one line per step, comma-separated values per channel.
+fn read_sequence(path: &PathBuf, channels: usize) -> Result<Vec<f64>> {
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        path: path.clone(),
+        source,
+    })?;
+    let mut plan = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let values: Vec<f64> = line
+            .split(',')
+            .map(|v| v.trim().parse::<f64>())
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|_| {
+                Error::Input(format!(
+                    "{}:{}: not a list of numbers",
+                    path.display(),
+                    i + 1
+                ))
+            })?;
+        if values.len() != channels || values.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Input(format!(
+                "{}:{}: needs {channels} finite values (one per actuated channel), got {}",
+                path.display(),
+                i + 1,
+                values.len()
+            )));
+        }
+        plan.extend(values);
+    }
+    Ok(plan)
+}
+
+#[derive(Serialize)]
+struct RunSummary {
+    episodes: usize,
+    survival_fraction: f64,
+    /// Mean total cost of the surviving episodes (`inf` when none survived).
+    #[serde(serialize_with = "pathint::report::finite_or_string")]
+    mean_cost_survivors: f64,
+    /// Standard error of that mean (`inf` with fewer than two survivors).
+    #[serde(serialize_with = "pathint::report::finite_or_string")]
+    std_error_cost: f64,
+    median_step_ms: f64,
+    dead_steps: usize,
+}
+
+#[derive(Serialize)]
+struct RunOutput<'a> {
+    scenario: &'a str,
+    sampler: &'a str,
+    samples: usize,
+    seed: u64,
+    start: &'a [f64],
+    episodes: &'a [EpisodeReport],
+    summary: RunSummary,
+}
+
+fn summarize(episodes: &[EpisodeReport]) -> RunSummary {
+    let costs: Vec<f64> = episodes
+        .iter()
+        .filter(|e| e.survived)
+        .map(|e| e.cost)
+        .collect();
+    let n = costs.len() as f64;
+    let mean = if costs.is_empty() {
+        f64::INFINITY
+    } else {
+        costs.iter().sum::<f64>() / n
+    };
+    let se = if costs.len() < 2 {
+        f64::INFINITY
+    } else {
+        (costs.iter().map(|c| (c - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt()
+    };
+    let all_steps: Vec<f64> = episodes
+        .iter()
+        .flat_map(|e| e.step_ms.iter().copied())
+        .collect();
+    RunSummary {
+        episodes: episodes.len(),
+        survival_fraction: if episodes.is_empty() {
+            0.0
+        } else {
+            n / episodes.len() as f64
+        },
+        mean_cost_survivors: mean,
+        std_error_cost: se,
+        median_step_ms: median(&all_steps),
+        dead_steps: episodes.iter().map(|e| e.dead_steps).sum(),
+    }
+}
+
+fn run(args: &RunArgs) -> Result<()> {
+    if args.episodes == 0 {
+        return Err(Error::Input("--episodes must be at least 1".into()));
+    }
+    let scenario = scenario(&args.common)?;
+    let start = scenario.start_state(args.common.start);
+    let problem = scenario.point_mass_problem()?;
+    let mut controller = Controller::new(problem, scenario.settings.clone())?;
+    let progress = std::io::stderr().is_terminal();
+    let mut episodes = Vec::with_capacity(args.episodes);
+    for e in 0..args.episodes {
+        let report = run_episode(&mut controller, &start, e as u64, None)?;
+        if progress {
+            eprint!("\repisode {}/{}", e + 1, args.episodes);
+        }
+        episodes.push(report);
+    }
+    if progress {
+        eprintln!();
+    }
+    let summary = summarize(&episodes);
+    let out = RunOutput {
+        scenario: &scenario.name,
+        sampler: scenario.settings.sampler.name(),
+        samples: scenario.settings.samples,
+        seed: scenario.settings.seed,
+        start: &start.q,
+        episodes: &episodes,
+        summary,
+    };
+    if args.common.json {
+        println!(
+            "{}",
+            serde_json::to_string(&out).expect("reports serialise")
+        );
+        return Ok(());
+    }
+    println!(
+        "scenario  {} (sampler {}, {} rollouts per step, seed {})",
+        out.scenario, out.sampler, out.samples, out.seed
+    );
+    println!("start     {:?}", out.start);
+    println!(
+        "{:>7} {:>8} {:>10} {:>10} {:>10} {:>6} {:>6} {:>9}",
+        "episode", "survived", "cost", "control", "terminal", "steps", "dead", "step ms"
+    );
+    for (i, e) in episodes.iter().enumerate() {
+        println!(
+            "{:>7} {:>8} {:>10.4} {:>10.4} {:>10.4} {:>6} {:>6} {:>9.3}",
+            i,
+            e.survived,
+            e.cost,
+            e.control_cost,
+            e.terminal_cost,
+            e.steps,
+            e.dead_steps,
+            e.median_step_ms
+        );
+    }
+    let s = &out.summary;
+    println!("survival_fraction    {:.4}", s.survival_fraction);
+    println!(
+        "mean_cost_survivors  {:.4} (std error {:.4})",
+        s.mean_cost_survivors, s.std_error_cost
+    );
+    println!("median_step_ms       {:.3}", s.median_step_ms);
+    println!(
+        "dead_steps           {} (control steps where every rollout died; the warm start was applied)",
+        s.dead_steps
+    );
+    Ok(())
+}

@@ -1,0 +1,65 @@
+//! The simulated plant: what a rollout steps, and what the controller drives.
+//!
+//! A [`Plant`] describes a robot; a [`RolloutBatch`] is one Rapier world that holds many
+//! replicas of it side by side. The replicas never interact (they carry no colliders in the
+//! Rapier world; collision is a parry query against the task's hazards), so one world can
+//! simulate a whole batch of rollouts for the price of one pipeline step, and each replica's
+//! trajectory is the same as if it ran alone. The true plant of a closed-loop episode is a batch
+//! of one.
+
+pub mod point_mass;
+
+pub use point_mass::{ControlMode, PointMass};
+
+use crate::error::Result;
+use parry3d::math::Pose;
+use parry3d::shape::SharedShape;
+
+/// Generalised positions `q` and velocities `v` (SI units). For a point mass `q` is the
+/// position and `v` the velocity of the body in the world frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlantState {
+    pub q: Vec<f64>,
+    pub v: Vec<f64>,
+}
+
+/// A robot model that can be replicated into rollout worlds.
+pub trait Plant: Send + Sync {
+    /// The Rapier world of a batch of replicas.
+    type Batch: RolloutBatch;
+
+    /// Names of the actuated channels (axes or joints), in the order of controls and noise.
+    fn channels(&self) -> &[String];
+
+    /// Index into `PlantState::q` of a named coordinate (an axis or a joint), for costs.
+    fn coordinate_index(&self, name: &str) -> Option<usize>;
+
+    /// Names of the coordinates of `PlantState::q`, in order.
+    fn coordinate_names(&self) -> Vec<String>;
+
+    /// The collision probes: shapes whose poses the batch reports, tested against hazards.
+    fn probes(&self) -> &[SharedShape];
+
+    /// Checks that a state has the right dimensions and finite values.
+    fn check_state(&self, state: &PlantState) -> Result<()>;
+
+    /// A Rapier world with room for `capacity` replicas, stepping by `dt` seconds.
+    fn batch(&self, capacity: usize, dt: f64) -> Self::Batch;
+}
+
+/// One Rapier world holding replicas of a plant in slots `0..capacity`.
+pub trait RolloutBatch: Send {
+    fn capacity(&self) -> usize;
+    /// Puts replica `slot` in `state` and makes it active.
+    fn restore(&mut self, slot: usize, state: &PlantState);
+    /// Sets the input of replica `slot` for the next step: control plus noise, per channel
+    /// (a velocity or a force/torque, depending on the plant's control mode).
+    fn apply(&mut self, slot: usize, input: &[f64]);
+    /// Advances every active replica by one time step.
+    fn step(&mut self);
+    /// Stops simulating replica `slot` (it died); it costs nothing until restored.
+    fn retire(&mut self, slot: usize);
+    fn read(&self, slot: usize, out: &mut PlantState);
+    /// World poses of the plant's probes for replica `slot`, in the order of [`Plant::probes`].
+    fn probe_poses(&self, slot: usize, out: &mut [Pose]);
+}

@@ -1,0 +1,100 @@
+//! A control problem: the plant, its noise, the task's costs and the time grid.
+
+use crate::cost::Costs;
+use crate::error::{Error, Result};
+use crate::noise::NoiseModel;
+use crate::plant::{Plant, PlantState};
+
+/// Times are compared on the `dt` grid with this relative tolerance.
+const GRID_TOLERANCE: f64 = 1e-6;
+
+/// Everything the estimator needs to know about the world, independent of how it samples.
+pub struct Problem<P: Plant> {
+    pub plant: P,
+    pub noise: NoiseModel,
+    pub costs: Costs,
+    /// Physics and control time step (s).
+    pub dt: f64,
+    /// The end time `t_f` (s); time starts at 0.
+    pub final_time: f64,
+}
+
+impl<P: Plant> Problem<P> {
+    pub fn new(
+        plant: P,
+        noise: NoiseModel,
+        costs: Costs,
+        dt: f64,
+        final_time: f64,
+    ) -> Result<Self> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(Error::input(format!("dt must be > 0, got {dt}")));
+        }
+        if !(final_time.is_finite() && final_time >= dt) {
+            return Err(Error::input(format!(
+                "the duration must be at least one time step ({dt} s), got {final_time}"
+            )));
+        }
+        if plant.channels().len() != noise.dim() {
+            return Err(Error::input(format!(
+                "the plant has {} actuated channels but nu is {}x{}",
+                plant.channels().len(),
+                noise.dim(),
+                noise.dim()
+            )));
+        }
+        let problem = Self {
+            plant,
+            noise,
+            costs,
+            dt,
+            final_time,
+        };
+        problem.steps_between(0.0, final_time)?;
+        Ok(problem)
+    }
+
+    /// Number of actuated channels.
+    pub fn channels(&self) -> usize {
+        self.noise.dim()
+    }
+
+    /// Total number of steps from time 0 to `t_f`.
+    pub fn total_steps(&self) -> usize {
+        (self.final_time / self.dt).round() as usize
+    }
+
+    /// Steps from `from` to `to`, which must both lie on the `dt` grid.
+    pub fn steps_between(&self, from: f64, to: f64) -> Result<usize> {
+        let span = (to - from) / self.dt;
+        let steps = span.round();
+        if !(span.is_finite() && steps >= 0.0)
+            || (span - steps).abs() > GRID_TOLERANCE * steps.max(1.0)
+        {
+            return Err(Error::input(format!(
+                "the time span {from} .. {to} is not a whole number of time steps of {} s",
+                self.dt
+            )));
+        }
+        Ok(steps as usize)
+    }
+
+    /// Steps a rollout from `time` runs: to `t_f`, or to `time + horizon` if that comes first.
+    pub fn rollout_steps(&self, time: f64, horizon: Option<f64>) -> Result<usize> {
+        if !(time.is_finite() && time >= 0.0 && time < self.final_time) {
+            return Err(Error::input(format!(
+                "time {time} is outside [0, {}) (the task's duration)",
+                self.final_time
+            )));
+        }
+        let to_end = self.steps_between(time, self.final_time)?;
+        Ok(match horizon {
+            Some(h) => to_end.min(((h / self.dt).round() as usize).max(1)),
+            None => to_end,
+        })
+    }
+
+    pub fn check_state(&self, state: &PlantState) -> Result<()> {
+        self.plant.check_state(state)
+    }
+}

@@ -1,0 +1,75 @@
+//! Independent random streams keyed by what they are for.
+//!
+//! Every rollout draws from its own ChaCha8 stream whose key is (seed, purpose, episode, control
+//! step, rollout index). The numbers a rollout sees therefore do not depend on which thread ran
+//! it or in which order: results are bit-identical for any thread count.
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+/// What a stream is used for; distinct purposes never share numbers.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[repr(u64)]
+pub enum Purpose {
+    /// Noise of a sampled rollout inside one control step or estimate.
+    Rollout = 1,
+    /// Noise of the true (simulated) plant in a closed-loop episode.
+    Plant = 2,
+    /// Choices a sampler makes (e.g. which proposal a rollout uses).
+    Proposal = 3,
+}
+
+/// Identifies one stream.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StreamKey {
+    pub seed: u64,
+    pub purpose: Purpose,
+    pub episode: u64,
+    pub step: u64,
+    pub index: u64,
+}
+
+impl StreamKey {
+    pub fn rng(&self) -> ChaCha8Rng {
+        let mut key = [0u8; 32];
+        let words = [
+            self.seed,
+            (self.purpose as u64) << 48 ^ self.episode,
+            self.step,
+            self.index,
+        ];
+        for (chunk, w) in key.chunks_exact_mut(8).zip(words) {
+            chunk.copy_from_slice(&w.to_le_bytes());
+        }
+        ChaCha8Rng::from_seed(key)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::Rng;
+
+    #[test]
+    fn distinct_keys_give_distinct_streams() {
+        let base = StreamKey {
+            seed: 1,
+            purpose: Purpose::Rollout,
+            episode: 0,
+            step: 0,
+            index: 0,
+        };
+        let a: u64 = base.rng().random();
+        let b: u64 = StreamKey { index: 1, ..base }.rng().random();
+        let c: u64 = StreamKey {
+            purpose: Purpose::Plant,
+            ..base
+        }
+        .rng()
+        .random();
+        let a2: u64 = base.rng().random();
+        assert_eq!(a, a2);
+        assert_ne!(a, b);
+        assert_ne!(a, c);
+    }
+}

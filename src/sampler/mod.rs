@@ -1,0 +1,125 @@
+//! Proposals: the drifts that sampled rollouts follow.
+//!
+//! A rollout's input is `v_k = ubar_k + eps_k` with `eps_k ~ N(0, nu/dt)`. The naive sampler
+//! uses `ubar = 0` (the uncontrolled diffusion of the paper's eq. 11); the nominal sampler uses
+//! the warm-start control sequence. A proposal may be a mixture of several drifts; rollouts are
+//! split across its components in proportion to their weights and weighted with the mixture
+//! density (the balance heuristic), which keeps `psi` unbiased.
+
+use crate::error::{Error, Result};
+
+/// Which proposal a controller uses.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SamplerKind {
+    /// Uncontrolled diffusion: `ubar = 0`.
+    Naive,
+    /// Drift along the warm-start (or given) control sequence.
+    Nominal,
+}
+
+impl SamplerKind {
+    pub fn parse(name: &str) -> Result<Self> {
+        match name {
+            "naive" => Ok(Self::Naive),
+            "nominal" => Ok(Self::Nominal),
+            "laplace" => Err(Error::input(
+                "sampler \"laplace\" is not available in this version; use \"naive\" or \"nominal\"",
+            )),
+            other => Err(Error::input(format!(
+                "unknown sampler \"{other}\": expected \"naive\" or \"nominal\""
+            ))),
+        }
+    }
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Naive => "naive",
+            Self::Nominal => "nominal",
+        }
+    }
+}
+
+/// One drift sequence (`steps x channels`, row-major) and its share of the samples.
+#[derive(Clone, Debug)]
+pub struct Component {
+    pub drift: Vec<f64>,
+    pub share: f64,
+}
+
+/// A mixture of drifts. An empty mixture is the uncontrolled diffusion.
+#[derive(Clone, Debug, Default)]
+pub struct Proposal {
+    components: Vec<Component>,
+}
+
+impl Proposal {
+    /// The uncontrolled diffusion.
+    pub fn naive() -> Self {
+        Self::default()
+    }
+
+    /// A single drift sequence (`steps x channels`).
+    pub fn nominal(drift: Vec<f64>) -> Self {
+        if drift.iter().all(|u| *u == 0.0) {
+            return Self::naive();
+        }
+        Self {
+            components: vec![Component { drift, share: 1.0 }],
+        }
+    }
+
+    /// A mixture; shares are normalised. Components with zero share are dropped.
+    pub fn mixture(components: Vec<Component>) -> Result<Self> {
+        let total: f64 = components.iter().map(|c| c.share).sum();
+        if !(total.is_finite() && total > 0.0) || components.iter().any(|c| c.share < 0.0) {
+            return Err(Error::input(
+                "mixture shares must be non-negative with a positive sum",
+            ));
+        }
+        let components = components
+            .into_iter()
+            .filter(|c| c.share > 0.0)
+            .map(|c| Component {
+                share: c.share / total,
+                ..c
+            })
+            .collect();
+        Ok(Self { components })
+    }
+
+    pub fn components(&self) -> &[Component] {
+        &self.components
+    }
+
+    pub fn is_naive(&self) -> bool {
+        self.components.is_empty()
+    }
+
+    /// Which component rollout `index` of `samples` follows: contiguous blocks sized by share,
+    /// so the allocation is deterministic (stratified) and the balance heuristic applies.
+    pub fn component_of(&self, index: usize, samples: usize) -> Option<usize> {
+        if self.components.is_empty() {
+            return None;
+        }
+        let position = (index as f64 + 0.5) / samples as f64;
+        let mut acc = 0.0;
+        for (j, c) in self.components.iter().enumerate() {
+            acc += c.share;
+            if position < acc {
+                return Some(j);
+            }
+        }
+        Some(self.components.len() - 1)
+    }
+
+    /// The drift of component `j` at `step` (zero past the end of its sequence).
+    #[inline]
+    pub fn drift(&self, j: usize, step: usize, channels: usize, out: &mut [f64]) {
+        let d = &self.components[j].drift;
+        let at = step * channels;
+        if at + channels <= d.len() {
+            out[..channels].copy_from_slice(&d[at..at + channels]);
+        } else {
+            out[..channels].fill(0.0);
+        }
+    }
+}

@@ -1,0 +1,32 @@
+//! Scenario files: parsing, validation and building the control problem.
+//!
+//! The format is the project's contract (`SCENARIO_FORMAT.md`). Unknown keys and values out of
+//! range are errors that name the key and its line.
+
+mod schema;
+mod validate;
+
+pub use validate::{PlantSpec, Scenario};
+
+use crate::error::{Error, Result};
+use std::path::Path;
+
+impl Scenario {
+    /// Reads and validates a scenario file.
+    pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        let path = path.as_ref();
+        let source = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        Self::parse(&source, path)
+    }
+
+    /// Validates scenario text; `path` names it in errors and anchors relative paths.
+    pub fn parse(source: &str, path: &Path) -> Result<Self> {
+        let raw: schema::RawScenario = toml::from_str(source).map_err(|e| {
+            Error::input(format!("{}: {}", path.display(), e.to_string().trim_end()))
+        })?;
+        validate::Context { source, path }.scenario(raw)
+    }
+}

@@ -1,0 +1,94 @@
+//! The TOML schema of a scenario file, as written (see `SCENARIO_FORMAT.md` in the docs).
+//! Every table rejects unknown keys; values keep their spans so that range errors can name
+//! their line.
+
+use serde::Deserialize;
+use toml::Spanned;
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawScenario {
+    pub name: Spanned<String>,
+    #[serde(default)]
+    pub description: Option<String>,
+    pub plant: Spanned<RawPlant>,
+    pub noise: Spanned<RawNoise>,
+    pub task: Spanned<RawTask>,
+    #[serde(default)]
+    pub obstacle: Vec<Spanned<RawShape>>,
+    #[serde(default)]
+    pub potential: Vec<Spanned<RawShape>>,
+    #[serde(default)]
+    pub controller: Option<Spanned<RawController>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawPlant {
+    #[serde(rename = "type")]
+    pub kind: Spanned<String>,
+    pub radius: Option<Spanned<f64>>,
+    pub mass: Option<Spanned<f64>>,
+    pub control: Option<Spanned<String>>,
+    pub actuated: Option<Spanned<Vec<String>>>,
+    pub drift: Option<Spanned<Vec<f64>>>,
+    pub start: Option<Spanned<toml::Value>>,
+    // Keys of `type = "urdf"`.
+    pub urdf: Option<Spanned<String>>,
+    pub package_paths: Option<Spanned<Vec<String>>>,
+    pub fixed_base: Option<Spanned<bool>>,
+    pub gravity: Option<Spanned<Vec<f64>>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawNoise {
+    pub nu: Spanned<toml::Value>,
+    pub lambda: Option<Spanned<f64>>,
+    #[serde(rename = "R")]
+    pub r: Option<Spanned<toml::Value>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawTask {
+    pub duration: Spanned<f64>,
+    pub dt: Spanned<f64>,
+    pub terminal_cost: Option<Spanned<RawCost>>,
+    #[serde(default)]
+    pub running_cost: Vec<Spanned<RawCost>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawCost {
+    #[serde(rename = "type")]
+    pub kind: Spanned<String>,
+    pub axes: Option<Spanned<Vec<String>>>,
+    pub target: Option<Spanned<Vec<f64>>>,
+    pub weight: Option<Spanned<f64>>,
+    pub link: Option<Spanned<String>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawShape {
+    pub shape: Spanned<String>,
+    pub center: Spanned<Vec<f64>>,
+    pub half_extents: Option<Spanned<Vec<f64>>>,
+    pub radius: Option<Spanned<f64>>,
+    pub half_height: Option<Spanned<f64>>,
+    pub axis: Option<Spanned<String>>,
+    /// Only for `[[potential]]`: cost per second inside.
+    pub rate: Option<Spanned<f64>>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawController {
+    pub samples: Option<Spanned<i64>>,
+    pub sampler: Option<Spanned<String>>,
+    pub horizon: Option<Spanned<f64>>,
+    pub control_window: Option<Spanned<f64>>,
+    pub seed: Option<Spanned<i64>>,
+}

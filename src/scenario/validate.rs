@@ -1,0 +1,655 @@
+//! From the raw TOML schema to a validated [`Scenario`].
+
+use super::schema::*;
+use crate::controller::Settings;
+use crate::cost::{Costs, Hazards, QuadraticCost, Region};
+use crate::error::{Error, Result};
+use crate::noise::NoiseModel;
+use crate::plant::point_mass::AXES;
+use crate::plant::{ControlMode, Plant, PlantState, PointMass};
+use crate::problem::Problem;
+use crate::sampler::SamplerKind;
+use nalgebra::DMatrix;
+use parry3d::math::{Pose, Vector};
+use parry3d::shape::SharedShape;
+use std::ops::Range;
+use std::path::{Path, PathBuf};
+use toml::Spanned;
+
+/// The plant a scenario describes.
+#[derive(Clone, Debug)]
+pub enum PlantSpec {
+    PointMass { plant: PointMass, start: [f64; 3] },
+}
+
+/// A validated scenario.
+#[derive(Clone)]
+pub struct Scenario {
+    pub name: String,
+    pub description: Option<String>,
+    /// The file it came from (relative paths inside it are relative to its folder).
+    pub path: PathBuf,
+    pub plant: PlantSpec,
+    pub noise: NoiseModel,
+    pub duration: f64,
+    pub dt: f64,
+    pub costs: Costs,
+    pub settings: Settings,
+}
+
+impl Scenario {
+    /// The point-mass control problem of this scenario.
+    pub fn point_mass_problem(&self) -> Result<Problem<PointMass>> {
+        match &self.plant {
+            PlantSpec::PointMass { plant, .. } => Problem::new(
+                plant.clone(),
+                self.noise.clone(),
+                self.costs.clone(),
+                self.dt,
+                self.duration,
+            ),
+        }
+    }
+
+    /// The start state; `position` overrides the scenario's start position.
+    pub fn start_state(&self, position: Option<[f64; 3]>) -> PlantState {
+        match &self.plant {
+            PlantSpec::PointMass { plant, start } => plant.state_at(position.unwrap_or(*start)),
+        }
+    }
+
+    /// Names of the actuated channels.
+    pub fn channels(&self) -> Vec<String> {
+        match &self.plant {
+            PlantSpec::PointMass { plant, .. } => plant.channels().to_vec(),
+        }
+    }
+}
+
+pub(super) struct Context<'a> {
+    pub source: &'a str,
+    pub path: &'a Path,
+}
+
+impl Context<'_> {
+    fn line(&self, span: Range<usize>) -> usize {
+        self.source[..span.start.min(self.source.len())]
+            .matches('\n')
+            .count()
+            + 1
+    }
+
+    /// An error about `key` at `span`.
+    fn err(&self, span: Range<usize>, key: &str, msg: impl std::fmt::Display) -> Error {
+        Error::input(format!(
+            "{}:{}: `{key}`: {msg}",
+            self.path.display(),
+            self.line(span)
+        ))
+    }
+
+    fn positive(&self, v: &Spanned<f64>, key: &str) -> Result<f64> {
+        let x = *v.get_ref();
+        if x.is_finite() && x > 0.0 {
+            Ok(x)
+        } else {
+            Err(self.err(v.span(), key, format!("must be a positive number, got {x}")))
+        }
+    }
+
+    fn finite_vec(&self, v: &Spanned<Vec<f64>>, key: &str, len: usize) -> Result<Vec<f64>> {
+        let xs = v.get_ref();
+        if xs.len() != len {
+            return Err(self.err(
+                v.span(),
+                key,
+                format!("needs {len} values, got {}", xs.len()),
+            ));
+        }
+        if xs.iter().any(|x| !x.is_finite()) {
+            return Err(self.err(v.span(), key, "values must be finite"));
+        }
+        Ok(xs.clone())
+    }
+
+    fn vec3(&self, v: &Spanned<Vec<f64>>, key: &str) -> Result<[f64; 3]> {
+        let xs = self.finite_vec(v, key, 3)?;
+        Ok([xs[0], xs[1], xs[2]])
+    }
+
+    pub fn scenario(&self, raw: RawScenario) -> Result<Scenario> {
+        let plant_span = raw.plant.span();
+        let (plant, start) = self.point_mass(raw.plant.into_inner(), plant_span)?;
+        let channels = plant.channels().len();
+        let noise = self.noise(raw.noise.into_inner(), channels)?;
+        let task_span = raw.task.span();
+        let task = raw.task.into_inner();
+        let duration = self.positive(&task.duration, "task.duration")?;
+        let dt = self.positive(&task.dt, "task.dt")?;
+        let steps = duration / dt;
+        if dt > duration || (steps - steps.round()).abs() > 1e-6 * steps.max(1.0) {
+            return Err(self.err(
+                task.dt.span(),
+                "task.dt",
+                format!("task.duration = {duration} must be a whole number of steps of dt = {dt}"),
+            ));
+        }
+        let _ = task_span;
+        let terminal = match &task.terminal_cost {
+            Some(c) => Some(self.cost(c, &plant, "task.terminal_cost")?),
+            None => None,
+        };
+        let running = task
+            .running_cost
+            .iter()
+            .map(|c| self.cost(c, &plant, "task.running_cost"))
+            .collect::<Result<Vec<_>>>()?;
+        let killing = raw
+            .obstacle
+            .iter()
+            .map(|o| {
+                if let Some(rate) = &o.get_ref().rate {
+                    return Err(self.err(
+                        rate.span(),
+                        "obstacle.rate",
+                        "an obstacle is a killing set; a finite `rate` belongs in [[potential]]",
+                    ));
+                }
+                self.region(o.get_ref(), "obstacle")
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let potentials = raw
+            .potential
+            .iter()
+            .map(|p| {
+                let region = self.region(p.get_ref(), "potential")?;
+                let rate = p.get_ref().rate.as_ref().ok_or_else(|| {
+                    self.err(
+                        p.span(),
+                        "potential.rate",
+                        "is required (cost per second inside)",
+                    )
+                })?;
+                let r = *rate.get_ref();
+                if !(r.is_finite() && r >= 0.0) {
+                    return Err(self.err(
+                        rate.span(),
+                        "potential.rate",
+                        format!("must be >= 0, got {r}"),
+                    ));
+                }
+                Ok((region, r))
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let settings = self.controller(raw.controller.as_ref(), dt)?;
+        Ok(Scenario {
+            name: raw.name.into_inner(),
+            description: raw.description,
+            path: self.path.to_path_buf(),
+            plant: PlantSpec::PointMass { plant, start },
+            noise,
+            duration,
+            dt,
+            costs: Costs {
+                terminal,
+                running,
+                hazards: Hazards {
+                    killing,
+                    potentials,
+                },
+            },
+            settings,
+        })
+    }
+
+    fn point_mass(&self, raw: RawPlant, span: Range<usize>) -> Result<(PointMass, [f64; 3])> {
+        let kind = raw.kind.get_ref().as_str();
+        match kind {
+            "point_mass" => {}
+            "urdf" => {
+                return Err(self.err(
+                    raw.kind.span(),
+                    "plant.type",
+                    "URDF arms are not supported by this version yet; use \"point_mass\"",
+                ));
+            }
+            other => {
+                return Err(self.err(
+                    raw.kind.span(),
+                    "plant.type",
+                    format!("unknown plant type \"{other}\": expected \"point_mass\" or \"urdf\""),
+                ));
+            }
+        }
+        for (key, present) in [
+            ("plant.urdf", raw.urdf.as_ref().map(|v| v.span())),
+            (
+                "plant.package_paths",
+                raw.package_paths.as_ref().map(|v| v.span()),
+            ),
+            (
+                "plant.fixed_base",
+                raw.fixed_base.as_ref().map(|v| v.span()),
+            ),
+            ("plant.gravity", raw.gravity.as_ref().map(|v| v.span())),
+        ] {
+            if let Some(s) = present {
+                return Err(self.err(s, key, "applies only to type = \"urdf\""));
+            }
+        }
+        let radius = match &raw.radius {
+            Some(r) => self.positive(r, "plant.radius")?,
+            None => return Err(self.err(span, "plant.radius", "is required for a point mass")),
+        };
+        let mass = match &raw.mass {
+            Some(m) => self.positive(m, "plant.mass")?,
+            None => 1.0,
+        };
+        let control = match &raw.control {
+            None => ControlMode::Velocity,
+            Some(c) => match c.get_ref().as_str() {
+                "velocity" => ControlMode::Velocity,
+                "force" => ControlMode::Force,
+                other => {
+                    return Err(self.err(
+                        c.span(),
+                        "plant.control",
+                        format!("unknown control \"{other}\": expected \"velocity\" or \"force\""),
+                    ));
+                }
+            },
+        };
+        let actuated = match &raw.actuated {
+            None => vec![0, 1, 2],
+            Some(a) => {
+                let mut axes = Vec::new();
+                for name in a.get_ref() {
+                    let Some(i) = AXES.iter().position(|x| x == name) else {
+                        return Err(self.err(
+                            a.span(),
+                            "plant.actuated",
+                            format!("unknown axis \"{name}\": expected \"x\", \"y\" or \"z\""),
+                        ));
+                    };
+                    if axes.contains(&i) {
+                        return Err(self.err(
+                            a.span(),
+                            "plant.actuated",
+                            format!("axis \"{name}\" is listed twice"),
+                        ));
+                    }
+                    axes.push(i);
+                }
+                if axes.is_empty() {
+                    return Err(self.err(a.span(), "plant.actuated", "needs at least one axis"));
+                }
+                axes
+            }
+        };
+        let drift = match &raw.drift {
+            Some(d) => self.vec3(d, "plant.drift")?,
+            None => [0.0; 3],
+        };
+        let start = match &raw.start {
+            None => [0.0; 3],
+            Some(s) => {
+                let values = s
+                    .get_ref()
+                    .as_array()
+                    .map(|a| a.iter().map(toml_number).collect::<Option<Vec<f64>>>());
+                match values {
+                    Some(Some(v)) if v.len() == 3 && v.iter().all(|x| x.is_finite()) => {
+                        [v[0], v[1], v[2]]
+                    }
+                    _ => {
+                        return Err(self.err(
+                            s.span(),
+                            "plant.start",
+                            "a point mass starts at a position: three numbers [x, y, z]",
+                        ));
+                    }
+                }
+            }
+        };
+        let plant = PointMass::new(radius, mass, control, actuated, drift)
+            .map_err(|e| self.err(span, "plant", e))?;
+        Ok((plant, start))
+    }
+
+    /// `nu` (scalar, per-channel list or matrix) and `lambda` or `R`.
+    fn noise(&self, raw: RawNoise, m: usize) -> Result<NoiseModel> {
+        let nu = self.channel_matrix(&raw.nu, "noise.nu", m)?;
+        match (&raw.lambda, &raw.r) {
+            (Some(l), None) => {
+                let lambda = self.positive(l, "noise.lambda")?;
+                NoiseModel::new(nu, lambda).map_err(|e| self.err(raw.nu.span(), "noise.nu", e))
+            }
+            (None, Some(r)) => {
+                let rm = self.channel_matrix(r, "noise.R", m)?;
+                NoiseModel::from_control_weight(nu, rm)
+                    .map_err(|e| self.err(r.span(), "noise.R", e))
+            }
+            (Some(l), Some(r)) => {
+                let lambda = self.positive(l, "noise.lambda")?;
+                let rm = self.channel_matrix(r, "noise.R", m)?;
+                let model = NoiseModel::from_control_weight(nu, rm)
+                    .map_err(|e| self.err(r.span(), "noise.R", e))?;
+                if (model.lambda() - lambda).abs() > 1e-9 * lambda {
+                    return Err(self.err(
+                        l.span(),
+                        "noise.lambda",
+                        format!(
+                            "the noise condition R nu = lambda I gives lambda = {} for the R and nu \
+                             given, not {lambda}: give one of `lambda` and `R`",
+                            model.lambda()
+                        ),
+                    ));
+                }
+                Ok(model)
+            }
+            (None, None) => Err(self.err(
+                raw.nu.span(),
+                "noise.lambda",
+                "give `lambda` (or `R` with R nu = lambda I)",
+            )),
+        }
+    }
+
+    /// A scalar (times the identity), a list (diagonal) or a full `m x m` matrix.
+    fn channel_matrix(
+        &self,
+        v: &Spanned<toml::Value>,
+        key: &str,
+        m: usize,
+    ) -> Result<DMatrix<f64>> {
+        let bad = |msg: String| self.err(v.span(), key, msg);
+        let positive_diag = |d: &[f64]| -> Result<()> {
+            match d.iter().find(|x| !(x.is_finite() && **x > 0.0)) {
+                Some(x) => Err(bad(format!("variances must be positive numbers, got {x}"))),
+                None => Ok(()),
+            }
+        };
+        if let Some(x) = toml_number(v.get_ref()) {
+            positive_diag(&[x])?;
+            return Ok(DMatrix::identity(m, m) * x);
+        }
+        let Some(items) = v.get_ref().as_array() else {
+            return Err(bad(
+                "must be a number, a list or a matrix (a list of lists)".into(),
+            ));
+        };
+        if items.iter().all(|i| toml_number(i).is_some()) {
+            let d: Vec<f64> = items.iter().filter_map(toml_number).collect();
+            if d.len() != m {
+                return Err(bad(format!(
+                    "has {} values but there are {m} actuated channels",
+                    d.len()
+                )));
+            }
+            positive_diag(&d)?;
+            return Ok(DMatrix::from_diagonal(&nalgebra::DVector::from_vec(d)));
+        }
+        let rows: Option<Vec<Vec<f64>>> = items
+            .iter()
+            .map(|r| {
+                r.as_array()
+                    .map(|c| c.iter().map(toml_number).collect::<Option<Vec<_>>>())
+            })
+            .map(|r| r.flatten())
+            .collect();
+        match rows {
+            Some(rows) if rows.len() == m && rows.iter().all(|r| r.len() == m) => {
+                let flat: Vec<f64> = rows.into_iter().flatten().collect();
+                if flat.iter().any(|x| !x.is_finite()) {
+                    return Err(bad("entries must be finite".into()));
+                }
+                Ok(DMatrix::from_row_slice(m, m, &flat))
+            }
+            _ => Err(bad(format!(
+                "a matrix here must be {m}x{m} numbers (one row per actuated channel)"
+            ))),
+        }
+    }
+
+    fn cost(&self, c: &Spanned<RawCost>, plant: &PointMass, key: &str) -> Result<QuadraticCost> {
+        let raw = c.get_ref();
+        match raw.kind.get_ref().as_str() {
+            "quadratic" => {}
+            "reach" => {
+                return Err(self.err(raw.kind.span(), key, "a `reach` cost needs a URDF plant"));
+            }
+            other => {
+                return Err(self.err(
+                    raw.kind.span(),
+                    key,
+                    format!("unknown cost type \"{other}\": expected \"quadratic\" or \"reach\""),
+                ));
+            }
+        }
+        if let Some(link) = &raw.link {
+            return Err(self.err(link.span(), key, "`link` belongs to a `reach` cost"));
+        }
+        let Some(axes) = &raw.axes else {
+            return Err(self.err(c.span(), key, "a quadratic cost needs `axes`"));
+        };
+        let mut indices = Vec::new();
+        for name in axes.get_ref() {
+            match plant.coordinate_index(name) {
+                Some(i) if !indices.contains(&i) => indices.push(i),
+                Some(_) => {
+                    return Err(self.err(
+                        axes.span(),
+                        key,
+                        format!("axis \"{name}\" is listed twice"),
+                    ));
+                }
+                None => {
+                    return Err(self.err(
+                        axes.span(),
+                        key,
+                        format!(
+                            "unknown axis \"{name}\": expected one of {:?}",
+                            plant.coordinate_names()
+                        ),
+                    ));
+                }
+            }
+        }
+        let target = match &raw.target {
+            Some(t) => self.finite_vec(t, &format!("{key}.target"), indices.len())?,
+            None => vec![0.0; indices.len()],
+        };
+        let weight = match &raw.weight {
+            Some(w) => {
+                let x = *w.get_ref();
+                if !(x.is_finite() && x >= 0.0) {
+                    return Err(self.err(
+                        w.span(),
+                        &format!("{key}.weight"),
+                        format!("must be >= 0, got {x}"),
+                    ));
+                }
+                x
+            }
+            None => 1.0,
+        };
+        Ok(QuadraticCost {
+            indices,
+            target,
+            weight,
+        })
+    }
+
+    fn region(&self, raw: &RawShape, key: &str) -> Result<Region> {
+        let center = self.vec3(&raw.center, &format!("{key}.center"))?;
+        let forbid = |present: Option<Range<usize>>, field: &str, shape: &str| -> Result<()> {
+            match present {
+                Some(s) => Err(self.err(
+                    s,
+                    &format!("{key}.{field}"),
+                    format!("does not apply to a {shape}"),
+                )),
+                None => Ok(()),
+            }
+        };
+        let need = |v: &Option<Spanned<f64>>, field: &str| -> Result<f64> {
+            match v {
+                Some(x) => self.positive(x, &format!("{key}.{field}")),
+                None => Err(self.err(
+                    raw.shape.span(),
+                    &format!("{key}.{field}"),
+                    "is required for this shape",
+                )),
+            }
+        };
+        let shape = match raw.shape.get_ref().as_str() {
+            "box" => {
+                forbid(raw.radius.as_ref().map(|v| v.span()), "radius", "box")?;
+                forbid(
+                    raw.half_height.as_ref().map(|v| v.span()),
+                    "half_height",
+                    "box",
+                )?;
+                forbid(raw.axis.as_ref().map(|v| v.span()), "axis", "box")?;
+                let Some(he) = &raw.half_extents else {
+                    return Err(self.err(
+                        raw.shape.span(),
+                        &format!("{key}.half_extents"),
+                        "is required for a box",
+                    ));
+                };
+                let h = self.vec3(he, &format!("{key}.half_extents"))?;
+                if h.iter().any(|x| *x <= 0.0) {
+                    return Err(self.err(
+                        he.span(),
+                        &format!("{key}.half_extents"),
+                        "must all be > 0",
+                    ));
+                }
+                SharedShape::cuboid(h[0] as f32, h[1] as f32, h[2] as f32)
+            }
+            "ball" => {
+                forbid(
+                    raw.half_extents.as_ref().map(|v| v.span()),
+                    "half_extents",
+                    "ball",
+                )?;
+                forbid(
+                    raw.half_height.as_ref().map(|v| v.span()),
+                    "half_height",
+                    "ball",
+                )?;
+                forbid(raw.axis.as_ref().map(|v| v.span()), "axis", "ball")?;
+                SharedShape::ball(need(&raw.radius, "radius")? as f32)
+            }
+            "capsule" => {
+                forbid(
+                    raw.half_extents.as_ref().map(|v| v.span()),
+                    "half_extents",
+                    "capsule",
+                )?;
+                let hh = need(&raw.half_height, "half_height")? as f32;
+                let r = need(&raw.radius, "radius")? as f32;
+                let axis = raw
+                    .axis
+                    .as_ref()
+                    .map(|a| a.get_ref().as_str())
+                    .unwrap_or("z");
+                match axis {
+                    "x" => SharedShape::capsule_x(hh, r),
+                    "y" => SharedShape::capsule_y(hh, r),
+                    "z" => SharedShape::capsule_z(hh, r),
+                    other => {
+                        let span = raw
+                            .axis
+                            .as_ref()
+                            .map(|a| a.span())
+                            .unwrap_or(raw.shape.span());
+                        return Err(self.err(
+                            span,
+                            &format!("{key}.axis"),
+                            format!("unknown axis \"{other}\": expected \"x\", \"y\" or \"z\""),
+                        ));
+                    }
+                }
+            }
+            other => {
+                return Err(self.err(
+                    raw.shape.span(),
+                    &format!("{key}.shape"),
+                    format!("unknown shape \"{other}\": expected \"box\", \"ball\" or \"capsule\""),
+                ));
+            }
+        };
+        let pose = Pose::from_translation(Vector::new(
+            center[0] as f32,
+            center[1] as f32,
+            center[2] as f32,
+        ));
+        Ok(Region::new(shape, pose))
+    }
+
+    fn controller(&self, raw: Option<&Spanned<RawController>>, dt: f64) -> Result<Settings> {
+        let mut settings = Settings::new(100, SamplerKind::Naive, 1);
+        let Some(raw) = raw else { return Ok(settings) };
+        let raw = raw.get_ref();
+        if let Some(s) = &raw.samples {
+            let n = *s.get_ref();
+            if n < 1 {
+                return Err(self.err(
+                    s.span(),
+                    "controller.samples",
+                    format!("must be at least 1, got {n}"),
+                ));
+            }
+            settings.samples = n as usize;
+        }
+        if let Some(s) = &raw.sampler {
+            settings.sampler = SamplerKind::parse(s.get_ref())
+                .map_err(|e| self.err(s.span(), "controller.sampler", e))?;
+        }
+        if let Some(h) = &raw.horizon {
+            let x = self.positive(h, "controller.horizon")?;
+            if x < dt {
+                return Err(self.err(
+                    h.span(),
+                    "controller.horizon",
+                    format!("must be at least dt = {dt}"),
+                ));
+            }
+            settings.horizon = Some(x);
+        }
+        if let Some(w) = &raw.control_window {
+            let x = self.positive(w, "controller.control_window")?;
+            let steps = (x / dt).round();
+            if steps < 1.0 || (x / dt - steps).abs() > 1e-6 * steps {
+                return Err(self.err(
+                    w.span(),
+                    "controller.control_window",
+                    format!("must be a whole number of steps of dt = {dt}, got {x}"),
+                ));
+            }
+            settings.window = steps as usize;
+        }
+        if let Some(s) = &raw.seed {
+            let x = *s.get_ref();
+            if x < 0 {
+                return Err(self.err(
+                    s.span(),
+                    "controller.seed",
+                    format!("must be >= 0, got {x}"),
+                ));
+            }
+            settings.seed = x as u64;
+        }
+        Ok(settings)
+    }
+}
+
+fn toml_number(v: &toml::Value) -> Option<f64> {
+    match v {
+        toml::Value::Float(x) => Some(*x),
+        toml::Value::Integer(i) => Some(*i as f64),
+        _ => None,
+    }
+}
