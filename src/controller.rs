@@ -72,13 +72,13 @@ impl<P: Plant> Controller<P> {
         if settings.window == 0 {
             return Err(Error::input("the control window must be at least one step"));
         }
-        if let Some(h) = settings.horizon {
-            if !(h.is_finite() && h >= problem.dt) {
-                return Err(Error::input(format!(
-                    "horizon must be at least one time step ({} s), got {h}",
-                    problem.dt
-                )));
-            }
+        if let Some(h) = settings.horizon
+            && !(h.is_finite() && h >= problem.dt)
+        {
+            return Err(Error::input(format!(
+                "horizon must be at least one time step ({} s), got {h}",
+                problem.dt
+            )));
         }
         Ok(Self {
             problem,

@@ -11,18 +11,108 @@ use parry3d::math::{Pose, Vector};
 use parry3d::query::{self, NonlinearRigidMotion, ShapeCastOptions};
 use parry3d::shape::{Shape, SharedShape};
 
+/// An axis-aligned primitive in f64, for exact queries of ball probes. parry works in f32,
+/// and a wall much thinner than its extent (a slit wall 2e-5 thick and 1000 long) is below
+/// f32 resolution of its support points; the distance to these primitives is exact.
+#[derive(Clone, Copy, Debug)]
+enum Primitive {
+    Cuboid {
+        half: [f64; 3],
+    },
+    Ball {
+        radius: f64,
+    },
+    Capsule {
+        half_height: f64,
+        radius: f64,
+        axis: usize,
+    },
+}
+
+impl Primitive {
+    /// Distance from a point (relative to the centre) to the solid, 0 inside.
+    fn distance(&self, p: [f64; 3]) -> f64 {
+        match *self {
+            Primitive::Cuboid { half } => {
+                let d: f64 = (0..3)
+                    .map(|i| (p[i].abs() - half[i]).max(0.0).powi(2))
+                    .sum();
+                d.sqrt()
+            }
+            Primitive::Ball { radius } => (norm(p) - radius).max(0.0),
+            Primitive::Capsule {
+                half_height,
+                radius,
+                axis,
+            } => {
+                let mut q = p;
+                q[axis] -= p[axis].clamp(-half_height, half_height);
+                (norm(q) - radius).max(0.0)
+            }
+        }
+    }
+}
+
+fn norm(p: [f64; 3]) -> f64 {
+    (p[0] * p[0] + p[1] * p[1] + p[2] * p[2]).sqrt()
+}
+
 /// A region of space: a parry shape at a fixed pose.
 #[derive(Clone)]
 pub struct Region {
     shape: SharedShape,
     pose: Pose,
     aabb: Aabb,
+    exact: Option<(Primitive, [f64; 3])>,
 }
 
 impl Region {
+    /// Any parry shape at any pose (queried with parry, in f32).
     pub fn new(shape: SharedShape, pose: Pose) -> Self {
         let aabb = shape.compute_aabb(&pose);
-        Self { shape, pose, aabb }
+        // f32 bounds can round inwards; the exact tests decide, so loosen the pre-filter.
+        let margin = 1e-6 + 1e-5 * aabb.half_extents().max_element();
+        let aabb = aabb.loosened(margin);
+        Self {
+            shape,
+            pose,
+            aabb,
+            exact: None,
+        }
+    }
+
+    /// An axis-aligned box.
+    pub fn cuboid(center: [f64; 3], half_extents: [f64; 3]) -> Self {
+        let [hx, hy, hz] = half_extents.map(|h| h as f32);
+        let mut r = Self::new(SharedShape::cuboid(hx, hy, hz), pose_at(center));
+        r.exact = Some((Primitive::Cuboid { half: half_extents }, center));
+        r
+    }
+
+    pub fn ball(center: [f64; 3], radius: f64) -> Self {
+        let mut r = Self::new(SharedShape::ball(radius as f32), pose_at(center));
+        r.exact = Some((Primitive::Ball { radius }, center));
+        r
+    }
+
+    /// A capsule along axis `axis` (0 = x, 1 = y, 2 = z).
+    pub fn capsule(center: [f64; 3], half_height: f64, radius: f64, axis: usize) -> Self {
+        let (hh, rr) = (half_height as f32, radius as f32);
+        let shape = match axis {
+            0 => SharedShape::capsule_x(hh, rr),
+            1 => SharedShape::capsule_y(hh, rr),
+            _ => SharedShape::capsule_z(hh, rr),
+        };
+        let mut r = Self::new(shape, pose_at(center));
+        r.exact = Some((
+            Primitive::Capsule {
+                half_height,
+                radius,
+                axis: axis.min(2),
+            },
+            center,
+        ));
+        r
     }
     pub fn shape(&self) -> &dyn Shape {
         &*self.shape
@@ -38,6 +128,16 @@ impl Region {
     pub fn swept_hit(&self, probe: &dyn Shape, from: &Pose, to: &Pose, probe_aabb: &Aabb) -> bool {
         if !self.aabb.intersects(probe_aabb) {
             return false;
+        }
+        if let (Some((primitive, center)), Some(ball)) = (&self.exact, probe.as_ball()) {
+            // A ball's orientation does not matter: it sweeps the segment between its centres.
+            let rel = |p: Vector| [0, 1, 2].map(|i| p[i] as f64 - center[i]);
+            return segment_within(
+                primitive,
+                rel(from.translation),
+                rel(to.translation),
+                ball.radius as f64,
+            );
         }
         let options = ShapeCastOptions {
             max_time_of_impact: 1.0,
@@ -68,10 +168,55 @@ impl Region {
 
     /// Does `probe` at `at` overlap this region?
     pub fn contains(&self, probe: &dyn Shape, at: &Pose, probe_aabb: &Aabb) -> bool {
+        if let (Some((primitive, center)), Some(ball)) = (&self.exact, probe.as_ball()) {
+            let p = [0, 1, 2].map(|i| at.translation[i] as f64 - center[i]);
+            return primitive.distance(p) <= ball.radius as f64;
+        }
         self.aabb.intersects(probe_aabb)
             && query::intersection_test(at, probe, &self.pose, &*self.shape)
                 .map_or(true, |i| i.intersecting)
     }
+}
+
+fn pose_at(c: [f64; 3]) -> Pose {
+    Pose::from_translation(Vector::new(c[0] as f32, c[1] as f32, c[2] as f32))
+}
+
+/// Does the segment `a -> b` come within `radius` of the primitive? The distance along a
+/// segment to a convex set is convex in the segment parameter, so a golden-section search
+/// finds its minimum.
+fn segment_within(primitive: &Primitive, a: [f64; 3], b: [f64; 3], radius: f64) -> bool {
+    let at = |t: f64| primitive.distance([0, 1, 2].map(|i| a[i] + t * (b[i] - a[i])));
+    if at(0.0) <= radius || at(1.0) <= radius {
+        return true;
+    }
+    const INV_PHI: f64 = 0.618_033_988_749_895;
+    let (mut lo, mut hi) = (0.0f64, 1.0f64);
+    let mut x1 = hi - INV_PHI * (hi - lo);
+    let mut x2 = lo + INV_PHI * (hi - lo);
+    let (mut f1, mut f2) = (at(x1), at(x2));
+    for _ in 0..80 {
+        if f1.min(f2) <= radius {
+            return true;
+        }
+        if f1 < f2 {
+            hi = x2;
+            x2 = x1;
+            f2 = f1;
+            x1 = hi - INV_PHI * (hi - lo);
+            f1 = at(x1);
+        } else {
+            lo = x1;
+            x1 = x2;
+            f1 = f2;
+            x2 = lo + INV_PHI * (hi - lo);
+            f2 = at(x2);
+        }
+        if hi - lo < 1e-15 {
+            break;
+        }
+    }
+    f1.min(f2) <= radius
 }
 
 /// The rigid motion that takes `from` to `to` in unit time, rotating about the probe origin.

@@ -176,8 +176,8 @@ pub fn control_sequence(
         for (p, v) in plan[..kept].iter_mut().zip(&r.inputs[..kept]) {
             *p += wi * v;
         }
-        for k in 0..kept / channels {
-            mass[k] += wi;
+        for m in &mut mass[..kept / channels] {
+            *m += wi;
         }
     }
     for (k, total) in mass.iter().enumerate() {

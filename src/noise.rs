@@ -4,6 +4,8 @@
 //! `J = -lambda log psi` and `psi` is an expectation over the uncontrolled diffusion, which is
 //! what makes sampling it possible at all.
 
+#![allow(clippy::needless_range_loop)] // index loops over small matrices read as the maths does
+
 use crate::error::{Error, Result};
 use nalgebra::DMatrix;
 use rand::Rng;

@@ -10,8 +10,6 @@ use crate::plant::{ControlMode, Plant, PlantState, PointMass};
 use crate::problem::Problem;
 use crate::sampler::SamplerKind;
 use nalgebra::DMatrix;
-use parry3d::math::{Pose, Vector};
-use parry3d::shape::SharedShape;
 use std::ops::Range;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
@@ -526,7 +524,7 @@ impl Context<'_> {
                         "must all be > 0",
                     ));
                 }
-                SharedShape::cuboid(h[0] as f32, h[1] as f32, h[2] as f32)
+                Region::cuboid(center, h)
             }
             "ball" => {
                 forbid(
@@ -540,7 +538,7 @@ impl Context<'_> {
                     "ball",
                 )?;
                 forbid(raw.axis.as_ref().map(|v| v.span()), "axis", "ball")?;
-                SharedShape::ball(need(&raw.radius, "radius")? as f32)
+                Region::ball(center, need(&raw.radius, "radius")?)
             }
             "capsule" => {
                 forbid(
@@ -548,17 +546,17 @@ impl Context<'_> {
                     "half_extents",
                     "capsule",
                 )?;
-                let hh = need(&raw.half_height, "half_height")? as f32;
-                let r = need(&raw.radius, "radius")? as f32;
+                let hh = need(&raw.half_height, "half_height")?;
+                let r = need(&raw.radius, "radius")?;
                 let axis = raw
                     .axis
                     .as_ref()
                     .map(|a| a.get_ref().as_str())
                     .unwrap_or("z");
                 match axis {
-                    "x" => SharedShape::capsule_x(hh, r),
-                    "y" => SharedShape::capsule_y(hh, r),
-                    "z" => SharedShape::capsule_z(hh, r),
+                    "x" => Region::capsule(center, hh, r, 0),
+                    "y" => Region::capsule(center, hh, r, 1),
+                    "z" => Region::capsule(center, hh, r, 2),
                     other => {
                         let span = raw
                             .axis
@@ -581,12 +579,7 @@ impl Context<'_> {
                 ));
             }
         };
-        let pose = Pose::from_translation(Vector::new(
-            center[0] as f32,
-            center[1] as f32,
-            center[2] as f32,
-        ));
-        Ok(Region::new(shape, pose))
+        Ok(shape)
     }
 
     fn controller(&self, raw: Option<&Spanned<RawController>>, dt: f64) -> Result<Settings> {

@@ -1,0 +1,218 @@
+//! Rollout throughput of `pathint::rollout::sample` against bare Rapier stepping.
+//!
+//! Run with `cargo bench --bench rollouts` (add `-- --quick` for fewer repeats).
+
+use pathint::rng::{Purpose, StreamKey};
+use pathint::rollout::{RolloutRequest, sample};
+use pathint::sampler::Proposal;
+use pathint::scenario::Scenario;
+use rapier3d::prelude::*;
+use std::hint::black_box;
+use std::time::Instant;
+
+const N: usize = 1000;
+const STEPS: usize = 100;
+const BODIES: usize = 64;
+
+fn median(mut xs: Vec<f64>) -> f64 {
+    xs.sort_by(f64::total_cmp);
+    let n = xs.len();
+    if n % 2 == 1 {
+        xs[n / 2]
+    } else {
+        0.5 * (xs[n / 2 - 1] + xs[n / 2])
+    }
+}
+
+/// One configuration of the rollout engine: median seconds per call, mean simulated steps.
+struct Row {
+    secs: f64,
+    simulated: f64,
+}
+
+fn bench_rollouts(file: &str, threads: usize, warmup: usize, repeats: usize) -> Row {
+    let path = format!("{}/scenarios/{file}", env!("CARGO_MANIFEST_DIR"));
+    let scenario = Scenario::load(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let problem = scenario.point_mass_problem().expect("problem");
+    assert_eq!(problem.total_steps(), STEPS, "{file}");
+    let start = scenario.start_state(None);
+    let proposal = Proposal::naive();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        let run = |seed: u64| {
+            let request = RolloutRequest {
+                start: &start,
+                steps: STEPS,
+                proposal: &proposal,
+                samples: N,
+                key: StreamKey {
+                    seed,
+                    purpose: Purpose::Rollout,
+                    episode: 0,
+                    step: 0,
+                    index: 0,
+                },
+                kept_inputs: 1,
+                keep_paths: false,
+            };
+            let t0 = Instant::now();
+            let rollouts = black_box(sample(&problem, black_box(&request)));
+            let secs = t0.elapsed().as_secs_f64();
+            assert_eq!(rollouts.len(), N);
+            let simulated: usize = rollouts
+                .iter()
+                .map(|r| r.death_step.map_or(STEPS, |k| k + 1))
+                .sum();
+            (secs, simulated)
+        };
+        for w in 0..warmup {
+            run(1_000_000 + w as u64);
+        }
+        let runs: Vec<(f64, usize)> = (0..repeats).map(|r| run(r as u64 + 1)).collect();
+        Row {
+            secs: median(runs.iter().map(|r| r.0).collect()),
+            simulated: runs.iter().map(|r| r.1 as f64).sum::<f64>() / repeats as f64,
+        }
+    })
+}
+
+/// Bare Rapier: `BODIES` free bodies set up like the plant's, `STEPS` steps; median seconds.
+fn bench_rapier(set_velocities: bool, warmup: usize, repeats: usize) -> f64 {
+    let run = || {
+        let mut world = PhysicsWorld::new();
+        world.gravity = Vector::ZERO;
+        world.integration_parameters = IntegrationParameters {
+            dt: 0.02,
+            num_solver_iterations: 1,
+            max_ccd_substeps: 0,
+            normalized_max_linear_velocity: Real::MAX,
+            ..IntegrationParameters::default()
+        };
+        let props = MassProperties::new(Vector::ZERO, 1.0, Vector::splat(4e-7));
+        let handles: Vec<RigidBodyHandle> = (0..BODIES)
+            .map(|_| {
+                let body = RigidBodyBuilder::dynamic()
+                    .additional_mass_properties(props)
+                    .lock_rotations()
+                    .linear_damping(0.0)
+                    .angular_damping(0.0)
+                    .can_sleep(false)
+                    .ccd_enabled(false)
+                    .gravity_scale(0.0)
+                    .build();
+                world.bodies.insert(body)
+            })
+            .collect();
+        let t0 = Instant::now();
+        for k in 0..STEPS {
+            if set_velocities {
+                for (i, h) in handles.iter().enumerate() {
+                    let vy = ((k * BODIES + i) % 7) as Real - 3.0;
+                    world.bodies[*h].set_linvel(black_box(Vector::new(1.0, vy, 0.0)), true);
+                }
+            }
+            world.step();
+        }
+        let secs = t0.elapsed().as_secs_f64();
+        black_box(world.bodies[handles[0]].translation());
+        secs
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    pool.install(|| {
+        for _ in 0..warmup {
+            run();
+        }
+        median((0..repeats).map(|_| run()).collect())
+    })
+}
+
+fn main() {
+    // `cargo bench` passes `--bench`; unknown arguments are ignored.
+    let quick = std::env::args().any(|a| a == "--quick");
+    let (warmup, repeats) = if quick { (1, 5) } else { (3, 15) };
+    let nominal = (N * STEPS) as f64;
+    println!(
+        "pathint rollouts: N = {N} rollouts x {STEPS} steps, naive proposal, kept_inputs 1, \
+         no paths; median of {repeats} calls after {warmup} warm-ups (distinct seeds)"
+    );
+    println!(
+        "headline rate = NOMINAL rollout-steps (N*steps = {nominal}) / median time; \
+         'sim' columns count only steps simulated before death"
+    );
+    println!(
+        "scenario        thr  median ms nom Mstep/s   us/step  sim steps sim Mstep/s us/simstp  speedup"
+    );
+    let mut json = Vec::new();
+    let mut per_step_1t = Vec::new();
+    for file in ["double_slit.toml", "free_diffusion.toml"] {
+        let name = file.trim_end_matches(".toml");
+        let mut secs_1t = 0.0;
+        for threads in [1, 2] {
+            let row = bench_rollouts(file, threads, warmup, repeats);
+            if threads == 1 {
+                secs_1t = row.secs;
+                per_step_1t.push((
+                    name,
+                    row.secs / nominal * 1e6,
+                    row.secs / row.simulated * 1e6,
+                ));
+            }
+            let speedup = secs_1t / row.secs;
+            println!(
+                "{:<15} {:>3} {:>10.3} {:>11.3} {:>9.4} {:>10.0} {:>11.3} {:>9.4} {:>7.2}x",
+                name,
+                threads,
+                row.secs * 1e3,
+                nominal / row.secs / 1e6,
+                row.secs / nominal * 1e6,
+                row.simulated,
+                row.simulated / row.secs / 1e6,
+                row.secs / row.simulated * 1e6,
+                speedup
+            );
+            json.push(serde_json::json!({
+                "scenario": name, "threads": threads, "median_s": row.secs,
+                "nominal_steps": nominal, "simulated_steps_mean": row.simulated,
+                "us_per_nominal_step": row.secs / nominal * 1e6,
+                "us_per_simulated_step": row.secs / row.simulated * 1e6,
+                "speedup_vs_1_thread": speedup,
+            }));
+        }
+    }
+    let body_steps = (BODIES * STEPS) as f64;
+    let bare_vel = bench_rapier(true, warmup, repeats) / body_steps * 1e6;
+    let bare_step = bench_rapier(false, warmup, repeats) / body_steps * 1e6;
+    println!("bare Rapier, {BODIES} bodies x {STEPS} steps, 1 thread, plant's settings:");
+    println!("  set_linvel + world.step()   {bare_vel:>9.4} us/body-step");
+    println!("  world.step() only           {bare_step:>9.4} us/body-step");
+    for (name, us, sim) in &per_step_1t {
+        println!(
+            "figure of merit {name}: {us:.4} us/rollout-step (nominal, 1 thread) / \
+             {bare_vel:.4} us/body-step (bare set_linvel+step) = {:.2} \
+             (per simulated step: {:.2})",
+            us / bare_vel,
+            sim / bare_vel
+        );
+    }
+    let merit: serde_json::Map<String, serde_json::Value> = per_step_1t
+        .iter()
+        .flat_map(|(name, us, sim)| {
+            [
+                (name.to_string(), (us / bare_vel).into()),
+                (format!("{name}_simulated"), (sim / bare_vel).into()),
+            ]
+        })
+        .collect();
+    let out = serde_json::json!({
+        "n": N, "steps": STEPS, "repeats": repeats, "warmup": warmup, "rows": json,
+        "bare_us_per_body_step_set_linvel": bare_vel, "bare_us_per_body_step_step_only": bare_step,
+        "figure_of_merit": merit,
+    });
+    println!("JSON {out}");
+}

@@ -1,0 +1,226 @@
+//! The command line: JSON output, determinism across thread counts, clear errors.
+
+mod common;
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn pathint(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pathint"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the binary runs")
+}
+
+fn json(out: &Output) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
+}
+
+fn write(name: &str, text: &str) -> String {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let path = dir.join(name);
+    std::fs::write(&path, text).unwrap();
+    path.to_string_lossy().into_owned()
+}
+
+/// A clean failure: exit code 2, a message on stderr, no panic trace.
+fn assert_input_error(out: &Output, needle: &str) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    assert!(stderr.contains(needle), "expected `{needle}` in: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
+#[test]
+fn estimate_json_has_every_field() {
+    let v = json(&pathint(&[
+        "estimate",
+        "scenarios/double_slit.toml",
+        "--start",
+        "0,-5,0",
+        "--samples",
+        "2000",
+        "--sampler",
+        "naive",
+        "--json",
+    ]));
+    for key in [
+        "log_psi",
+        "cost_to_go",
+        "control",
+        "ess",
+        "alive_fraction",
+        "std_error",
+        "samples",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key}: {v}");
+    }
+    assert_eq!(v["samples"], 2000);
+    assert_eq!(v["control"].as_array().unwrap().len(), 1);
+}
+
+#[test]
+fn same_seed_gives_identical_output_for_any_thread_count() {
+    let args = [
+        "estimate",
+        "scenarios/slits_3d.toml",
+        "--samples",
+        "3000",
+        "--seed",
+        "7",
+        "--json",
+    ];
+    let one = pathint(&[&args[..], &["--threads", "1"]].concat());
+    let two = pathint(&[&args[..], &["--threads", "2"]].concat());
+    assert!(one.status.success() && two.status.success());
+    assert_eq!(one.stdout, two.stdout);
+    // Closed loop too (without the wall-clock fields).
+    let run = [
+        "run",
+        "scenarios/double_slit.toml",
+        "--samples",
+        "300",
+        "--episodes",
+        "2",
+        "--json",
+    ];
+    let strip = |o: &Output| {
+        let mut v = json(o);
+        for e in v["episodes"].as_array_mut().unwrap() {
+            e.as_object_mut().unwrap().remove("median_step_ms");
+        }
+        v["episodes"].clone()
+    };
+    let a = strip(&pathint(&[&run[..], &["--threads", "1"]].concat()));
+    let b = strip(&pathint(&[&run[..], &["--threads", "2"]].concat()));
+    assert_eq!(a, b);
+}
+
+const BASE: &str =
+    "name = \"t\"\n[plant]\ntype = \"point_mass\"\nradius = 0.01\nactuated = [\"y\", \"z\"]\n";
+
+#[test]
+fn noise_condition_violation_is_rejected() {
+    let path = write(
+        "noise_condition.toml",
+        &format!(
+            "{BASE}[noise]\nnu = 1.0\nR = [[1.0, 0.0], [0.0, 2.0]]\n[task]\nduration = 1.0\ndt = 0.1\n"
+        ),
+    );
+    let out = pathint(&["estimate", &path]);
+    assert_input_error(&out, "R nu = lambda I");
+    assert_input_error(&out, "noise.R");
+}
+
+#[test]
+fn bad_input_gives_clear_errors() {
+    let cases = [
+        (
+            "bad_toml.toml",
+            "name = \"t\"\n[plant\n".to_string(),
+            "line",
+        ),
+        (
+            "unknown_key.toml",
+            format!(
+                "{BASE}colour = \"red\"\n[noise]\nnu = 1.0\nlambda = 1.0\n[task]\nduration = 1.0\ndt = 0.1\n"
+            ),
+            "colour",
+        ),
+        (
+            "negative_nu.toml",
+            format!("{BASE}[noise]\nnu = -1.0\nlambda = 1.0\n[task]\nduration = 1.0\ndt = 0.1\n"),
+            "noise.nu",
+        ),
+        (
+            "bad_dt.toml",
+            format!("{BASE}[noise]\nnu = 1.0\nlambda = 1.0\n[task]\nduration = 1.0\ndt = 0.3\n"),
+            "task.dt",
+        ),
+    ];
+    for (name, text, needle) in cases {
+        let out = pathint(&["estimate", &write(name, &text)]);
+        assert_input_error(&out, needle);
+    }
+    // The line of the offending key is named.
+    let out = pathint(&[
+        "estimate",
+        &write(
+            "negative_nu.toml",
+            &format!("{BASE}[noise]\nnu = -1.0\nlambda = 1.0\n[task]\nduration = 1.0\ndt = 0.1\n"),
+        ),
+    ]);
+    assert_input_error(&out, "negative_nu.toml:7:");
+    assert_input_error(
+        &pathint(&["estimate", "no/such/file.toml"]),
+        "no/such/file.toml",
+    );
+    assert_input_error(
+        &pathint(&["estimate", "scenarios/double_slit.toml", "--time", "5"]),
+        "time",
+    );
+    assert_input_error(
+        &pathint(&[
+            "estimate",
+            "scenarios/double_slit.toml",
+            "--sampler",
+            "magic",
+        ]),
+        "magic",
+    );
+}
+
+/// Closed loop from the shadow of the left opening: survival and the mean cost of the
+/// survivors against the exact J(-5, 0) = 1.104.
+#[test]
+fn closed_loop_double_slit_survives_at_near_optimal_cost() {
+    let out = pathint(&[
+        "run",
+        "scenarios/double_slit.toml",
+        "--start",
+        "0,-5,0",
+        "--episodes",
+        "40",
+        "--samples",
+        "200",
+        "--seed",
+        "1",
+        "--json",
+    ]);
+    let v = json(&out);
+    let s = &v["summary"];
+    let survival = s["survival_fraction"].as_f64().unwrap();
+    let cost = s["mean_cost_survivors"].as_f64().unwrap();
+    let exact =
+        -0.1 * common::slit_log_psi(-5.0, 0.1, 1.0, 1.0, 1.0, &[(-6.0, -4.0), (6.0, 8.0)], 1.0);
+    assert!(survival >= 0.8, "survival {survival}");
+    assert!(
+        (cost - exact).abs() <= 0.15 * exact,
+        "mean cost {cost} vs exact {exact}"
+    );
+    assert_eq!(v["episodes"].as_array().unwrap().len(), 40);
+}
+
+/// Every rollout of a step dies (a wall without an opening): `run` counts it and goes on.
+#[test]
+fn run_survives_steps_where_every_rollout_dies() {
+    let text = "name = \"closed\"\n[plant]\ntype = \"point_mass\"\nradius = 0.01\nactuated = [\"y\"]\ndrift = [1.0, 0.0, 0.0]\n\
+                [noise]\nnu = 1.0\nlambda = 1.0\n[task]\nduration = 1.0\ndt = 0.05\n\
+                [[obstacle]]\nshape = \"box\"\ncenter = [0.5, 0.0, 0.0]\nhalf_extents = [0.01, 100.0, 100.0]\n\
+                [controller]\nsamples = 50\n";
+    let v = json(&pathint(&[
+        "run",
+        &write("closed_wall.toml", text),
+        "--json",
+    ]));
+    let e = &v["episodes"][0];
+    assert_eq!(e["survived"], false);
+    assert_eq!(e["cost"], "inf");
+    assert!(e["dead_steps"].as_u64().unwrap() > 0, "{e}");
+    assert_eq!(v["summary"]["survival_fraction"], 0.0);
+}

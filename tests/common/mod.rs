@@ -1,0 +1,122 @@
+//! Closed forms from Kappen (2005) and scenario builders shared by the tests.
+#![allow(dead_code)]
+
+use pathint::controller::Controller;
+use pathint::plant::{PlantState, PointMass};
+use pathint::scenario::Scenario;
+use std::path::Path;
+
+/// Standard normal CDF.
+pub fn phi_cdf(z: f64) -> f64 {
+    0.5 * libm::erfc(-z / std::f64::consts::SQRT_2)
+}
+
+/// No obstacle, b = 0, phi = x^2/2 at tf: `psi = sqrt(l/(l+nu T)) exp(-x^2/(2(l+nu T)))`.
+pub fn free_log_psi(x: f64, lambda: f64, nu: f64, t_to_go: f64) -> f64 {
+    let s = lambda + nu * t_to_go;
+    0.5 * (lambda / s).ln() - x * x / (2.0 * s)
+}
+
+/// Optimal control of the free problem: `u = nu d/dx log psi = -nu x / (lambda + nu T)`.
+pub fn free_control(x: f64, lambda: f64, nu: f64, t_to_go: f64) -> f64 {
+    -nu * x / (lambda + nu * t_to_go)
+}
+
+/// A slit wall at `t1` (time to the wall from now), openings `(a, b)`, then free diffusion
+/// for `t2` with end cost `weight x^2/2` (`weight = 0`: no end cost). Returns `log psi`:
+/// the Gaussian `N(y | x, nu t1)` integrated over the openings against `psi(y, t1)`.
+pub fn slit_log_psi(
+    x: f64,
+    lambda: f64,
+    nu: f64,
+    t1: f64,
+    t2: f64,
+    openings: &[(f64, f64)],
+    weight: f64,
+) -> f64 {
+    let s1 = nu * t1;
+    if weight == 0.0 {
+        let p: f64 = openings
+            .iter()
+            .map(|(a, b)| phi_cdf((b - x) / s1.sqrt()) - phi_cdf((a - x) / s1.sqrt()))
+            .sum();
+        return p.ln();
+    }
+    // psi(y, t1) = sqrt(l/s2) exp(-y^2/(2 s2)) with s2 = (l + w nu t2)/w, after rescaling.
+    let s2 = lambda / weight + nu * t2;
+    let s = s1 * s2 / (s1 + s2);
+    let m = x * s2 / (s1 + s2);
+    let mass: f64 = openings
+        .iter()
+        .map(|(a, b)| phi_cdf((b - m) / s.sqrt()) - phi_cdf((a - m) / s.sqrt()))
+        .sum();
+    0.5 * ((lambda / weight) / s2).ln() + 0.5 * (s / s1).ln() - x * x / (2.0 * (s1 + s2))
+        + mass.ln()
+}
+
+/// Delayed choice, slits of vanishing width at +-1: `u = (tanh(x/(nu T)) - x)/T`.
+pub fn delayed_choice_control(x: f64, nu: f64, t_to_go: f64) -> f64 {
+    ((x / (nu * t_to_go)).tanh() - x) / t_to_go
+}
+
+/// A first-order slit scenario: the particle moves along x at 1 m/s, y is actuated, a wall of
+/// half thickness `half` at x = t1 has the given openings. `end` appends task keys.
+pub fn slit_scenario(
+    nu: f64,
+    r: f64,
+    t1: f64,
+    duration: f64,
+    openings: &[(f64, f64)],
+    terminal: Option<f64>,
+    samples: usize,
+) -> Scenario {
+    let half = 1e-5;
+    let mut text = format!(
+        "name = \"slit_test\"\n[plant]\ntype = \"point_mass\"\nradius = 1e-5\ncontrol = \"velocity\"\n\
+         actuated = [\"y\"]\ndrift = [1.0, 0.0, 0.0]\n[noise]\nnu = {nu}\nR = {r}\n[task]\n\
+         duration = {duration}\ndt = 0.02\n"
+    );
+    if let Some(w) = terminal {
+        text += &format!(
+            "terminal_cost = {{ type = \"quadratic\", axes = [\"y\"], target = [0.0], weight = {w} }}\n"
+        );
+    }
+    // Wall pieces between and around the openings.
+    let mut edges = vec![-1000.0];
+    for (a, b) in openings {
+        edges.push(*a);
+        edges.push(*b);
+    }
+    edges.push(1000.0);
+    for pair in edges.chunks(2) {
+        let (lo, hi) = (pair[0], pair[1]);
+        text += &format!(
+            "[[obstacle]]\nshape = \"box\"\ncenter = [{t1}, {}, 0.0]\nhalf_extents = [{half}, {}, 1.0]\n",
+            0.5 * (lo + hi),
+            0.5 * (hi - lo)
+        );
+    }
+    text += &format!("[controller]\nsamples = {samples}\nsampler = \"naive\"\nseed = 1\n");
+    Scenario::parse(&text, Path::new("slit_test.toml")).expect("test scenario is valid")
+}
+
+pub fn controller(scenario: &Scenario) -> Controller<PointMass> {
+    Controller::new(
+        scenario.point_mass_problem().unwrap(),
+        scenario.settings.clone(),
+    )
+    .unwrap()
+}
+
+pub fn state(scenario: &Scenario, position: [f64; 3]) -> PlantState {
+    scenario.start_state(Some(position))
+}
+
+pub fn bundled(name: &str) -> Scenario {
+    Scenario::load(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("scenarios")
+            .join(name),
+    )
+    .unwrap()
+}
