@@ -1,0 +1,74 @@
+//! Embedding the controller in your own Rapier program: the world is built in code, the
+//! controller gets the plant, costs, obstacles and noise through the library API, and returns
+//! the control for the current state every step.
+//!
+//! Run with `cargo run --release --example embed`.
+
+use nalgebra::DMatrix;
+use pathint::controller::{Controller, Settings};
+use pathint::cost::{Costs, Hazards, QuadraticCost, Region};
+use pathint::noise::NoiseModel;
+use pathint::plant::{ControlMode, PlantState, PointMass};
+use pathint::problem::Problem;
+use pathint::sampler::SamplerKind;
+use rapier3d::prelude::*;
+
+fn main() -> pathint::error::Result<()> {
+    // Your simulation: one ball flying along x at 1 m/s, steered in y.
+    let dt = 0.02;
+    let mut world = PhysicsWorld::new();
+    world.gravity = Vector::ZERO;
+    world.integration_parameters.dt = dt as Real;
+    let ball = world.bodies.insert(
+        RigidBodyBuilder::dynamic()
+            .translation(Vector::new(0.0, -5.0, 0.0))
+            .linvel(Vector::new(1.0, 0.0, 0.0))
+            .can_sleep(false)
+            .build(),
+    );
+
+    // What the controller needs to know: the plant model, noise, costs and obstacles.
+    let plant = PointMass::new(0.001, 1.0, ControlMode::Velocity, vec![1], [1.0, 0.0, 0.0])?;
+    let noise = NoiseModel::new(DMatrix::identity(1, 1), 0.1)?; // nu = 1, lambda = 0.1
+    let wall = |y0: f64, y1: f64| Region::cuboid([1.0, 0.5 * (y0 + y1), 0.0], [0.001, 0.5 * (y1 - y0), 1.0]);
+    let costs = Costs {
+        terminal: Some(QuadraticCost { indices: vec![1], target: vec![0.0], weight: 1.0 }),
+        running: vec![],
+        hazards: Hazards {
+            killing: vec![wall(-1000.0, -6.0), wall(-4.0, 6.0), wall(8.0, 1000.0)],
+            potentials: vec![],
+        },
+    };
+    let problem = Problem::new(plant.clone(), noise.clone(), costs, dt, 2.0)?;
+    let mut settings = Settings::new(200, SamplerKind::Nominal, 1);
+    settings.window = 5; // average the control over 0.1 s (see Settings::window)
+    let mut controller = Controller::new(problem, settings)?;
+
+    // The loop: read the state from your world, ask for the control, apply it, step.
+    let mut rng = rand::rng();
+    for k in 0..100 {
+        let time = k as f64 * dt;
+        let body = &world.bodies[ball];
+        let (p, v) = (body.translation(), body.linvel());
+        let state = PlantState {
+            q: vec![p.x as f64, p.y as f64, p.z as f64],
+            v: vec![v.x as f64, v.y as f64, v.z as f64],
+        };
+        let step = controller.step(&state, time)?;
+        let u = step.estimate.control[0];
+        // The plant's own noise; a real robot brings its own.
+        let mut eps = [0.0];
+        noise.sample(&mut rng, dt, &mut eps);
+        world.bodies[ball].set_linvel(Vector::new(1.0, (u + eps[0]) as Real, 0.0), true);
+        world.step();
+        if k % 10 == 0 {
+            println!(
+                "t = {time:.2}  y = {:+.3}  u = {u:+.3}  J = {:.3}  ESS = {:.1}  alive = {:.2}",
+                p.y, step.estimate.cost_to_go, step.estimate.ess, step.estimate.alive_fraction
+            );
+        }
+    }
+    let y = world.bodies[ball].translation().y;
+    println!("final y = {y:+.3} (the wall's openings are (-6,-4) and (6,8) at x = 1)");
+    Ok(())
+}
