@@ -30,9 +30,15 @@ fn main() -> pathint::error::Result<()> {
     // What the controller needs to know: the plant model, noise, costs and obstacles.
     let plant = PointMass::new(0.001, 1.0, ControlMode::Velocity, vec![1], [1.0, 0.0, 0.0])?;
     let noise = NoiseModel::new(DMatrix::identity(1, 1), 0.1)?; // nu = 1, lambda = 0.1
-    let wall = |y0: f64, y1: f64| Region::cuboid([1.0, 0.5 * (y0 + y1), 0.0], [0.001, 0.5 * (y1 - y0), 1.0]);
+    let wall = |y0: f64, y1: f64| {
+        Region::cuboid([1.0, 0.5 * (y0 + y1), 0.0], [0.001, 0.5 * (y1 - y0), 1.0])
+    };
     let costs = Costs {
-        terminal: Some(QuadraticCost { indices: vec![1], target: vec![0.0], weight: 1.0 }),
+        terminal: Some(QuadraticCost {
+            indices: vec![1],
+            target: vec![0.0],
+            weight: 1.0,
+        }),
         running: vec![],
         hazards: Hazards {
             killing: vec![wall(-1000.0, -6.0), wall(-4.0, 6.0), wall(8.0, 1000.0)],

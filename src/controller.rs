@@ -15,9 +15,11 @@ use crate::sampler::{Proposal, SamplerKind};
 pub struct Settings {
     /// Rollouts per control step.
     pub samples: usize,
+    /// Which proposal the rollouts follow.
     pub sampler: SamplerKind,
     /// Receding horizon in seconds; `None` rolls out to `t_f` (the paper's setting).
     pub horizon: Option<f64>,
+    /// Root seed of every random stream the controller draws.
     pub seed: u64,
     /// Control window in steps: the control is the weighted average of each rollout's inputs
     /// over its first `window` steps. 1 is the paper's first-increment estimator, unbiased but
@@ -30,6 +32,7 @@ pub struct Settings {
 }
 
 impl Settings {
+    /// Defaults: roll out to `t_f`, a one-step window (the paper's setting), no paths kept.
     pub fn new(samples: usize, sampler: SamplerKind, seed: u64) -> Self {
         Self {
             samples,
@@ -45,7 +48,9 @@ impl Settings {
 /// What one control step (or one estimate) produced: plain data, for printing or recording.
 #[derive(Clone, Debug)]
 pub struct StepOutcome {
+    /// `psi`, `J`, the control and their diagnostics at the step's state and time.
     pub estimate: Estimate,
+    /// The sampled rollouts, in index order.
     pub rollouts: Vec<Rollout>,
     /// Steps each rollout ran (to `t_f` or the horizon).
     pub rollout_steps: usize,
@@ -65,6 +70,8 @@ pub struct Controller<P: Plant> {
 }
 
 impl<P: Plant> Controller<P> {
+    /// Checks the settings against the problem (at least one sample, a window of at least one
+    /// step, a horizon of at least `dt`).
     pub fn new(problem: Problem<P>, settings: Settings) -> Result<Self> {
         if settings.samples == 0 {
             return Err(Error::input("samples must be at least 1"));
@@ -89,12 +96,15 @@ impl<P: Plant> Controller<P> {
         })
     }
 
+    /// The problem being controlled.
     pub fn problem(&self) -> &Problem<P> {
         &self.problem
     }
+    /// The sampling settings.
     pub fn settings(&self) -> &Settings {
         &self.settings
     }
+    /// Mutable settings; changes apply from the next call (they are not re-validated).
     pub fn settings_mut(&mut self) -> &mut Settings {
         &mut self.settings
     }

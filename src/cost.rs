@@ -89,6 +89,7 @@ impl Region {
         r
     }
 
+    /// A ball.
     pub fn ball(center: [f64; 3], radius: f64) -> Self {
         let mut r = Self::new(SharedShape::ball(radius as f32), pose_at(center));
         r.exact = Some((Primitive::Ball { radius }, center));
@@ -114,12 +115,15 @@ impl Region {
         ));
         r
     }
+    /// The region's parry shape.
     pub fn shape(&self) -> &dyn Shape {
         &*self.shape
     }
+    /// The region's shape as a shared (reference-counted) handle.
     pub fn shared_shape(&self) -> &SharedShape {
         &self.shape
     }
+    /// The region's fixed world pose.
     pub fn pose(&self) -> &Pose {
         &self.pose
     }
@@ -234,6 +238,7 @@ fn rigid_motion(from: &Pose, to: &Pose) -> NonlinearRigidMotion {
 /// Killing sets and finite potentials of a task.
 #[derive(Clone, Default)]
 pub struct Hazards {
+    /// Regions with `V = infinity`: a rollout touching one dies.
     pub killing: Vec<Region>,
     /// Regions with their rate `V` (cost per second while inside).
     pub potentials: Vec<(Region, f64)>,
@@ -264,6 +269,7 @@ impl Hazards {
             .sum()
     }
 
+    /// No killing sets and no potentials.
     pub fn is_empty(&self) -> bool {
         self.killing.is_empty() && self.potentials.is_empty()
     }
@@ -273,12 +279,16 @@ impl Hazards {
 /// mass, joints of an arm).
 #[derive(Clone, Debug, PartialEq)]
 pub struct QuadraticCost {
+    /// Indices into `PlantState::q` of the penalised coordinates.
     pub indices: Vec<usize>,
+    /// Target value of each coordinate in `indices`.
     pub target: Vec<f64>,
+    /// Weight of the squared distance to the target.
     pub weight: f64,
 }
 
 impl QuadraticCost {
+    /// The cost at `state`.
     pub fn eval(&self, state: &PlantState) -> f64 {
         let sq: f64 = self
             .indices
@@ -293,12 +303,16 @@ impl QuadraticCost {
 /// What the task charges: `phi` at the end of a rollout and `V` per second along it.
 #[derive(Clone, Default)]
 pub struct Costs {
+    /// End cost `phi`; `None` charges nothing.
     pub terminal: Option<QuadraticCost>,
+    /// State-dependent running costs, summed into the rate `V` (per second).
     pub running: Vec<QuadraticCost>,
+    /// Killing sets and finite potentials.
     pub hazards: Hazards,
 }
 
 impl Costs {
+    /// End cost `phi` at `state` (0 without one).
     pub fn terminal(&self, state: &PlantState) -> f64 {
         self.terminal.as_ref().map_or(0.0, |c| c.eval(state))
     }

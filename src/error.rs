@@ -12,7 +12,9 @@ pub enum Error {
     /// A file could not be read or written.
     #[error("{}: {source}", path.display())]
     Io {
+        /// The file concerned.
         path: PathBuf,
+        /// The underlying I/O error.
         #[source]
         source: std::io::Error,
     },
@@ -24,4 +26,5 @@ impl Error {
     }
 }
 
+/// The library's result type, with [`Error`].
 pub type Result<T> = std::result::Result<T, Error>;

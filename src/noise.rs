@@ -78,12 +78,15 @@ impl NoiseModel {
     pub fn dim(&self) -> usize {
         self.nu.nrows()
     }
+    /// Noise covariance rate `nu` (per second) on the actuated channels.
     pub fn nu(&self) -> &DMatrix<f64> {
         &self.nu
     }
+    /// Temperature `lambda`; `J = -lambda log psi`.
     pub fn lambda(&self) -> f64 {
         self.lambda
     }
+    /// Control weight `R = lambda nu^-1`.
     pub fn control_weight(&self) -> &DMatrix<f64> {
         &self.r
     }

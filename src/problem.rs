@@ -10,8 +10,11 @@ const GRID_TOLERANCE: f64 = 1e-6;
 
 /// Everything the estimator needs to know about the world, independent of how it samples.
 pub struct Problem<P: Plant> {
+    /// The simulated robot.
     pub plant: P,
+    /// Noise on the actuated channels, and with it `lambda` and `R`.
     pub noise: NoiseModel,
+    /// End cost, running costs and hazards.
     pub costs: Costs,
     /// Physics and control time step (s).
     pub dt: f64,
@@ -20,6 +23,8 @@ pub struct Problem<P: Plant> {
 }
 
 impl<P: Plant> Problem<P> {
+    /// Checks that `dt > 0`, that `t_f` is a whole number of steps, and that the plant and the
+    /// noise have the same channels.
     pub fn new(
         plant: P,
         noise: NoiseModel,
@@ -94,6 +99,7 @@ impl<P: Plant> Problem<P> {
         })
     }
 
+    /// Checks a state against the plant (dimensions, finite values).
     pub fn check_state(&self, state: &PlantState) -> Result<()> {
         self.plant.check_state(state)
     }

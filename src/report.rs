@@ -3,6 +3,7 @@
 
 use serde::Serializer;
 
+/// Serialises a number, or its name if it is not finite (a `serialize_with` helper).
 pub fn finite_or_string<S: Serializer>(x: &f64, s: S) -> Result<S::Ok, S::Error> {
     if x.is_finite() {
         s.serialize_f64(*x)
@@ -11,6 +12,7 @@ pub fn finite_or_string<S: Serializer>(x: &f64, s: S) -> Result<S::Ok, S::Error>
     }
 }
 
+/// [`finite_or_string`] for every element of a slice.
 pub fn finite_or_string_vec<S: Serializer>(xs: &[f64], s: S) -> Result<S::Ok, S::Error> {
     use serde::ser::SerializeSeq;
     let mut seq = s.serialize_seq(Some(xs.len()))?;

@@ -22,14 +22,20 @@ pub enum Purpose {
 /// Identifies one stream.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct StreamKey {
+    /// The user's root seed.
     pub seed: u64,
+    /// What the stream is for.
     pub purpose: Purpose,
+    /// Closed-loop episode number.
     pub episode: u64,
+    /// Control step within the episode.
     pub step: u64,
+    /// Rollout number within the step (0 for a single stream).
     pub index: u64,
 }
 
 impl StreamKey {
+    /// A fresh generator for this key; equal keys give equal streams.
     pub fn rng(&self) -> ChaCha8Rng {
         let mut key = [0u8; 32];
         let words = [

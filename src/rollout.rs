@@ -18,9 +18,13 @@ pub const BATCH: usize = 64;
 
 /// What to sample.
 pub struct RolloutRequest<'a> {
+    /// The state every rollout starts from.
     pub start: &'a PlantState,
+    /// Time steps each rollout runs (unless it dies).
     pub steps: usize,
+    /// The drifts the rollouts follow.
     pub proposal: &'a Proposal,
+    /// Number of rollouts.
     pub samples: usize,
     /// The stream key of the request; each rollout replaces `index` with its own number.
     pub key: StreamKey,
@@ -49,6 +53,7 @@ pub struct Rollout {
 }
 
 impl Rollout {
+    /// The rollout never touched a killing set.
     pub fn alive(&self) -> bool {
         self.death_step.is_none()
     }

@@ -19,7 +19,9 @@ use parry3d::shape::SharedShape;
 /// position and `v` the velocity of the body in the world frame.
 #[derive(Clone, Debug, PartialEq)]
 pub struct PlantState {
+    /// Generalised positions.
     pub q: Vec<f64>,
+    /// Generalised velocities.
     pub v: Vec<f64>,
 }
 
@@ -49,6 +51,7 @@ pub trait Plant: Send + Sync {
 
 /// One Rapier world holding replicas of a plant in slots `0..capacity`.
 pub trait RolloutBatch: Send {
+    /// Number of replica slots.
     fn capacity(&self) -> usize;
     /// Puts replica `slot` in `state` and makes it active.
     fn restore(&mut self, slot: usize, state: &PlantState);
@@ -59,6 +62,7 @@ pub trait RolloutBatch: Send {
     fn step(&mut self);
     /// Stops simulating replica `slot` (it died); it costs nothing until restored.
     fn retire(&mut self, slot: usize);
+    /// Writes the current state of replica `slot` into `out`.
     fn read(&self, slot: usize, out: &mut PlantState);
     /// World poses of the plant's probes for replica `slot`, in the order of [`Plant::probes`].
     fn probe_poses(&self, slot: usize, out: &mut [Pose]);

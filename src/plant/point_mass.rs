@@ -4,6 +4,7 @@ use super::{Plant, PlantState, RolloutBatch};
 use crate::error::{Error, Result};
 use rapier3d::prelude::*;
 
+/// Names of the world axes, by index; also the point mass's coordinate names.
 pub const AXES: [&str; 3] = ["x", "y", "z"];
 
 /// How control and noise enter the actuated axes.
@@ -67,12 +68,15 @@ impl PointMass {
         })
     }
 
+    /// How control and noise enter the actuated axes.
     pub fn control_mode(&self) -> ControlMode {
         self.control
     }
+    /// Velocity of the unactuated axes in velocity mode; the initial velocity in force mode.
     pub fn drift(&self) -> [f64; 3] {
         self.drift
     }
+    /// Mass of the ball (kg).
     pub fn mass(&self) -> f64 {
         self.mass
     }

@@ -18,6 +18,7 @@ pub enum SamplerKind {
 }
 
 impl SamplerKind {
+    /// Parses a sampler name as written in scenarios and on the command line.
     pub fn parse(name: &str) -> Result<Self> {
         match name {
             "naive" => Ok(Self::Naive),
@@ -30,6 +31,7 @@ impl SamplerKind {
             ))),
         }
     }
+    /// The name [`SamplerKind::parse`] accepts.
     pub fn name(&self) -> &'static str {
         match self {
             Self::Naive => "naive",
@@ -41,7 +43,9 @@ impl SamplerKind {
 /// One drift sequence (`steps x channels`, row-major) and its share of the samples.
 #[derive(Clone, Debug)]
 pub struct Component {
+    /// Drift `ubar` per step and channel.
     pub drift: Vec<f64>,
+    /// Fraction of the rollouts that follow this drift (normalised by [`Proposal::mixture`]).
     pub share: f64,
 }
 
@@ -86,10 +90,12 @@ impl Proposal {
         Ok(Self { components })
     }
 
+    /// The mixture's components, with normalised shares.
     pub fn components(&self) -> &[Component] {
         &self.components
     }
 
+    /// No components: the uncontrolled diffusion.
     pub fn is_naive(&self) -> bool {
         self.components.is_empty()
     }

@@ -17,21 +17,35 @@ use toml::Spanned;
 /// The plant a scenario describes.
 #[derive(Clone, Debug)]
 pub enum PlantSpec {
-    PointMass { plant: PointMass, start: [f64; 3] },
+    /// A point mass and its start position.
+    PointMass {
+        /// The validated plant.
+        plant: PointMass,
+        /// Start position (m).
+        start: [f64; 3],
+    },
 }
 
 /// A validated scenario.
 #[derive(Clone)]
 pub struct Scenario {
+    /// The scenario's `name`.
     pub name: String,
+    /// The optional free-text `description`.
     pub description: Option<String>,
     /// The file it came from (relative paths inside it are relative to its folder).
     pub path: PathBuf,
+    /// The plant and its start.
     pub plant: PlantSpec,
+    /// The validated noise model.
     pub noise: NoiseModel,
+    /// Task duration `t_f` (s), a whole number of steps.
     pub duration: f64,
+    /// Time step (s).
     pub dt: f64,
+    /// The task's costs and hazards.
     pub costs: Costs,
+    /// Controller settings (defaults where the file gives none).
     pub settings: Settings,
 }
 
