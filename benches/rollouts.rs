@@ -14,14 +14,8 @@ const N: usize = 1000;
 const STEPS: usize = 100;
 const BODIES: usize = 64;
 
-fn median(mut xs: Vec<f64>) -> f64 {
-    xs.sort_by(f64::total_cmp);
-    let n = xs.len();
-    if n % 2 == 1 {
-        xs[n / 2]
-    } else {
-        0.5 * (xs[n / 2 - 1] + xs[n / 2])
-    }
+fn median(xs: Vec<f64>) -> f64 {
+    pathint::episode::median(&xs)
 }
 
 /// One configuration of the rollout engine: median seconds per call, mean simulated steps.
@@ -84,26 +78,13 @@ fn bench_rapier(set_velocities: bool, warmup: usize, repeats: usize) -> f64 {
     let run = || {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::ZERO;
-        world.integration_parameters = IntegrationParameters {
-            dt: 0.02,
-            num_solver_iterations: 1,
-            max_ccd_substeps: 0,
-            normalized_max_linear_velocity: Real::MAX,
-            ..IntegrationParameters::default()
-        };
+        world.integration_parameters = pathint::plant::point_mass::integration_parameters(0.02);
         let props = MassProperties::new(Vector::ZERO, 1.0, Vector::splat(4e-7));
         let handles: Vec<RigidBodyHandle> = (0..BODIES)
             .map(|_| {
-                let body = RigidBodyBuilder::dynamic()
-                    .additional_mass_properties(props)
-                    .lock_rotations()
-                    .linear_damping(0.0)
-                    .angular_damping(0.0)
-                    .can_sleep(false)
-                    .ccd_enabled(false)
-                    .gravity_scale(0.0)
-                    .build();
-                world.bodies.insert(body)
+                world
+                    .bodies
+                    .insert(pathint::plant::point_mass::replica_body(props))
             })
             .collect();
         let t0 = Instant::now();

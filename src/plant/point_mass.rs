@@ -137,7 +137,7 @@ pub struct PointMassBatch {
 }
 
 /// Integration settings shared by every point-mass world, rollouts and true plant alike.
-fn integration_parameters(dt: f64) -> IntegrationParameters {
+pub fn integration_parameters(dt: f64) -> IntegrationParameters {
     IntegrationParameters {
         dt: dt as Real,
         // A free body has no constraints: one substep is exact symplectic Euler
@@ -153,6 +153,20 @@ fn integration_parameters(dt: f64) -> IntegrationParameters {
     }
 }
 
+/// A replica's body: dynamic, with the given mass properties (no collider), rotations locked,
+/// never asleep, undamped, without gravity or CCD.
+pub fn replica_body(props: MassProperties) -> RigidBody {
+    RigidBodyBuilder::dynamic()
+        .additional_mass_properties(props)
+        .lock_rotations()
+        .linear_damping(0.0)
+        .angular_damping(0.0)
+        .can_sleep(false)
+        .ccd_enabled(false)
+        .gravity_scale(0.0)
+        .build()
+}
+
 impl PointMassBatch {
     fn new(plant: &PointMass, capacity: usize, dt: f64) -> Self {
         let mut world = PhysicsWorld::new();
@@ -163,18 +177,7 @@ impl PointMassBatch {
         let inertia = 0.4 * m * r * r;
         let props = MassProperties::new(Vector::ZERO, m, Vector::splat(inertia.max(1e-12)));
         let handles = (0..capacity)
-            .map(|_| {
-                let body = RigidBodyBuilder::dynamic()
-                    .additional_mass_properties(props)
-                    .lock_rotations()
-                    .linear_damping(0.0)
-                    .angular_damping(0.0)
-                    .can_sleep(false)
-                    .ccd_enabled(false)
-                    .gravity_scale(0.0)
-                    .build();
-                world.bodies.insert(body)
-            })
+            .map(|_| world.bodies.insert(replica_body(props)))
             .collect();
         let d = plant.drift;
         Self {
