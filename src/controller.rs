@@ -130,16 +130,14 @@ impl<P: Plant> Controller<P> {
 
     /// Estimates `psi`, `J` and `u` at `state` and `time` without changing the warm start.
     pub fn estimate(&self, state: &PlantState, time: f64) -> Result<StepOutcome> {
-        self.sample(state, time, self.settings.window.max(1))
+        Ok(self.sample(state, time, false)?.0)
     }
 
     /// One receding-horizon control step: returns the control for `state` at `time` and
     /// shifts the warm start for the next step.
     pub fn step(&mut self, state: &PlantState, time: f64) -> Result<StepOutcome> {
-        let steps = self.problem.rollout_steps(time, self.settings.horizon)?;
-        let outcome = self.sample(state, time, steps)?;
+        let (outcome, plan) = self.sample(state, time, true)?;
         let m = self.problem.channels();
-        let plan = self.aligned_plan(steps);
         let updated =
             estimator::control_sequence(&outcome.rollouts, m, &plan, self.settings.window);
         self.plan = updated[m.min(updated.len())..].to_vec();
@@ -154,9 +152,22 @@ impl<P: Plant> Controller<P> {
         plan
     }
 
-    fn sample(&self, state: &PlantState, time: f64, kept_inputs: usize) -> Result<StepOutcome> {
+    /// Samples rollouts from `state`; returns the outcome and the warm start it used. With
+    /// `whole_sequence` every rollout keeps all its inputs (for the plan update), else only
+    /// the control window's.
+    fn sample(
+        &self,
+        state: &PlantState,
+        time: f64,
+        whole_sequence: bool,
+    ) -> Result<(StepOutcome, Vec<f64>)> {
         self.problem.check_state(state)?;
         let steps = self.problem.rollout_steps(time, self.settings.horizon)?;
+        let kept_inputs = if whole_sequence {
+            steps
+        } else {
+            self.settings.window
+        };
         let m = self.problem.channels();
         let plan = self.aligned_plan(steps);
         let proposal = match self.settings.sampler {
@@ -186,11 +197,12 @@ impl<P: Plant> Controller<P> {
             self.settings.window,
         );
         let all_dead = !estimate.cost_to_go.is_finite();
-        Ok(StepOutcome {
+        let outcome = StepOutcome {
             estimate,
             rollouts,
             rollout_steps: steps,
             all_dead,
-        })
+        };
+        Ok((outcome, plan))
     }
 }

@@ -256,6 +256,15 @@ impl Hazards {
             .any(|r| r.swept_hit(probe, from, to, &swept))
     }
 
+    /// Does any of a plant's probes (`shapes`, moving from poses `from` to `to`) touch a
+    /// killing set? Equal `from` and `to` test the poses themselves.
+    pub fn kills_any(&self, shapes: &[SharedShape], from: &[Pose], to: &[Pose]) -> bool {
+        shapes
+            .iter()
+            .zip(from.iter().zip(to))
+            .any(|(shape, (a, b))| self.kills(&**shape, a, b))
+    }
+
     /// Sum of the potential rates whose region the probe overlaps at `at`.
     pub fn potential_rate(&self, probe: &dyn Shape, at: &Pose) -> f64 {
         if self.potentials.is_empty() {

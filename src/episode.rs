@@ -78,10 +78,7 @@ pub fn run_episode<P: Plant>(
 
     let mut state = start.clone();
     let mut report = EpisodeReport {
-        survived: !probes
-            .iter()
-            .zip(&poses)
-            .any(|(s, p)| problem.costs.hazards.kills(&**s, p, p)),
+        survived: !problem.costs.hazards.kills_any(&probes, &poses, &poses),
         cost: f64::INFINITY,
         control_cost: 0.0,
         running_cost: 0.0,
@@ -121,10 +118,10 @@ pub fn run_episode<P: Plant>(
         plant.step();
         plant.read(0, &mut state);
         plant.probe_poses(0, &mut next_poses);
-        let killed = probes
-            .iter()
-            .zip(poses.iter().zip(&next_poses))
-            .any(|(s, (a, b))| problem.costs.hazards.kills(&**s, a, b));
+        let killed = problem
+            .costs
+            .hazards
+            .kills_any(&probes, &poses, &next_poses);
         poses.copy_from_slice(&next_poses);
         report.states.push(state.clone());
         report.controls.push(u);

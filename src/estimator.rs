@@ -110,8 +110,8 @@ pub fn estimate(rollouts: &[Rollout], lambda: f64, fallback: &[f64], window: usi
     let window = effective_window(rollouts, window);
     // Each rollout's input averaged over the control window (the first `window` steps).
     let mut averaged = vec![0.0; n * m];
-    for (r, a) in rollouts.iter().zip(averaged.chunks_exact_mut(m.max(1))) {
-        let steps = (r.inputs.len() / m.max(1)).min(window.max(1));
+    for (r, a) in rollouts.iter().zip(averaged.chunks_exact_mut(m)) {
+        let steps = (r.inputs.len() / m).min(window);
         if steps == 0 {
             continue;
         }
@@ -123,7 +123,7 @@ pub fn estimate(rollouts: &[Rollout], lambda: f64, fallback: &[f64], window: usi
         a.iter_mut().for_each(|ai| *ai /= steps as f64);
     }
     let mut control = vec![0.0; m];
-    for (a, wi) in averaged.chunks_exact(m.max(1)).zip(&w) {
+    for (a, wi) in averaged.chunks_exact(m).zip(&w) {
         if *wi > 0.0 {
             for (c, v) in control.iter_mut().zip(a) {
                 *c += wi * v;
@@ -133,7 +133,7 @@ pub fn estimate(rollouts: &[Rollout], lambda: f64, fallback: &[f64], window: usi
     control.iter_mut().for_each(|c| *c /= sum);
     // Self-normalised importance sampling: var(u) ~ sum w_i^2 (a_i - u)^2 / (sum w)^2.
     let mut control_var = vec![0.0; m];
-    for (a, wi) in averaged.chunks_exact(m.max(1)).zip(&w) {
+    for (a, wi) in averaged.chunks_exact(m).zip(&w) {
         if *wi > 0.0 {
             for ((cv, v), u) in control_var.iter_mut().zip(a).zip(&control) {
                 *cv += (wi * (v - u)).powi(2);

@@ -106,10 +106,7 @@ fn simulate_batch<P: Plant>(
             world.restore(s, request.start);
             let mut poses = vec![Pose::IDENTITY; probes.len()];
             world.probe_poses(s, &mut poses);
-            let born_dead = probes
-                .iter()
-                .zip(&poses)
-                .any(|(shape, pose)| hazards.kills(&**shape, pose, pose));
+            let born_dead = hazards.kills_any(probes, &poses, &poses);
             if born_dead {
                 world.retire(s);
             }
@@ -191,10 +188,7 @@ fn simulate_batch<P: Plant>(
             }
             world.read(s, &mut slot.state);
             world.probe_poses(s, &mut poses);
-            let killed = probes
-                .iter()
-                .zip(slot.probes.iter().zip(&poses))
-                .any(|(shape, (from, to))| hazards.kills(&**shape, from, to));
+            let killed = hazards.kills_any(probes, &slot.probes, &poses);
             slot.probes.copy_from_slice(&poses);
             if request.keep_paths {
                 slot.rollout.path.push(poses[0].translation.to_array());

@@ -134,7 +134,6 @@ impl Context<'_> {
         let (plant, start) = self.point_mass(raw.plant.into_inner(), plant_span)?;
         let channels = plant.channels().len();
         let noise = self.noise(raw.noise.into_inner(), channels)?;
-        let task_span = raw.task.span();
         let task = raw.task.into_inner();
         let duration = self.positive(&task.duration, "task.duration")?;
         let dt = self.positive(&task.dt, "task.dt")?;
@@ -146,7 +145,6 @@ impl Context<'_> {
                 format!("task.duration = {duration} must be a whole number of steps of dt = {dt}"),
             ));
         }
-        let _ = task_span;
         let terminal = match &task.terminal_cost {
             Some(c) => Some(self.cost(c, &plant, "task.terminal_cost")?),
             None => None,
