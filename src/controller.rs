@@ -4,6 +4,7 @@
 
 use crate::error::{Error, Result};
 use crate::estimator::{self, Estimate};
+use crate::laplace::{self, Laplace, LaplaceSettings};
 use crate::plant::{Plant, PlantState};
 use crate::problem::Problem;
 use crate::rng::{Purpose, StreamKey};
@@ -29,6 +30,8 @@ pub struct Settings {
     pub window: usize,
     /// Keep each rollout's path in the step outcome (for recording).
     pub keep_paths: bool,
+    /// The mode search of the `laplace` sampler.
+    pub laplace: LaplaceSettings,
 }
 
 impl Settings {
@@ -41,6 +44,7 @@ impl Settings {
             seed,
             window: 1,
             keep_paths: false,
+            laplace: LaplaceSettings::default(),
         }
     }
 }
@@ -56,6 +60,8 @@ pub struct StepOutcome {
     pub rollout_steps: usize,
     /// Every rollout died: the control is the warm start's.
     pub all_dead: bool,
+    /// The Laplace approximation and its modes (with the `laplace` sampler).
+    pub laplace: Option<Laplace>,
 }
 
 /// Path-integral controller for a [`Problem`]. Embed it in a simulation loop: call
@@ -65,6 +71,8 @@ pub struct Controller<P: Plant> {
     settings: Settings,
     /// Warm start aligned with the next call's time (`steps x channels`).
     plan: Vec<f64>,
+    /// The last step's Laplace modes, shifted to the next call's time.
+    modes: Vec<Vec<f64>>,
     episode: u64,
     step: u64,
 }
@@ -91,6 +99,7 @@ impl<P: Plant> Controller<P> {
             problem,
             settings,
             plan: Vec::new(),
+            modes: Vec::new(),
             episode: 0,
             step: 0,
         })
@@ -124,6 +133,7 @@ impl<P: Plant> Controller<P> {
     /// different episodes are independent.
     pub fn reset(&mut self, episode: u64) {
         self.plan.clear();
+        self.modes.clear();
         self.episode = episode;
         self.step = 0;
     }
@@ -141,6 +151,13 @@ impl<P: Plant> Controller<P> {
         let updated =
             estimator::control_sequence(&outcome.rollouts, m, &plan, self.settings.window);
         self.plan = updated[m.min(updated.len())..].to_vec();
+        if let Some(l) = &outcome.laplace {
+            self.modes = l
+                .modes
+                .iter()
+                .map(|k| k.controls[m.min(k.controls.len())..].to_vec())
+                .collect();
+        }
         self.step += 1;
         Ok(outcome)
     }
@@ -170,22 +187,43 @@ impl<P: Plant> Controller<P> {
         };
         let m = self.problem.channels();
         let plan = self.aligned_plan(steps);
+        let key = StreamKey {
+            seed: self.settings.seed,
+            purpose: Purpose::Rollout,
+            episode: self.episode,
+            step: self.step,
+            index: 0,
+        };
+        let mut laplace = None;
         let proposal = match self.settings.sampler {
             SamplerKind::Naive => Proposal::naive(),
             SamplerKind::Nominal => Proposal::nominal(plan.clone()),
+            SamplerKind::Laplace => {
+                let mut warm = self.modes.clone();
+                warm.push(plan.clone());
+                let l = laplace::laplace(
+                    &self.problem,
+                    state,
+                    steps,
+                    &warm,
+                    &self.settings.laplace,
+                    key,
+                );
+                let proposal = if l.modes.is_empty() {
+                    Proposal::nominal(plan.clone())
+                } else {
+                    Proposal::laplace(&self.problem, &l)
+                };
+                laplace = Some(l);
+                proposal
+            }
         };
         let request = RolloutRequest {
             start: state,
             steps,
             proposal: &proposal,
             samples: self.settings.samples,
-            key: StreamKey {
-                seed: self.settings.seed,
-                purpose: Purpose::Rollout,
-                episode: self.episode,
-                step: self.step,
-                index: 0,
-            },
+            key,
             kept_inputs,
             keep_paths: self.settings.keep_paths,
         };
@@ -202,6 +240,7 @@ impl<P: Plant> Controller<P> {
             rollouts,
             rollout_steps: steps,
             all_dead,
+            laplace,
         };
         Ok((outcome, plan))
     }

@@ -170,6 +170,30 @@ impl Region {
         hit.map(|h| h.is_some()).unwrap_or(true)
     }
 
+    /// Distance between the probe's swept volume (from `from` to `to`) and this region, or
+    /// `far` when the two are at least that far apart. Exact for a ball probe against the
+    /// primitives; otherwise the distance at `to` (parry).
+    pub fn swept_clearance(
+        &self,
+        probe: &dyn Shape,
+        from: &Pose,
+        to: &Pose,
+        probe_aabb: &Aabb,
+        far: f64,
+    ) -> f64 {
+        if !self.aabb.loosened(far as f32).intersects(probe_aabb) {
+            return far;
+        }
+        if let (Some((primitive, center)), Some(ball)) = (&self.exact, probe.as_ball()) {
+            let rel = |p: Vector| [0, 1, 2].map(|i| p[i] as f64 - center[i]);
+            let r = ball.radius as f64;
+            let d = segment_distance(primitive, rel(from.translation), rel(to.translation), r);
+            return (d - r).clamp(0.0, far);
+        }
+        query::distance(to, probe, &self.pose, &*self.shape)
+            .map_or(0.0, |d| (d.distance as f64).min(far))
+    }
+
     /// Does `probe` at `at` overlap this region?
     pub fn contains(&self, probe: &dyn Shape, at: &Pose, probe_aabb: &Aabb) -> bool {
         if let (Some((primitive, center)), Some(ball)) = (&self.exact, probe.as_ball()) {
@@ -186,13 +210,19 @@ fn pose_at(c: [f64; 3]) -> Pose {
     Pose::from_translation(Vector::new(c[0] as f32, c[1] as f32, c[2] as f32))
 }
 
-/// Does the segment `a -> b` come within `radius` of the primitive? The distance along a
-/// segment to a convex set is convex in the segment parameter, so a golden-section search
-/// finds its minimum.
+/// Does the segment `a -> b` come within `radius` of the primitive?
 fn segment_within(primitive: &Primitive, a: [f64; 3], b: [f64; 3], radius: f64) -> bool {
+    segment_distance(primitive, a, b, radius) <= radius
+}
+
+/// Smallest distance from the segment `a -> b` to the primitive, or a value at most
+/// `good_enough` as soon as one is found. The distance along a segment to a convex set is
+/// convex in the segment parameter, so a golden-section search finds its minimum.
+fn segment_distance(primitive: &Primitive, a: [f64; 3], b: [f64; 3], good_enough: f64) -> f64 {
     let at = |t: f64| primitive.distance([0, 1, 2].map(|i| a[i] + t * (b[i] - a[i])));
-    if at(0.0) <= radius || at(1.0) <= radius {
-        return true;
+    let ends = at(0.0).min(at(1.0));
+    if ends <= good_enough {
+        return ends;
     }
     const INV_PHI: f64 = 0.618_033_988_749_895;
     let (mut lo, mut hi) = (0.0f64, 1.0f64);
@@ -200,8 +230,8 @@ fn segment_within(primitive: &Primitive, a: [f64; 3], b: [f64; 3], radius: f64) 
     let mut x2 = lo + INV_PHI * (hi - lo);
     let (mut f1, mut f2) = (at(x1), at(x2));
     for _ in 0..80 {
-        if f1.min(f2) <= radius {
-            return true;
+        if f1.min(f2) <= good_enough || hi - lo < 1e-15 {
+            break;
         }
         if f1 < f2 {
             hi = x2;
@@ -216,11 +246,8 @@ fn segment_within(primitive: &Primitive, a: [f64; 3], b: [f64; 3], radius: f64) 
             x2 = lo + INV_PHI * (hi - lo);
             f2 = at(x2);
         }
-        if hi - lo < 1e-15 {
-            break;
-        }
     }
-    f1.min(f2) <= radius
+    ends.min(f1).min(f2)
 }
 
 /// The rigid motion that takes `from` to `to` in unit time, rotating about the probe origin.
@@ -265,6 +292,19 @@ impl Hazards {
             .any(|(shape, (a, b))| self.kills(&**shape, a, b))
     }
 
+    /// Smallest clearance between the probes' swept volumes and the killing sets, capped at
+    /// `far` (see [`Region::swept_clearance`]).
+    pub fn clearance(&self, shapes: &[SharedShape], from: &[Pose], to: &[Pose], far: f64) -> f64 {
+        let mut best = far;
+        for (shape, (a, b)) in shapes.iter().zip(from.iter().zip(to)) {
+            let swept = shape.compute_aabb(a).merged(&shape.compute_aabb(b));
+            for r in &self.killing {
+                best = best.min(r.swept_clearance(&**shape, a, b, &swept, far));
+            }
+        }
+        best
+    }
+
     /// Sum of the potential rates whose region the probe overlaps at `at`.
     pub fn potential_rate(&self, probe: &dyn Shape, at: &Pose) -> f64 {
         if self.potentials.is_empty() {
@@ -297,6 +337,13 @@ pub struct QuadraticCost {
 }
 
 impl QuadraticCost {
+    /// Adds its Hessian in `q` to the top-left block of `h` (states `x = (q, v)`).
+    pub fn add_hessian(&self, h: &mut nalgebra::DMatrix<f64>) {
+        for &i in &self.indices {
+            h[(i, i)] += self.weight;
+        }
+    }
+
     /// The cost at `state`.
     pub fn eval(&self, state: &PlantState) -> f64 {
         let sq: f64 = self

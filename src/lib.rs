@@ -30,6 +30,8 @@ pub mod cost;
 pub mod episode;
 pub mod error;
 pub mod estimator;
+pub mod laplace;
+pub mod lqr;
 pub mod noise;
 pub mod plant;
 pub mod problem;

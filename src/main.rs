@@ -39,8 +39,9 @@ struct Common {
     /// Rollouts per estimate or control step [default: the scenario's controller.samples].
     #[arg(long)]
     samples: Option<usize>,
-    /// Proposal of the rollouts: naive (uncontrolled diffusion) or nominal (drift along the
-    /// warm start) [default: the scenario's controller.sampler].
+    /// Proposal of the rollouts: naive (uncontrolled diffusion), nominal (drift along the
+    /// warm start) or laplace (a mixture of drifts along the deterministic action
+    /// minimisers) [default: the scenario's controller.sampler].
     #[arg(long)]
     sampler: Option<String>,
     /// Seed of every random stream [default: the scenario's controller.seed].
@@ -154,6 +155,22 @@ struct EstimateOutput<'a> {
     channels: &'a [String],
     #[serde(flatten)]
     estimate: &'a Estimate,
+    /// With the laplace sampler: `-lambda log sum exp(-S/lambda)` over the modes found.
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "pathint::report::finite_or_string_option"
+    )]
+    laplace_cost_to_go: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    modes: Option<ModesOutput>,
+}
+
+#[derive(Serialize)]
+struct ModesOutput {
+    /// Number of distinct modes found.
+    count: usize,
+    /// Each mode's action S, best first.
+    actions: Vec<f64>,
 }
 
 fn estimate(args: &EstimateArgs) -> Result<()> {
@@ -174,6 +191,11 @@ fn estimate(args: &EstimateArgs) -> Result<()> {
         state: &start.q,
         channels: &channels,
         estimate: &outcome.estimate,
+        laplace_cost_to_go: outcome.laplace.as_ref().map(|l| l.cost_to_go),
+        modes: outcome.laplace.as_ref().map(|l| ModesOutput {
+            count: l.modes.len(),
+            actions: l.modes.iter().map(|m| m.action).collect(),
+        }),
     };
     if args.common.json {
         println!(
@@ -202,6 +224,12 @@ fn estimate(args: &EstimateArgs) -> Result<()> {
     }
     println!("ess             {:.2}", e.ess);
     println!("alive_fraction  {:.6}", e.alive_fraction);
+    if let (Some(j), Some(modes)) = (out.laplace_cost_to_go, &out.modes) {
+        println!(
+            "laplace J       {j:.6} ({} modes, actions {:?})",
+            modes.count, modes.actions
+        );
+    }
     if outcome.all_dead {
         println!(
             "every rollout died: J is infinite for this sample; try more samples or another sampler"

@@ -35,3 +35,11 @@ fn non_finite_name(x: f64) -> &'static str {
         "-inf"
     }
 }
+
+/// An optional number, non-finite values as strings (see [`finite_or_string`]).
+pub fn finite_or_string_option<S: Serializer>(x: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
+    match x {
+        Some(v) => finite_or_string(v, s),
+        None => s.serialize_none(),
+    }
+}

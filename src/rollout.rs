@@ -148,19 +148,29 @@ fn simulate_batch<P: Plant>(
     let mut input = vec![0.0; m];
     let mut poses = vec![Pose::IDENTITY; probes.len()];
     let mut alive = slots.iter().filter(|s| s.alive).count();
+    let feedback = proposal.has_feedback();
 
     for k in 0..request.steps {
         if alive == 0 {
             break;
         }
-        for j in 0..ncomp {
-            let d = &mut drifts[j * m..(j + 1) * m];
-            proposal.drift(j, k, m, d);
-            quad[j] = problem.noise.control_cost_rate(d);
+        // Open-loop drifts are shared by the batch; feedback drifts depend on each rollout.
+        let refresh = |drifts: &mut [f64], quad: &mut [f64], state: &PlantState| {
+            for j in 0..ncomp {
+                let d = &mut drifts[j * m..(j + 1) * m];
+                proposal.drift_at(j, k, state, d);
+                quad[j] = problem.noise.control_cost_rate(d);
+            }
+        };
+        if !feedback {
+            refresh(&mut drifts, &mut quad, request.start);
         }
         for (s, slot) in slots.iter_mut().enumerate() {
             if !slot.alive {
                 continue;
+            }
+            if feedback {
+                refresh(&mut drifts, &mut quad, &slot.state);
             }
             slot.cost += running_rate(problem, &slot.state, &slot.probes) * dt;
             problem.noise.sample(&mut slot.rng, dt, &mut eps);

@@ -7,6 +7,10 @@
 //! density (the balance heuristic), which keeps `psi` unbiased.
 
 use crate::error::{Error, Result};
+use crate::laplace::Laplace;
+use crate::lqr::{self, Feedback};
+use crate::plant::{Plant, PlantState};
+use crate::problem::Problem;
 
 /// Which proposal a controller uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -15,6 +19,8 @@ pub enum SamplerKind {
     Naive,
     /// Drift along the warm-start (or given) control sequence.
     Nominal,
+    /// A mixture with one drift per Laplace mode (the deterministic action minimisers).
+    Laplace,
 }
 
 impl SamplerKind {
@@ -23,11 +29,9 @@ impl SamplerKind {
         match name {
             "naive" => Ok(Self::Naive),
             "nominal" => Ok(Self::Nominal),
-            "laplace" => Err(Error::input(
-                "sampler \"laplace\" is not available in this version; use \"naive\" or \"nominal\"",
-            )),
+            "laplace" => Ok(Self::Laplace),
             other => Err(Error::input(format!(
-                "unknown sampler \"{other}\": expected \"naive\" or \"nominal\""
+                "unknown sampler \"{other}\": expected \"naive\", \"nominal\" or \"laplace\""
             ))),
         }
     }
@@ -36,6 +40,7 @@ impl SamplerKind {
         match self {
             Self::Naive => "naive",
             Self::Nominal => "nominal",
+            Self::Laplace => "laplace",
         }
     }
 }
@@ -47,6 +52,9 @@ pub struct Component {
     pub drift: Vec<f64>,
     /// Fraction of the rollouts that follow this drift (normalised by [`Proposal::mixture`]).
     pub share: f64,
+    /// Optional state feedback around a reference path: the drift becomes
+    /// `ubar_k - K_k (x - x_k)`.
+    pub feedback: Option<Feedback>,
 }
 
 /// A mixture of drifts. An empty mixture is the uncontrolled diffusion.
@@ -67,7 +75,11 @@ impl Proposal {
             return Self::naive();
         }
         Self {
-            components: vec![Component { drift, share: 1.0 }],
+            components: vec![Component {
+                drift,
+                share: 1.0,
+                feedback: None,
+            }],
         }
     }
 
@@ -88,6 +100,41 @@ impl Proposal {
             })
             .collect();
         Ok(Self { components })
+    }
+
+    /// One component per Laplace mode, each following its mode with the LQR feedback of the
+    /// mode's Gaussian fluctuations ([`lqr::linear_feedback`]). Shares are proportional to
+    /// the modes' Laplace weights `exp(-S/lambda)` but at least a twentieth of an equal share:
+    /// the Laplace weights are off by the modes' fluctuation terms, and a mode that gets no
+    /// samples cannot correct them. Any shares keep `psi` unbiased (balance heuristic).
+    pub fn laplace<P: Plant>(problem: &Problem<P>, laplace: &Laplace) -> Self {
+        let modes = &laplace.modes;
+        if modes.is_empty() {
+            return Self::naive();
+        }
+        let lambda = problem.noise.lambda();
+        let best = modes.iter().map(|m| m.action).fold(f64::INFINITY, f64::min);
+        let weights: Vec<f64> = modes
+            .iter()
+            .map(|m| (-(m.action - best) / lambda).exp())
+            .collect();
+        let total: f64 = weights.iter().sum();
+        let floor = 0.05 / modes.len() as f64;
+        let components = modes
+            .iter()
+            .zip(&weights)
+            .map(|(mode, w)| Component {
+                drift: mode.controls.clone(),
+                share: (w / total).max(floor),
+                feedback: Some(lqr::linear_feedback(problem, &mode.states, &mode.controls)),
+            })
+            .collect();
+        Self::mixture(components).expect("positive shares")
+    }
+
+    /// Whether any component feeds back on the state (then drifts are per rollout).
+    pub fn has_feedback(&self) -> bool {
+        self.components.iter().any(|c| c.feedback.is_some())
     }
 
     /// The mixture's components, with normalised shares.
@@ -117,7 +164,16 @@ impl Proposal {
         Some(self.components.len() - 1)
     }
 
-    /// The drift of component `j` at `step` (zero past the end of its sequence).
+    /// The drift of component `j` at `step` for a rollout in `state`.
+    #[inline]
+    pub fn drift_at(&self, j: usize, step: usize, state: &PlantState, out: &mut [f64]) {
+        self.drift(j, step, out.len(), out);
+        if let Some(f) = &self.components[j].feedback {
+            f.correct(step, state, out);
+        }
+    }
+
+    /// The open-loop drift of component `j` at `step` (zero past the end of its sequence).
     #[inline]
     pub fn drift(&self, j: usize, step: usize, channels: usize, out: &mut [f64]) {
         let d = &self.components[j].drift;

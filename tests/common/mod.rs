@@ -120,3 +120,30 @@ pub fn bundled(name: &str) -> Scenario {
     )
     .unwrap()
 }
+
+/// Closed-form Laplace approximation of the slit problem: one piecewise-linear action
+/// minimiser per opening (straight to the best point of the opening at t1, then the optimal
+/// free path to the end cost `weight y^2/2` after `t2`). Returns `(J_laplace, actions)`.
+pub fn slit_laplace(
+    x: f64,
+    r: f64,
+    t1: f64,
+    t2: f64,
+    openings: &[(f64, f64)],
+    weight: f64,
+) -> (f64, Vec<f64>) {
+    // After the wall: min_z r/2 (z-y)^2/t2 + w z^2/2 = c y^2/2 with c = w (r/t2) / (r/t2 + w).
+    let c = weight * (r / t2) / (r / t2 + weight);
+    let actions: Vec<f64> = openings
+        .iter()
+        .map(|&(a, b)| {
+            // r/2 (y-x)^2/t1 + c y^2/2 is minimised at y = x (r/t1)/(r/t1 + c), clamped.
+            let y = (x * (r / t1) / (r / t1 + c)).clamp(a, b);
+            0.5 * r * (y - x).powi(2) / t1 + 0.5 * c * y * y
+        })
+        .collect();
+    let lambda = r; // nu = 1 in the slit tests
+    let min = actions.iter().cloned().fold(f64::INFINITY, f64::min);
+    let sum: f64 = actions.iter().map(|s| (-(s - min) / lambda).exp()).sum();
+    (min - lambda * sum.ln(), actions)
+}

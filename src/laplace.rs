@@ -1,0 +1,541 @@
+//! The Laplace approximation: the deterministic paths that minimise the action.
+//!
+//! `J ~ -lambda log sum_beta exp(-S_beta/lambda)` over the local minimisers `beta` of
+//! `S = phi + sum_k (1/2 u_k^T R u_k + V(x_k)) dt` among the control sequences whose
+//! noise-free rollout of the plant stays alive. The minimisers are found from the plant, costs
+//! and obstacles alone:
+//!
+//! 1. candidates: random piecewise-constant control sequences (plus the warm starts), rolled
+//!    out noise-free in the same Rapier worlds as the sampled rollouts; the survivors are
+//!    starts, picked greedily by action among paths far enough apart to be different modes;
+//! 2. each start is refined by L-BFGS on `S + mu B`, where `B = sum_k b(clearance_k)` is a
+//!    log barrier on the swept clearance to the killing sets (so the minimiser can approach a
+//!    slit's edge without crossing it), with `mu` decreasing in stages; gradients are finite
+//!    differences of rollouts, computed as one parallel batch;
+//! 3. refined paths that end up within `merge_distance` of a better one are merged.
+
+use crate::estimator::log_sum_exp;
+use crate::plant::{Plant, PlantState, RolloutBatch};
+use crate::problem::Problem;
+use crate::rng::{Purpose, StreamKey};
+use crate::rollout::{BATCH, running_rate};
+use parry3d::math::Pose;
+use rand::Rng;
+use rand_distr::StandardNormal;
+use rayon::prelude::*;
+
+/// How hard the mode search works.
+#[derive(Clone, Debug)]
+pub struct LaplaceSettings {
+    /// Random candidate sequences tried as starts.
+    pub candidates: usize,
+    /// Constant pieces of a candidate sequence.
+    pub pieces: usize,
+    /// Largest number of modes kept.
+    pub max_modes: usize,
+    /// L-BFGS iterations per barrier stage.
+    pub iterations: usize,
+    /// Range of the clearance barrier (m): obstacles farther than this do not act on a path.
+    pub barrier_range: f64,
+    /// Paths whose coordinates never differ by more than this are one mode (state units); the
+    /// search also merges paths closer than a sixteenth of the candidates' spread.
+    pub merge_distance: f64,
+}
+
+impl Default for LaplaceSettings {
+    fn default() -> Self {
+        Self {
+            candidates: 1024,
+            pieces: 4,
+            max_modes: 4,
+            iterations: 25,
+            barrier_range: 0.1,
+            merge_distance: 0.05,
+        }
+    }
+}
+
+/// One deterministic path that locally minimises the action.
+#[derive(Clone, Debug)]
+pub struct Mode {
+    /// The control sequence (`steps x channels`).
+    pub controls: Vec<f64>,
+    /// Its action `S`.
+    pub action: f64,
+    /// The states along the path, the start included (`steps + 1` states).
+    pub states: Vec<PlantState>,
+}
+
+/// The Laplace approximation at one state.
+#[derive(Clone, Debug, Default)]
+pub struct Laplace {
+    /// Modes, best first.
+    pub modes: Vec<Mode>,
+    /// `-lambda log sum exp(-S/lambda)`; infinite when no alive path was found.
+    pub cost_to_go: f64,
+}
+
+/// A noise-free rollout of one control sequence.
+struct Trajectory {
+    /// `S`, infinite if the path was killed.
+    action: f64,
+    /// `sum_k b(clearance_k)` (0 without a barrier range).
+    barrier: f64,
+    path: Vec<PlantState>,
+}
+
+/// `b(d) = -log(d/r) + d/r - 1` for `d < r`: zero with zero slope at the range `r`.
+fn barrier(d: f64, range: f64) -> f64 {
+    if d >= range {
+        0.0
+    } else if d <= 0.0 {
+        f64::INFINITY
+    } else {
+        -(d / range).ln() + d / range - 1.0
+    }
+}
+
+/// Rolls out each sequence noise-free from `start`, in parallel batches of one world each.
+fn simulate<P: Plant>(
+    problem: &Problem<P>,
+    start: &PlantState,
+    steps: usize,
+    sequences: &[Vec<f64>],
+    barrier_range: Option<f64>,
+    keep_paths: bool,
+) -> Vec<Trajectory> {
+    let chunks: Vec<&[Vec<f64>]> = sequences.chunks(BATCH).collect();
+    chunks
+        .par_iter()
+        .map_init(
+            || problem.plant.batch(BATCH, problem.dt),
+            |world, chunk| {
+                simulate_batch(
+                    problem,
+                    start,
+                    steps,
+                    chunk,
+                    barrier_range,
+                    keep_paths,
+                    world,
+                )
+            },
+        )
+        .flatten()
+        .collect()
+}
+
+fn simulate_batch<P: Plant>(
+    problem: &Problem<P>,
+    start: &PlantState,
+    steps: usize,
+    chunk: &[Vec<f64>],
+    barrier_range: Option<f64>,
+    keep_paths: bool,
+    world: &mut P::Batch,
+) -> Vec<Trajectory> {
+    let m = problem.channels();
+    let dt = problem.dt;
+    let probes = problem.plant.probes();
+    let hazards = &problem.costs.hazards;
+    let n = chunk.len();
+    let mut states = vec![start.clone(); n];
+    let mut poses = vec![vec![Pose::IDENTITY; probes.len()]; n];
+    let mut next = vec![Pose::IDENTITY; probes.len()];
+    let mut out: Vec<Trajectory> = Vec::with_capacity(n);
+    for (s, pose) in poses.iter_mut().enumerate() {
+        world.restore(s, start);
+        world.probe_poses(s, pose);
+        let dead = hazards.kills_any(probes, pose, pose);
+        if dead {
+            world.retire(s);
+        }
+        out.push(Trajectory {
+            action: if dead { f64::INFINITY } else { 0.0 },
+            barrier: 0.0,
+            path: if keep_paths {
+                vec![start.clone()]
+            } else {
+                Vec::new()
+            },
+        });
+    }
+    for s in n..world.capacity() {
+        world.retire(s);
+    }
+    for k in 0..steps {
+        let mut any = false;
+        for s in 0..n {
+            if out[s].action.is_infinite() {
+                continue;
+            }
+            any = true;
+            let u = &chunk[s][k * m..(k + 1) * m];
+            out[s].action += (problem.noise.control_cost_rate(u)
+                + running_rate(problem, &states[s], &poses[s]))
+                * dt;
+            world.apply(s, u);
+        }
+        if !any {
+            break;
+        }
+        world.step();
+        for s in 0..n {
+            if out[s].action.is_infinite() {
+                continue;
+            }
+            world.read(s, &mut states[s]);
+            world.probe_poses(s, &mut next);
+            if hazards.kills_any(probes, &poses[s], &next) {
+                out[s].action = f64::INFINITY;
+                world.retire(s);
+            } else if let Some(range) = barrier_range {
+                out[s].barrier +=
+                    barrier(hazards.clearance(probes, &poses[s], &next, range), range);
+            }
+            poses[s].copy_from_slice(&next);
+            if keep_paths {
+                out[s].path.push(states[s].clone());
+            }
+        }
+    }
+    for (t, state) in out.iter_mut().zip(&states) {
+        if t.action.is_finite() {
+            t.action += problem.costs.terminal(state);
+        }
+    }
+    out
+}
+
+/// Largest coordinate difference between two paths.
+fn path_distance(a: &[PlantState], b: &[PlantState]) -> f64 {
+    a.iter()
+        .zip(b)
+        .flat_map(|(x, y)| x.q.iter().zip(&y.q).map(|(p, q)| (p - q).abs()))
+        .fold(0.0, f64::max)
+}
+
+/// Finds the modes at `start` and `time` for rollouts of `steps` steps. `warm` sequences
+/// (e.g. the last step's modes, shifted) are tried first.
+pub fn laplace<P: Plant>(
+    problem: &Problem<P>,
+    start: &PlantState,
+    steps: usize,
+    warm: &[Vec<f64>],
+    settings: &LaplaceSettings,
+    key: StreamKey,
+) -> Laplace {
+    let m = problem.channels();
+    let len = steps * m;
+    let mut rng = StreamKey {
+        purpose: Purpose::Proposal,
+        ..key
+    }
+    .rng();
+    let pieces = settings.pieces.clamp(1, steps);
+    let piece_time = steps as f64 * problem.dt / pieces as f64;
+    // Piece values on the scale of what the diffusion itself covers in a piece, times a
+    // factor drawn log-uniformly from 1 to 10 per candidate, so that far openings are tried.
+    let scale: Vec<f64> = (0..m)
+        .map(|c| (problem.noise.nu()[(c, c)] / piece_time).sqrt())
+        .collect();
+    let mut candidates: Vec<Vec<f64>> = warm.iter().map(|w| resized(w, len)).collect();
+    candidates.push(vec![0.0; len]);
+    for _ in 0..settings.candidates {
+        let factor = 10f64.powf(rng.random::<f64>());
+        let values: Vec<f64> = (0..pieces * m)
+            .map(|i| factor * scale[i % m] * rng.sample::<f64, _>(StandardNormal))
+            .collect();
+        let seq = (0..steps)
+            .flat_map(|k| {
+                let p = (k * pieces / steps).min(pieces - 1);
+                values[p * m..(p + 1) * m].to_vec()
+            })
+            .collect();
+        candidates.push(seq);
+    }
+    let tried = simulate(problem, start, steps, &candidates, None, true);
+    let alive: Vec<(usize, &Trajectory)> = tried
+        .iter()
+        .enumerate()
+        .filter(|(_, t)| t.action.is_finite())
+        .collect();
+    if alive.is_empty() {
+        return Laplace {
+            modes: Vec::new(),
+            cost_to_go: f64::INFINITY,
+        };
+    }
+    let paths: Vec<&[PlantState]> = alive.iter().map(|(_, t)| &t.path[..]).collect();
+    let actions: Vec<f64> = alive.iter().map(|(_, t)| t.action).collect();
+    let (clusters, cut) = cluster_starts(
+        &paths,
+        &actions,
+        2 * settings.max_modes,
+        settings.merge_distance,
+    );
+    let starts: Vec<usize> = clusters.into_iter().map(|c| alive[c].0).collect();
+    let lambda = problem.noise.lambda();
+    let mut refined: Vec<Mode> = starts
+        .iter()
+        .filter_map(|&i| {
+            refine(
+                problem,
+                start,
+                steps,
+                candidates[i].clone(),
+                settings,
+                lambda,
+            )
+        })
+        .collect();
+    refined.sort_by(|a, b| a.action.total_cmp(&b.action));
+    // Refined starts of one mode agree only as far as the optimiser converged: a quarter of
+    // the cluster separation tells them apart from distinct modes.
+    let merge = settings.merge_distance.max(0.25 * cut);
+    let mut modes: Vec<Mode> = Vec::new();
+    for mode in refined {
+        if modes.len() < settings.max_modes
+            && modes
+                .iter()
+                .all(|k| path_distance(&k.states, &mode.states) > merge)
+        {
+            modes.push(mode);
+        }
+    }
+    // A mode 30 lambda above the best weighs less than 1e-13 of it: neither J nor the
+    // sampler can tell it is there.
+    let best = modes.first().map_or(f64::INFINITY, |k| k.action);
+    modes.retain(|k| k.action - best <= 30.0 * lambda);
+    let cost_to_go = -lambda * log_sum_exp(modes.iter().map(|k| -k.action / lambda));
+    Laplace { modes, cost_to_go }
+}
+
+fn resized(w: &[f64], len: usize) -> Vec<f64> {
+    let mut v = w.to_vec();
+    v.resize(len, 0.0);
+    v
+}
+
+/// Groups alive candidate paths into regions of path space and returns the best candidate
+/// (lowest action) of each, best first, at most `max`, with the separation used. The regions
+/// are single-linkage clusters: the minimum spanning tree of the paths (distance: largest
+/// coordinate difference, on about 20 points per path) cut at its edges longer than half its
+/// longest edge. Paths through different openings of a wall form clusters separated by about
+/// the wall between them; paths through one opening link up in small steps.
+fn cluster_starts(
+    paths: &[&[PlantState]],
+    actions: &[f64],
+    max: usize,
+    min_cut: f64,
+) -> (Vec<usize>, f64) {
+    let n = paths.len();
+    let stride = (paths[0].len() / 20).max(1);
+    let sub: Vec<Vec<&Vec<f64>>> = paths
+        .iter()
+        .map(|p| p.iter().step_by(stride).map(|s| &s.q).collect())
+        .collect();
+    let dist = |i: usize, j: usize| -> f64 {
+        sub[i]
+            .iter()
+            .zip(&sub[j])
+            .flat_map(|(x, y)| x.iter().zip(y.iter()).map(|(p, q)| (p - q).abs()))
+            .fold(0.0, f64::max)
+    };
+    // Prim's algorithm on the dense graph.
+    let mut in_tree = vec![false; n];
+    let mut best = vec![f64::INFINITY; n];
+    let mut parent = vec![0usize; n];
+    let mut edges: Vec<(usize, usize, f64)> = Vec::with_capacity(n.saturating_sub(1));
+    best[0] = 0.0;
+    for _ in 0..n {
+        let i = (0..n)
+            .filter(|&i| !in_tree[i])
+            .min_by(|&a, &b| best[a].total_cmp(&best[b]))
+            .unwrap();
+        in_tree[i] = true;
+        if i != 0 {
+            edges.push((parent[i], i, best[i]));
+        }
+        for j in 0..n {
+            if !in_tree[j] {
+                let d = dist(i, j);
+                if d < best[j] {
+                    best[j] = d;
+                    parent[j] = i;
+                }
+            }
+        }
+    }
+    let longest = edges.iter().map(|e| e.2).fold(0.0, f64::max);
+    let cut = min_cut.max(0.5 * longest);
+    let mut root: Vec<usize> = (0..n).collect();
+    fn find(root: &mut [usize], i: usize) -> usize {
+        let mut r = i;
+        while root[r] != r {
+            r = root[r];
+        }
+        root[i] = r;
+        r
+    }
+    for &(a, b, d) in &edges {
+        if d <= cut {
+            let (ra, rb) = (find(&mut root, a), find(&mut root, b));
+            root[ra] = rb;
+        }
+    }
+    let mut leaders: Vec<usize> = Vec::new();
+    let mut seen: Vec<usize> = Vec::new();
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| actions[a].total_cmp(&actions[b]));
+    for i in order {
+        let r = find(&mut root, i);
+        if !seen.contains(&r) {
+            seen.push(r);
+            leaders.push(i);
+        }
+    }
+    leaders.truncate(max);
+    (leaders, cut)
+}
+
+/// L-BFGS on `S + mu B` with `mu = lambda * (1e-1, 1e-2, 1e-3)` from an alive start.
+fn refine<P: Plant>(
+    problem: &Problem<P>,
+    start: &PlantState,
+    steps: usize,
+    mut x: Vec<f64>,
+    settings: &LaplaceSettings,
+    lambda: f64,
+) -> Option<Mode> {
+    let range = settings.barrier_range;
+    for mu in [1e-1, 1e-2, 1e-3].map(|f| f * lambda) {
+        let objective = |xs: &[Vec<f64>]| -> Vec<f64> {
+            simulate(problem, start, steps, xs, Some(range), false)
+                .into_iter()
+                .map(|t| t.action + mu * t.barrier)
+                .collect()
+        };
+        x = lbfgs(&objective, x, settings.iterations);
+    }
+    let t = simulate(problem, start, steps, std::slice::from_ref(&x), None, true).pop()?;
+    t.action.is_finite().then_some(Mode {
+        controls: x,
+        action: t.action,
+        states: t.path,
+    })
+}
+
+/// Forward-difference gradient (backward where the forward point is infeasible), all
+/// perturbed sequences evaluated as one batch.
+fn gradient(f: &dyn Fn(&[Vec<f64>]) -> Vec<f64>, x: &[f64], fx: f64) -> Vec<f64> {
+    let h = 1e-3 * (1.0 + x.iter().fold(0.0f64, |a, v| a.max(v.abs())));
+    let shifted = |sign: f64| -> Vec<Vec<f64>> {
+        (0..x.len())
+            .map(|i| {
+                let mut y = x.to_vec();
+                y[i] += sign * h;
+                y
+            })
+            .collect()
+    };
+    let forward = f(&shifted(1.0));
+    let mut g: Vec<f64> = forward.iter().map(|fi| (fi - fx) / h).collect();
+    let blocked: Vec<usize> = (0..x.len()).filter(|&i| !forward[i].is_finite()).collect();
+    if !blocked.is_empty() {
+        let back: Vec<Vec<f64>> = blocked
+            .iter()
+            .map(|&i| {
+                let mut y = x.to_vec();
+                y[i] -= h;
+                y
+            })
+            .collect();
+        for (&i, fb) in blocked.iter().zip(f(&back)) {
+            g[i] = if fb.is_finite() { (fx - fb) / h } else { 0.0 };
+        }
+    }
+    g
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+/// Limited-memory BFGS with a backtracking line search whose trial points are one batch.
+fn lbfgs(f: &dyn Fn(&[Vec<f64>]) -> Vec<f64>, mut x: Vec<f64>, iterations: usize) -> Vec<f64> {
+    const MEMORY: usize = 8;
+    let mut fx = f(std::slice::from_ref(&x))[0];
+    if !fx.is_finite() {
+        return x;
+    }
+    let mut g = gradient(f, &x, fx);
+    let mut history: Vec<(Vec<f64>, Vec<f64>, f64)> = Vec::new();
+    for _ in 0..iterations {
+        // Two-loop recursion: d = -H g.
+        let mut q = g.clone();
+        let mut alphas = Vec::with_capacity(history.len());
+        for (s, y, rho) in history.iter().rev() {
+            let a = rho * dot(s, &q);
+            q.iter_mut().zip(y).for_each(|(qi, yi)| *qi -= a * yi);
+            alphas.push(a);
+        }
+        let gamma = history.last().map_or_else(
+            || 1.0 / g.iter().fold(1e-12f64, |a, v| a.max(v.abs())),
+            |(s, y, _)| dot(s, y) / dot(y, y),
+        );
+        q.iter_mut().for_each(|v| *v *= gamma);
+        for ((s, y, rho), a) in history.iter().zip(alphas.into_iter().rev()) {
+            let b = rho * dot(y, &q);
+            q.iter_mut().zip(s).for_each(|(qi, si)| *qi += (a - b) * si);
+        }
+        let mut d: Vec<f64> = q.into_iter().map(|v| -v).collect();
+        let mut slope = dot(&g, &d);
+        if slope >= 0.0 || history.is_empty() {
+            // Steepest descent, the largest component moving by a thousandth of the largest
+            // control (or 1e-3) at the first trial; the line search halves from there.
+            history.clear();
+            let size = 1e-3 * (1.0 + x.iter().fold(0.0f64, |a, v| a.max(v.abs())));
+            let scale = size / g.iter().fold(1e-300f64, |a, v| a.max(v.abs()));
+            d = g.iter().map(|v| -v * scale).collect();
+            slope = dot(&g, &d);
+        }
+        let trials: Vec<Vec<f64>> = (0..12)
+            .map(|j| {
+                let step = 0.5f64.powi(j);
+                x.iter().zip(&d).map(|(xi, di)| xi + step * di).collect()
+            })
+            .collect();
+        let values = f(&trials);
+        let accepted =
+            (0..trials.len()).find(|&j| values[j] <= fx + 1e-4 * 0.5f64.powi(j as i32) * slope);
+        let Some(j) = accepted else {
+            if history.is_empty() {
+                break;
+            }
+            // The quasi-Newton direction failed: forget the curvature and retry downhill.
+            history.clear();
+            continue;
+        };
+        let x_new = trials[j].clone();
+        let f_new = values[j];
+        let g_new = gradient(f, &x_new, f_new);
+        let s: Vec<f64> = x_new.iter().zip(&x).map(|(a, b)| a - b).collect();
+        let y: Vec<f64> = g_new.iter().zip(&g).map(|(a, b)| a - b).collect();
+        let sy = dot(&s, &y);
+        if sy > 1e-12 {
+            if history.len() == MEMORY {
+                history.remove(0);
+            }
+            history.push((s, y, 1.0 / sy));
+        }
+        let converged = (fx - f_new).abs() <= 1e-10 * (1.0 + fx.abs());
+        x = x_new;
+        fx = f_new;
+        g = g_new;
+        if converged {
+            break;
+        }
+    }
+    x
+}

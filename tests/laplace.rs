@@ -1,0 +1,136 @@
+//! The Laplace approximation and the Laplace-guided sampler against the paper's double slit
+//! (Fig. 2): x from -10 to 10 in steps of 0.5, t = 0.
+
+mod common;
+use common::*;
+use pathint::estimator;
+use pathint::laplace::{Laplace, LaplaceSettings, laplace};
+use pathint::plant::PointMass;
+use pathint::problem::Problem;
+use pathint::rng::{Purpose, StreamKey};
+use pathint::rollout::{self, RolloutRequest};
+use pathint::sampler::Proposal;
+
+const OPENINGS: [(f64, f64); 2] = [(-6.0, -4.0), (6.0, 8.0)];
+
+fn grid() -> impl Iterator<Item = f64> {
+    (0..=40).map(|i| -10.0 + 0.5 * i as f64)
+}
+
+fn key(seed: u64) -> StreamKey {
+    StreamKey {
+        seed,
+        purpose: Purpose::Rollout,
+        episode: 0,
+        step: 0,
+        index: 0,
+    }
+}
+
+fn exact_j(x: f64) -> f64 {
+    -0.1 * slit_log_psi(x, 0.1, 1.0, 1.0, 1.0, &OPENINGS, 1.0)
+}
+
+/// The modes at every grid point (the search is deterministic for a seed).
+fn modes_on_grid(problem: &Problem<PointMass>) -> Vec<(f64, Laplace)> {
+    let scenario = bundled("double_slit.toml");
+    grid()
+        .map(|x| {
+            let start = state(&scenario, [0.0, x, 0.0]);
+            (
+                x,
+                laplace(
+                    problem,
+                    &start,
+                    100,
+                    &[],
+                    &LaplaceSettings::default(),
+                    key(1),
+                ),
+            )
+        })
+        .collect()
+}
+
+/// Laplace-guided estimate of J at `x` with the given modes.
+fn guided_j(problem: &Problem<PointMass>, x: f64, l: &Laplace, samples: usize, seed: u64) -> f64 {
+    let scenario = bundled("double_slit.toml");
+    let start = state(&scenario, [0.0, x, 0.0]);
+    let proposal = Proposal::laplace(problem, l);
+    let request = RolloutRequest {
+        start: &start,
+        steps: 100,
+        proposal: &proposal,
+        samples,
+        key: key(seed),
+        kept_inputs: 1,
+        keep_paths: false,
+    };
+    let rollouts = rollout::sample(problem, &request);
+    estimator::estimate(&rollouts, 0.1, &[0.0], 1).cost_to_go
+}
+
+#[test]
+fn laplace_modes_and_guided_sampler_reproduce_fig2() {
+    let scenario = bundled("double_slit.toml");
+    let problem = scenario.point_mass_problem().unwrap();
+    let grid_modes = modes_on_grid(&problem);
+
+    // Laplace against the closed form, and the modes through the openings.
+    let mut shifts = Vec::new();
+    for (x, l) in &grid_modes {
+        let (exact, actions) = slit_laplace(*x, 0.1, 1.0, 1.0, &OPENINGS, 1.0);
+        assert!(
+            (l.cost_to_go - exact).abs() < 0.02,
+            "x={x}: J_laplace {} vs {exact}",
+            l.cost_to_go
+        );
+        shifts.push(l.cost_to_go - exact_j(*x));
+        // Every mode crosses the wall (step 50, x = 1) inside an opening, no two the same one.
+        let mut used = Vec::new();
+        for m in &l.modes {
+            let y = m.states[50].q[1];
+            let opening = OPENINGS.iter().position(|(a, b)| *a <= y && y <= *b);
+            assert!(
+                opening.is_some(),
+                "x={x}: a mode crosses the wall at y = {y}"
+            );
+            assert!(
+                !used.contains(&opening),
+                "x={x}: two modes through one opening"
+            );
+            used.push(opening);
+        }
+        // Where the second opening's mode carries weight (within 10 lambda of the best), it
+        // is found too.
+        let best = actions.iter().cloned().fold(f64::INFINITY, f64::min);
+        let relevant = actions.iter().filter(|s| **s - best < 1.0).count();
+        assert!(
+            l.modes.len() >= relevant,
+            "x={x}: {} modes found, {relevant} relevant",
+            l.modes.len()
+        );
+    }
+    let (lo, hi) = shifts
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| {
+            (a.min(*s), b.max(*s))
+        });
+    println!("J_laplace - J_exact over the grid: {lo:.4} .. {hi:.4}");
+
+    // Laplace-guided Monte Carlo, N = 100 per x.
+    let max_error = |seed: u64| -> f64 {
+        grid_modes
+            .iter()
+            .map(|(x, l)| (guided_j(&problem, *x, l, 100, seed) - exact_j(*x)).abs())
+            .fold(0.0, f64::max)
+    };
+    let seed1 = max_error(1);
+    let over_seeds: Vec<f64> = (1..=10).map(max_error).collect();
+    let mean = over_seeds.iter().sum::<f64>() / 10.0;
+    println!(
+        "max |J_MC - J_exact|: seed 1 {seed1:.4}; mean over seeds 1..10 {mean:.4} ({over_seeds:.3?})"
+    );
+    assert!(seed1 <= 0.1, "seed 1: {seed1}");
+    assert!(mean <= 0.1, "mean over 10 seeds: {mean}");
+}
