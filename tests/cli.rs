@@ -224,3 +224,18 @@ fn run_survives_steps_where_every_rollout_dies() {
     assert!(e["dead_steps"].as_u64().unwrap() > 0, "{e}");
     assert_eq!(v["summary"]["survival_fraction"], 0.0);
 }
+
+#[test]
+fn laplace_estimate_reports_modes() {
+    let v = json(&pathint(&["estimate", "scenarios/double_slit.toml", "--start", "0,2,0", "--sampler", "laplace", "--json"]));
+    assert_eq!(v["sampler"], "laplace");
+    assert_eq!(v["modes"]["count"], 2, "{v}");
+    let actions = v["modes"]["actions"].as_array().unwrap();
+    assert!(actions[0].as_f64().unwrap() <= actions[1].as_f64().unwrap());
+    let j_laplace = v["laplace_cost_to_go"].as_f64().unwrap();
+    let j = v["cost_to_go"].as_f64().unwrap();
+    // The paper's shift at x = 2: J_laplace - J_exact = -0.439; J itself is within its own
+    // standard error band of the exact 2.8415.
+    assert!((j_laplace - 2.4025).abs() < 0.02, "{j_laplace}");
+    assert!((j - 2.8415).abs() < 4.0 * v["std_error"].as_f64().unwrap().max(0.01), "{j}");
+}

@@ -134,3 +134,74 @@ fn laplace_modes_and_guided_sampler_reproduce_fig2() {
     assert!(seed1 <= 0.1, "seed 1: {seed1}");
     assert!(mean <= 0.1, "mean over 10 seeds: {mean}");
 }
+
+/// The naive sampler at N = 100 on the same grid fails as the paper says, and reports it:
+/// where no rollout survives, `cost_to_go` is infinite (`"inf"` in JSON) with
+/// `alive_fraction = 0` and `ess = 0`; never a NaN.
+#[test]
+fn naive_sampler_failure_on_the_grid_is_reported_honestly() {
+    let mut scenario = bundled("double_slit.toml");
+    scenario.settings.samples = 100;
+    scenario.settings.sampler = pathint::sampler::SamplerKind::Naive;
+    let c = controller(&scenario);
+    let mut dead = 0;
+    for x in grid() {
+        let e = c.estimate(&state(&scenario, [0.0, x, 0.0]), 0.0).unwrap().estimate;
+        let json = serde_json::to_value(&e).unwrap();
+        assert!(!json.to_string().to_lowercase().contains("nan"), "x={x}: {json}");
+        if e.alive_fraction == 0.0 {
+            dead += 1;
+            assert_eq!(e.cost_to_go, f64::INFINITY);
+            assert_eq!(json["cost_to_go"], "inf");
+            assert_eq!(e.ess, 0.0);
+        } else {
+            assert!(e.cost_to_go.is_finite() && e.ess >= 1.0);
+        }
+    }
+    // Between the openings (|x| < 2 or so) survival is below 1e-3 per rollout.
+    assert!(dead >= 5, "only {dead} dead estimates");
+    println!("naive N = 100: {dead} of 41 grid points have no surviving rollout");
+}
+
+/// Unbiasedness of the mixture weights: with a deliberately poor extra component (a constant
+/// drift straight into the wall) mixed into the Laplace proposal, the mean of psi over 40
+/// seeds matches the exact psi within 3 standard errors of that mean.
+#[test]
+fn mixture_with_a_poor_component_stays_unbiased() {
+    // The paper's wall, 2e-5 thick with a ball of radius 1e-5: the bundled wall (2e-3 thick,
+    // radius 1e-3, crossed within one step) kills a few per cent more than the infinitely thin
+    // wall of the closed form, which would show here as a bias of psi.
+    let scenario = slit_scenario(1.0, 0.1, 1.0, 2.0, &OPENINGS, Some(1.0), 200);
+    let problem = scenario.point_mass_problem().unwrap();
+    let x = -5.0;
+    let start = state(&scenario, [0.0, x, 0.0]);
+    let l = laplace(&problem, &start, 100, &[], &LaplaceSettings::default(), key(1));
+    let mut components = Proposal::laplace(&problem, &l).components().to_vec();
+    for c in &mut components {
+        c.share *= 0.6;
+    }
+    components.push(pathint::sampler::Component { drift: vec![5.0; 100], share: 0.4, feedback: None });
+    let proposal = Proposal::mixture(components).unwrap();
+    let exact_psi = slit_log_psi(x, 0.1, 1.0, 1.0, 1.0, &OPENINGS, 1.0).exp();
+    let ratios: Vec<f64> = (0..40)
+        .map(|seed| {
+            let request = RolloutRequest {
+                start: &start,
+                steps: 100,
+                proposal: &proposal,
+                samples: 200,
+                key: key(100 + seed),
+                kept_inputs: 1,
+                keep_paths: false,
+            };
+            let rollouts = rollout::sample(&problem, &request);
+            (estimator::estimate(&rollouts, 0.1, &[0.0], 1).log_psi.exp()) / exact_psi
+        })
+        .collect();
+    let n = ratios.len() as f64;
+    let mean = ratios.iter().sum::<f64>() / n;
+    let se = (ratios.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    println!("mean psi / exact psi = {mean:.4} +- {se:.4}");
+    assert!((mean - 1.0).abs() < 3.0 * se, "mean ratio {mean} (se {se})");
+    assert!(se < 0.1, "the test has power: se {se}");
+}
