@@ -199,13 +199,11 @@ impl<P: Plant> Controller<P> {
             SamplerKind::Naive => Proposal::naive(),
             SamplerKind::Nominal => Proposal::nominal(plan.clone()),
             SamplerKind::Laplace => {
-                let mut warm = self.modes.clone();
-                warm.push(plan.clone());
                 let l = laplace::laplace(
                     &self.problem,
                     state,
                     steps,
-                    &warm,
+                    &self.modes,
                     &self.settings.laplace,
                     key,
                 );

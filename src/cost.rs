@@ -115,6 +115,14 @@ impl Region {
         ));
         r
     }
+    /// Centre and half extents when the region is an axis-aligned box.
+    pub fn as_box(&self) -> Option<([f64; 3], [f64; 3])> {
+        match self.exact {
+            Some((Primitive::Cuboid { half }, center)) => Some((center, half)),
+            _ => None,
+        }
+    }
+
     /// The region's parry shape.
     pub fn shape(&self) -> &dyn Shape {
         &*self.shape

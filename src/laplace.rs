@@ -215,8 +215,8 @@ fn path_distance(a: &[PlantState], b: &[PlantState]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Finds the modes at `start` and `time` for rollouts of `steps` steps. `warm` sequences
-/// (e.g. the last step's modes, shifted) are tried first.
+/// Finds the modes at `start` for rollouts of `steps` steps. `warm` sequences (the last
+/// control step's modes, shifted) lead their clusters and are refined in one barrier stage.
 pub fn laplace<P: Plant>(
     problem: &Problem<P>,
     start: &PlantState,
@@ -241,7 +241,13 @@ pub fn laplace<P: Plant>(
         .collect();
     let mut candidates: Vec<Vec<f64>> = warm.iter().map(|w| resized(w, len)).collect();
     candidates.push(vec![0.0; len]);
-    for _ in 0..settings.candidates {
+    // With warm modes the random candidates only look for modes that appeared since.
+    let fresh = if warm.is_empty() {
+        settings.candidates
+    } else {
+        settings.candidates / 4
+    };
+    for _ in 0..fresh {
         let factor = 10f64.powf(rng.random::<f64>());
         let values: Vec<f64> = (0..pieces * m)
             .map(|i| factor * scale[i % m] * rng.sample::<f64, _>(StandardNormal))
@@ -268,25 +274,27 @@ pub fn laplace<P: Plant>(
     }
     let paths: Vec<&[PlantState]> = alive.iter().map(|(_, t)| &t.path[..]).collect();
     let actions: Vec<f64> = alive.iter().map(|(_, t)| t.action).collect();
+    let warm_member: Vec<bool> = alive.iter().map(|(i, _)| *i < warm.len()).collect();
     let (clusters, cut) = cluster_starts(
         &paths,
         &actions,
+        &warm_member,
         2 * settings.max_modes,
         settings.merge_distance,
     );
-    let starts: Vec<usize> = clusters.into_iter().map(|c| alive[c].0).collect();
     let lambda = problem.noise.lambda();
-    let mut refined: Vec<Mode> = starts
-        .iter()
-        .filter_map(|&i| {
-            refine(
-                problem,
-                start,
-                steps,
-                candidates[i].clone(),
-                settings,
-                lambda,
-            )
+    let mut refined: Vec<Mode> = clusters
+        .par_iter()
+        .filter_map(|&c| {
+            // A warm start is already a minimiser of a nearby problem: only the last barrier
+            // stage is needed.
+            let stages: &[f64] = if warm_member[c] {
+                &[1e-3]
+            } else {
+                &[1e-1, 1e-2, 1e-3]
+            };
+            let x = candidates[alive[c].0].clone();
+            refine(problem, start, steps, x, settings, lambda, stages)
         })
         .collect();
     refined.sort_by(|a, b| a.action.total_cmp(&b.action));
@@ -318,7 +326,8 @@ fn resized(w: &[f64], len: usize) -> Vec<f64> {
 }
 
 /// Groups alive candidate paths into regions of path space and returns the best candidate
-/// (lowest action) of each, best first, at most `max`, with the separation used. The regions
+/// (lowest action; a warm start where the cluster has one) of each, best first, at most
+/// `max`, with the separation used. The regions
 /// are single-linkage clusters: the minimum spanning tree of the paths (distance: largest
 /// coordinate difference, on about 20 points per path) cut at its edges longer than half its
 /// longest edge. Paths through different openings of a wall form clusters separated by about
@@ -326,6 +335,7 @@ fn resized(w: &[f64], len: usize) -> Vec<f64> {
 fn cluster_starts(
     paths: &[&[PlantState]],
     actions: &[f64],
+    warm: &[bool],
     max: usize,
     min_cut: f64,
 ) -> (Vec<usize>, f64) {
@@ -386,8 +396,13 @@ fn cluster_starts(
     }
     let mut leaders: Vec<usize> = Vec::new();
     let mut seen: Vec<usize> = Vec::new();
+    // Warm members first (they lead their cluster), then by action.
     let mut order: Vec<usize> = (0..n).collect();
-    order.sort_by(|&a, &b| actions[a].total_cmp(&actions[b]));
+    order.sort_by(|&a, &b| {
+        warm[b]
+            .cmp(&warm[a])
+            .then(actions[a].total_cmp(&actions[b]))
+    });
     for i in order {
         let r = find(&mut root, i);
         if !seen.contains(&r) {
@@ -395,11 +410,13 @@ fn cluster_starts(
             leaders.push(i);
         }
     }
+    leaders.sort_by(|&a, &b| actions[a].total_cmp(&actions[b]));
     leaders.truncate(max);
     (leaders, cut)
 }
 
-/// L-BFGS on `S + mu B` with `mu = lambda * (1e-1, 1e-2, 1e-3)` from an alive start.
+/// L-BFGS on `S + mu B` with `mu = lambda * stage` for each stage in turn, from an alive
+/// start.
 fn refine<P: Plant>(
     problem: &Problem<P>,
     start: &PlantState,
@@ -407,9 +424,10 @@ fn refine<P: Plant>(
     mut x: Vec<f64>,
     settings: &LaplaceSettings,
     lambda: f64,
+    stages: &[f64],
 ) -> Option<Mode> {
     let range = settings.barrier_range;
-    for mu in [1e-1, 1e-2, 1e-3].map(|f| f * lambda) {
+    for mu in stages.iter().map(|f| f * lambda) {
         let objective = |xs: &[Vec<f64>]| -> Vec<f64> {
             simulate(problem, start, steps, xs, Some(range), false)
                 .into_iter()

@@ -30,6 +30,9 @@ pub mod cost;
 pub mod episode;
 pub mod error;
 pub mod estimator;
+pub mod exact;
+#[cfg(feature = "figures")]
+pub mod figure;
 pub mod laplace;
 pub mod lqr;
 pub mod noise;

@@ -27,6 +27,46 @@ enum Command {
     /// Run closed-loop episodes: the simulated plant, with its own noise, driven by the
     /// receding-horizon controller from t = 0 to the scenario's duration.
     Run(RunArgs),
+    /// Draw one of the paper's figures from a scenario.
+    #[command(subcommand)]
+    Figure(FigureCommand),
+}
+
+#[derive(Subcommand)]
+enum FigureCommand {
+    /// Fig. 2: J(x, 0) against the start position on the actuated axis: exact (where the
+    /// scenario has a closed form), Laplace, Laplace-guided and naive Monte Carlo.
+    Slit(SlitArgs),
+}
+
+#[derive(Args)]
+struct SlitArgs {
+    /// Scenario file (TOML).
+    scenario: PathBuf,
+    /// The picture: a .svg or .png file.
+    #[arg(long)]
+    out: PathBuf,
+    /// Also write the numbers: CSV, or JSON if the name ends in .json.
+    #[arg(long)]
+    table: Option<PathBuf>,
+    /// Rollouts per estimate, for both Monte Carlo curves.
+    #[arg(long, default_value_t = 100)]
+    samples: usize,
+    /// First start position of the grid.
+    #[arg(long, default_value_t = -10.0, allow_hyphen_values = true)]
+    from: f64,
+    /// Last start position of the grid.
+    #[arg(long, default_value_t = 10.0, allow_hyphen_values = true)]
+    to: f64,
+    /// Number of grid points.
+    #[arg(long, default_value_t = 41)]
+    points: usize,
+    /// Seed of every random stream [default: the scenario's controller.seed].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 #[derive(Args)]
@@ -109,6 +149,7 @@ fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Estimate(a) => with_threads(a.common.threads, || estimate(&a)),
         Command::Run(a) => with_threads(a.common.threads, || run(&a)),
+        Command::Figure(FigureCommand::Slit(a)) => with_threads(a.threads, || figure_slit(&a)),
     }
 }
 
@@ -404,5 +445,69 @@ fn run(args: &RunArgs) -> Result<()> {
         "dead_steps           {} (control steps where every rollout died; the warm start was applied)",
         s.dead_steps
     );
+    Ok(())
+}
+
+fn figure_slit(args: &SlitArgs) -> Result<()> {
+    if args.samples == 0
+        || args.points < 2
+        || !args.from.is_finite()
+        || !args.to.is_finite()
+        || args.from >= args.to
+    {
+        return Err(Error::Input(
+            "need --samples >= 1, --points >= 2 and --from < --to".into(),
+        ));
+    }
+    pathint::figure::plot::check_path(&args.out)?;
+    let mut scenario = Scenario::load(&args.scenario)?;
+    if let Some(seed) = args.seed {
+        scenario.settings.seed = seed;
+    }
+    let xs: Vec<f64> = (0..args.points)
+        .map(|i| args.from + (args.to - args.from) * i as f64 / (args.points - 1) as f64)
+        .collect();
+    let progress = std::io::stderr().is_terminal();
+    let rows = pathint::figure::slit::table(&scenario, args.samples, &xs, &mut |done, total| {
+        if progress {
+            eprint!("\rstart position {done}/{total}");
+        }
+    })?;
+    if progress {
+        eprintln!();
+    }
+    let panel = pathint::figure::slit::panel(&scenario, args.samples, &rows);
+    pathint::figure::plot::draw(&args.out, &[panel], 1)?;
+    if let Some(table) = &args.table {
+        pathint::figure::write_table(table, &rows)?;
+    }
+    let errors: Vec<f64> = rows
+        .iter()
+        .filter_map(|r| r.exact.map(|e| (r.laplace_mc - e).abs()))
+        .collect();
+    println!("wrote {}", args.out.display());
+    if !errors.is_empty() {
+        let max = errors.iter().cloned().fold(0.0, f64::max);
+        let shift: Vec<f64> = rows
+            .iter()
+            .filter_map(|r| r.exact.map(|e| r.laplace - e))
+            .collect();
+        let (lo, hi) = shift
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| {
+                (a.min(*s), b.max(*s))
+            });
+        let dead = rows.iter().filter(|r| !r.naive_mc.is_finite()).count();
+        println!(
+            "max |J_laplace_mc - J_exact| = {max:.4} over {} points (N = {})",
+            errors.len(),
+            args.samples
+        );
+        println!("J_laplace - J_exact from {lo:.4} to {hi:.4}");
+        println!(
+            "naive MC: every rollout died at {dead} of {} points",
+            rows.len()
+        );
+    }
     Ok(())
 }

@@ -227,7 +227,15 @@ fn run_survives_steps_where_every_rollout_dies() {
 
 #[test]
 fn laplace_estimate_reports_modes() {
-    let v = json(&pathint(&["estimate", "scenarios/double_slit.toml", "--start", "0,2,0", "--sampler", "laplace", "--json"]));
+    let v = json(&pathint(&[
+        "estimate",
+        "scenarios/double_slit.toml",
+        "--start",
+        "0,2,0",
+        "--sampler",
+        "laplace",
+        "--json",
+    ]));
     assert_eq!(v["sampler"], "laplace");
     assert_eq!(v["modes"]["count"], 2, "{v}");
     let actions = v["modes"]["actions"].as_array().unwrap();
@@ -237,5 +245,70 @@ fn laplace_estimate_reports_modes() {
     // The paper's shift at x = 2: J_laplace - J_exact = -0.439; J itself is within its own
     // standard error band of the exact 2.8415.
     assert!((j_laplace - 2.4025).abs() < 0.02, "{j_laplace}");
-    assert!((j - 2.8415).abs() < 4.0 * v["std_error"].as_f64().unwrap().max(0.01), "{j}");
+    assert!(
+        (j - 2.8415).abs() < 4.0 * v["std_error"].as_f64().unwrap().max(0.01),
+        "{j}"
+    );
+}
+
+#[test]
+fn figure_slit_writes_picture_and_table() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let svg = dir.join("slit.svg");
+    let csv = dir.join("slit.csv");
+    let out = pathint(&[
+        "figure",
+        "slit",
+        "scenarios/double_slit.toml",
+        "--out",
+        svg.to_str().unwrap(),
+        "--table",
+        csv.to_str().unwrap(),
+        "--from",
+        "-5",
+        "--to",
+        "5",
+        "--points",
+        "3",
+        "--samples",
+        "50",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let picture = std::fs::read_to_string(&svg).unwrap();
+    assert!(
+        picture.starts_with("<svg") && picture.contains("Laplace"),
+        "{}",
+        &picture[..200.min(picture.len())]
+    );
+    let table = std::fs::read_to_string(&csv).unwrap();
+    let lines: Vec<&str> = table.lines().collect();
+    assert_eq!(
+        lines[0],
+        "x,exact,laplace,laplace_mc,laplace_mc_std_error,naive_mc,naive_alive_fraction"
+    );
+    assert_eq!(lines.len(), 4);
+    // The exact column is the closed form: J(-5, 0) = 1.1043.
+    let first: Vec<f64> = lines[1]
+        .split(',')
+        .map(|v| v.parse().unwrap_or(f64::INFINITY))
+        .collect();
+    assert_eq!(first[0], -5.0);
+    assert!((first[1] - 1.1043).abs() < 1e-4, "{}", lines[1]);
+    // A bad extension is a clean error.
+    assert_input_error(
+        &pathint(&[
+            "figure",
+            "slit",
+            "scenarios/double_slit.toml",
+            "--out",
+            "x.jpg",
+            "--points",
+            "2",
+        ]),
+        ".svg or .png",
+    );
 }

@@ -146,9 +146,15 @@ fn naive_sampler_failure_on_the_grid_is_reported_honestly() {
     let c = controller(&scenario);
     let mut dead = 0;
     for x in grid() {
-        let e = c.estimate(&state(&scenario, [0.0, x, 0.0]), 0.0).unwrap().estimate;
+        let e = c
+            .estimate(&state(&scenario, [0.0, x, 0.0]), 0.0)
+            .unwrap()
+            .estimate;
         let json = serde_json::to_value(&e).unwrap();
-        assert!(!json.to_string().to_lowercase().contains("nan"), "x={x}: {json}");
+        assert!(
+            !json.to_string().to_lowercase().contains("nan"),
+            "x={x}: {json}"
+        );
         if e.alive_fraction == 0.0 {
             dead += 1;
             assert_eq!(e.cost_to_go, f64::INFINITY);
@@ -175,12 +181,23 @@ fn mixture_with_a_poor_component_stays_unbiased() {
     let problem = scenario.point_mass_problem().unwrap();
     let x = -5.0;
     let start = state(&scenario, [0.0, x, 0.0]);
-    let l = laplace(&problem, &start, 100, &[], &LaplaceSettings::default(), key(1));
+    let l = laplace(
+        &problem,
+        &start,
+        100,
+        &[],
+        &LaplaceSettings::default(),
+        key(1),
+    );
     let mut components = Proposal::laplace(&problem, &l).components().to_vec();
     for c in &mut components {
         c.share *= 0.6;
     }
-    components.push(pathint::sampler::Component { drift: vec![5.0; 100], share: 0.4, feedback: None });
+    components.push(pathint::sampler::Component {
+        drift: vec![5.0; 100],
+        share: 0.4,
+        feedback: None,
+    });
     let proposal = Proposal::mixture(components).unwrap();
     let exact_psi = slit_log_psi(x, 0.1, 1.0, 1.0, 1.0, &OPENINGS, 1.0).exp();
     let ratios: Vec<f64> = (0..40)

@@ -72,6 +72,10 @@ impl PointMass {
     pub fn control_mode(&self) -> ControlMode {
         self.control
     }
+    /// Indices of the actuated axes (0 = x, 1 = y, 2 = z), in channel order.
+    pub fn actuated(&self) -> &[usize] {
+        &self.actuated
+    }
     /// Velocity of the unactuated axes in velocity mode; the initial velocity in force mode.
     pub fn drift(&self) -> [f64; 3] {
         self.drift
