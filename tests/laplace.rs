@@ -78,6 +78,7 @@ fn laplace_modes_and_guided_sampler_reproduce_fig2() {
 
     // Laplace against the closed form, and the modes through the openings.
     let mut shifts = Vec::new();
+    let mut worst: f64 = 0.0;
     for (x, l) in &grid_modes {
         let (exact, actions) = slit_laplace(*x, 0.1, 1.0, 1.0, &OPENINGS, 1.0);
         assert!(
@@ -85,6 +86,7 @@ fn laplace_modes_and_guided_sampler_reproduce_fig2() {
             "x={x}: J_laplace {} vs {exact}",
             l.cost_to_go
         );
+        worst = worst.max((l.cost_to_go - exact).abs());
         shifts.push(l.cost_to_go - exact_j(*x));
         // Every mode crosses the wall (step 50, x = 1) inside an opening, no two the same one.
         let mut used = Vec::new();
@@ -116,6 +118,7 @@ fn laplace_modes_and_guided_sampler_reproduce_fig2() {
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| {
             (a.min(*s), b.max(*s))
         });
+    println!("max |J_laplace - closed-form Laplace| = {worst:.4}");
     println!("J_laplace - J_exact over the grid: {lo:.4} .. {hi:.4}");
 
     // Laplace-guided Monte Carlo, N = 100 per x.
