@@ -43,3 +43,4 @@ pub mod rng;
 pub mod rollout;
 pub mod sampler;
 pub mod scenario;
+pub mod sweep;

@@ -27,9 +27,57 @@ enum Command {
     /// Run closed-loop episodes: the simulated plant, with its own noise, driven by the
     /// receding-horizon controller from t = 0 to the scenario's duration.
     Run(RunArgs),
+    /// Estimate J and u over a grid of states for each value of a scenario parameter, and the
+    /// slope du/dx at x = 0 (its sign change is the delayed-choice symmetry breaking).
+    Sweep(SweepArgs),
     /// Draw one of the paper's figures from a scenario.
     #[command(subcommand)]
     Figure(FigureCommand),
+}
+
+#[derive(Args)]
+struct SweepArgs {
+    /// Scenario file (TOML).
+    scenario: PathBuf,
+    /// The numeric key to sweep, by its dotted path (`noise.nu`, `task.duration`,
+    /// `obstacle.1.center.0`).
+    #[arg(long)]
+    param: String,
+    /// Its values, comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        required = true
+    )]
+    values: Vec<f64>,
+    /// Positions on the actuated axis; the other axes sit where the drift carries the start
+    /// by --time.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        default_value = "-1.5,-1,-0.5,-0.25,0,0.25,0.5,1,1.5"
+    )]
+    states: Vec<f64>,
+    /// Time of the states (s).
+    #[arg(long, default_value_t = 0.0)]
+    time: f64,
+    /// Rollouts per estimate [default: the scenario's controller.samples].
+    #[arg(long)]
+    samples: Option<usize>,
+    /// Seed of every random stream [default: the scenario's controller.seed].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Print one JSON object on stdout instead of the readable report.
+    #[arg(long)]
+    json: bool,
+    /// Also write the rows: CSV, or JSON if the name ends in .json.
+    #[arg(long)]
+    table: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -149,6 +197,7 @@ fn dispatch(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Estimate(a) => with_threads(a.common.threads, || estimate(&a)),
         Command::Run(a) => with_threads(a.common.threads, || run(&a)),
+        Command::Sweep(a) => with_threads(a.threads, || sweep(&a)),
         Command::Figure(FigureCommand::Slit(a)) => with_threads(a.threads, || figure_slit(&a)),
     }
 }
@@ -508,6 +557,85 @@ fn figure_slit(args: &SlitArgs) -> Result<()> {
             "naive MC: every rollout died at {dead} of {} points",
             rows.len()
         );
+    }
+    Ok(())
+}
+
+fn sweep(args: &SweepArgs) -> Result<()> {
+    if args.values.is_empty() || args.values.iter().any(|v| !v.is_finite()) {
+        return Err(Error::Input("--values needs finite numbers".into()));
+    }
+    if args.samples == Some(0) {
+        return Err(Error::Input("--samples must be at least 1".into()));
+    }
+    let source = std::fs::read_to_string(&args.scenario).map_err(|source| Error::Io {
+        path: args.scenario.clone(),
+        source,
+    })?;
+    let progress = std::io::stderr().is_terminal();
+    let report = pathint::sweep::sweep(
+        &source,
+        &args.scenario,
+        &args.param,
+        &args.values,
+        &args.states,
+        args.time,
+        args.samples,
+        args.seed,
+        &mut |done, total| {
+            if progress {
+                eprint!("\r{} value {done}/{total}", args.param);
+            }
+        },
+    )?;
+    if progress {
+        eprintln!();
+    }
+    if let Some(table) = &args.table {
+        pathint::figure::write_table(table, &report.rows)?;
+    }
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string(&report).expect("sweeps serialise")
+        );
+        return Ok(());
+    }
+    println!(
+        "{:>10} {:>8} {:>10} {:>10} {:>10} {:>9} {:>7}",
+        args.param, "x", "J", "u", "u se", "ess", "alive"
+    );
+    for r in &report.rows {
+        println!(
+            "{:>10} {:>8} {:>10.4} {:>10.4} {:>10.4} {:>9.1} {:>7.4}",
+            r.value, r.x, r.cost_to_go, r.control, r.control_std_error, r.ess, r.alive_fraction
+        );
+    }
+    println!(
+        "slope du/dx at x = 0 (from x = +-{}):",
+        pathint::sweep::SLOPE_STEP
+    );
+    for s in &report.slopes {
+        let nu_t = s
+            .nu_t
+            .map(|v| format!("  nu T = {v:.3}"))
+            .unwrap_or_default();
+        let theory = s
+            .theory
+            .map(|v| format!("  theory {v:.4}"))
+            .unwrap_or_default();
+        println!(
+            "  {} = {}: {:.4} +- {:.4}{nu_t}{theory}",
+            args.param, s.value, s.slope, s.std_error
+        );
+    }
+    match (report.sign_change, report.sign_change_nu_t) {
+        (Some(v), Some(nt)) => println!(
+            "the slope changes sign at {} = {v:.4} (nu T = {nt:.4}; theory: nu T = 1)",
+            args.param
+        ),
+        (Some(v), None) => println!("the slope changes sign at {} = {v:.4}", args.param),
+        _ => println!("the slope does not change sign over these values"),
     }
     Ok(())
 }

@@ -20,11 +20,17 @@ fn control_matches_tanh_law_on_the_grid() {
     for t_to_go in [2.0, 1.0, 0.5] {
         let t = 2.0 - t_to_go;
         for x in [0.25, 0.5, 1.0, 1.5] {
-            let e = c.estimate(&state(&scenario, [t, x, 0.0]), t).unwrap().estimate;
+            let e = c
+                .estimate(&state(&scenario, [t, x, 0.0]), t)
+                .unwrap()
+                .estimate;
             let u = delayed_choice_control(x, 1.0, t_to_go);
             let (got, se) = (e.control[0], e.control_std_error[0]);
             println!("T = {t_to_go}, x = {x}: u = {got:.4} +- {se:.4}, theory {u:.4}");
-            assert!((got - u).abs() < 3.0 * se, "T={t_to_go} x={x}: {got} vs {u} (se {se})");
+            assert!(
+                (got - u).abs() < 3.0 * se,
+                "T={t_to_go} x={x}: {got} vs {u} (se {se})"
+            );
             assert!((got - u).abs() < 0.05, "T={t_to_go} x={x}: {got} vs {u}");
         }
     }
@@ -37,9 +43,15 @@ fn control_matches_tanh_law_on_the_grid() {
 fn windowed_and_first_increment_estimates_agree() {
     let mut scenario = bundled("delayed_choice.toml");
     scenario.settings.samples = 200_000;
-    let windowed = controller(&scenario).estimate(&state(&scenario, [1.0, 0.5, 0.0]), 1.0).unwrap().estimate;
+    let windowed = controller(&scenario)
+        .estimate(&state(&scenario, [1.0, 0.5, 0.0]), 1.0)
+        .unwrap()
+        .estimate;
     scenario.settings.window = 1;
-    let first = controller(&scenario).estimate(&state(&scenario, [1.0, 0.5, 0.0]), 1.0).unwrap().estimate;
+    let first = controller(&scenario)
+        .estimate(&state(&scenario, [1.0, 0.5, 0.0]), 1.0)
+        .unwrap()
+        .estimate;
     let se = (windowed.control_std_error[0].powi(2) + first.control_std_error[0].powi(2)).sqrt();
     assert!((windowed.control[0] - first.control[0]).abs() < 3.0 * se);
     // The window divides the standard error by about sqrt(49 steps) = 7.
