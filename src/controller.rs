@@ -30,8 +30,12 @@ pub struct Settings {
     pub window: usize,
     /// Keep each rollout's path in the step outcome (for recording).
     pub keep_paths: bool,
-    /// The mode search of the `laplace` sampler.
+    /// The mode search of the `laplace` sampler and of the deterministic control.
     pub laplace: LaplaceSettings,
+    /// Deterministic control (the `lambda -> 0` limit): the first control of the lowest-action
+    /// Laplace mode, re-optimised from the last step's mode every step; no rollouts are
+    /// sampled. For comparisons with the path-integral control on the same plant noise.
+    pub deterministic: bool,
 }
 
 impl Settings {
@@ -45,6 +49,7 @@ impl Settings {
             window: 1,
             keep_paths: false,
             laplace: LaplaceSettings::default(),
+            deterministic: false,
         }
     }
 }
@@ -169,6 +174,49 @@ impl<P: Plant> Controller<P> {
         plan
     }
 
+    /// The deterministic control: the best mode, warm-started from the last one when it still
+    /// survives, else searched afresh. Its action is reported as `J` (the `lambda -> 0` limit).
+    fn deterministic(&self, state: &PlantState, steps: usize) -> Result<StepOutcome> {
+        let m = self.problem.channels();
+        let settings = &self.settings.laplace;
+        let warm = self
+            .modes
+            .first()
+            .and_then(|w| laplace::refine_warm(&self.problem, state, steps, w, settings));
+        let l = match warm {
+            Some(mode) => Laplace { cost_to_go: mode.action, modes: vec![mode] },
+            None => {
+                let key = StreamKey {
+                    seed: self.settings.seed,
+                    purpose: Purpose::Rollout,
+                    episode: self.episode,
+                    step: self.step,
+                    index: 0,
+                };
+                let mut l = laplace::laplace(&self.problem, state, steps, &[], settings, key);
+                l.modes.truncate(1);
+                l
+            }
+        };
+        let lambda = self.problem.noise.lambda();
+        let (control, action) = match l.modes.first() {
+            Some(mode) => (mode.controls[..m].to_vec(), mode.action),
+            None => (vec![0.0; m], f64::INFINITY),
+        };
+        let alive = action.is_finite();
+        let estimate = Estimate {
+            log_psi: -action / lambda,
+            cost_to_go: action,
+            control,
+            control_std_error: vec![0.0; m],
+            ess: 0.0,
+            alive_fraction: if alive { 1.0 } else { 0.0 },
+            std_error: 0.0,
+            samples: 0,
+        };
+        Ok(StepOutcome { estimate, rollouts: Vec::new(), rollout_steps: steps, all_dead: !alive, laplace: Some(l) })
+    }
+
     /// Samples rollouts from `state`; returns the outcome and the warm start it used. With
     /// `whole_sequence` every rollout keeps all its inputs (for the plan update), else only
     /// the control window's.
@@ -180,6 +228,9 @@ impl<P: Plant> Controller<P> {
     ) -> Result<(StepOutcome, Vec<f64>)> {
         self.problem.check_state(state)?;
         let steps = self.problem.rollout_steps(time, self.settings.horizon)?;
+        if self.settings.deterministic {
+            return Ok((self.deterministic(state, steps)?, self.aligned_plan(steps)));
+        }
         let kept_inputs = if whole_sequence {
             steps
         } else {

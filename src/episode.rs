@@ -152,3 +152,29 @@ pub fn median(xs: &[f64]) -> f64 {
         0.5 * (v[n / 2 - 1] + v[n / 2])
     }
 }
+
+/// Mean control magnitude `|u|` over the executed steps before `until` (e.g. the first half
+/// of an episode).
+pub fn mean_control_magnitude(report: &EpisodeReport, until: usize) -> f64 {
+    let steps: Vec<f64> = report
+        .controls
+        .iter()
+        .take(until)
+        .map(|u| u.iter().map(|c| c * c).sum::<f64>().sqrt())
+        .collect();
+    if steps.is_empty() { 0.0 } else { steps.iter().sum::<f64>() / steps.len() as f64 }
+}
+
+/// Mean and standard error of the mean of a sample (`inf` error for fewer than two).
+pub fn mean_and_std_error(xs: &[f64]) -> (f64, f64) {
+    let n = xs.len() as f64;
+    if xs.is_empty() {
+        return (f64::NAN, f64::INFINITY);
+    }
+    let mean = xs.iter().sum::<f64>() / n;
+    if xs.len() < 2 {
+        return (mean, f64::INFINITY);
+    }
+    let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+    (mean, (var / n).sqrt())
+}

@@ -35,6 +35,8 @@ pub struct LaplaceSettings {
     pub max_modes: usize,
     /// L-BFGS iterations per barrier stage.
     pub iterations: usize,
+    /// L-BFGS iterations for a warm start (the last control step's mode, one stage).
+    pub warm_iterations: usize,
     /// Range of the clearance barrier (m): obstacles farther than this do not act on a path.
     pub barrier_range: f64,
     /// Paths whose coordinates never differ by more than this are one mode (state units); the
@@ -49,6 +51,7 @@ impl Default for LaplaceSettings {
             pieces: 4,
             max_modes: 4,
             iterations: 25,
+            warm_iterations: 8,
             barrier_range: 0.1,
             merge_distance: 0.05,
         }
@@ -288,13 +291,13 @@ pub fn laplace<P: Plant>(
         .filter_map(|&c| {
             // A warm start is already a minimiser of a nearby problem: only the last barrier
             // stage is needed.
-            let stages: &[f64] = if warm_member[c] {
-                &[1e-3]
-            } else {
-                &[1e-1, 1e-2, 1e-3]
-            };
             let x = candidates[alive[c].0].clone();
-            refine(problem, start, steps, x, settings, lambda, stages)
+            if warm_member[c] {
+                refine(problem, start, steps, x, lambda, &[1e-3], settings.warm_iterations, settings)
+            } else {
+                let stages = [1e-1, 1e-2, 1e-3];
+                refine(problem, start, steps, x, lambda, &stages, settings.iterations, settings)
+            }
         })
         .collect();
     refined.sort_by(|a, b| a.action.total_cmp(&b.action));
@@ -415,16 +418,51 @@ fn cluster_starts(
     (leaders, cut)
 }
 
+/// Re-optimises one warm control sequence (one barrier stage of `warm_iterations`): the cheap
+/// update of a known mode after the state moved a little. `None` if it no longer survives.
+pub fn refine_warm<P: Plant>(
+    problem: &Problem<P>,
+    start: &PlantState,
+    steps: usize,
+    warm: &[f64],
+    settings: &LaplaceSettings,
+) -> Option<Mode> {
+    let m = problem.channels();
+    let base = resized(warm, steps * m);
+    // The plant moved off the mode's path: next to the shifted sequence try it with uniform
+    // offsets per channel (fractions of the diffusion's velocity scale over the horizon), so
+    // that a mode through a narrow opening is found again without a fresh search.
+    let horizon = steps as f64 * problem.dt;
+    let mut tries = vec![base.clone()];
+    for c in 0..m {
+        let scale = (problem.noise.nu()[(c, c)] / horizon).sqrt();
+        for f in [-1.0, -0.3, -0.1, -0.03, 0.03, 0.1, 0.3, 1.0] {
+            let mut x = base.clone();
+            x.iter_mut().skip(c).step_by(m).for_each(|u| *u += f * scale);
+            tries.push(x);
+        }
+    }
+    let evaluated = simulate(problem, start, steps, &tries, None, false);
+    let best = (0..tries.len())
+        .filter(|&i| evaluated[i].action.is_finite())
+        .min_by(|&a, &b| evaluated[a].action.total_cmp(&evaluated[b].action))?;
+    let lambda = problem.noise.lambda();
+    let x = tries.swap_remove(best);
+    refine(problem, start, steps, x, lambda, &[1e-3], settings.warm_iterations, settings)
+}
+
 /// L-BFGS on `S + mu B` with `mu = lambda * stage` for each stage in turn, from an alive
 /// start.
+#[allow(clippy::too_many_arguments)]
 fn refine<P: Plant>(
     problem: &Problem<P>,
     start: &PlantState,
     steps: usize,
     mut x: Vec<f64>,
-    settings: &LaplaceSettings,
     lambda: f64,
     stages: &[f64],
+    iterations: usize,
+    settings: &LaplaceSettings,
 ) -> Option<Mode> {
     let range = settings.barrier_range;
     for mu in stages.iter().map(|f| f * lambda) {
@@ -434,7 +472,7 @@ fn refine<P: Plant>(
                 .map(|t| t.action + mu * t.barrier)
                 .collect()
         };
-        x = lbfgs(&objective, x, settings.iterations);
+        x = lbfgs(&objective, x, iterations);
     }
     let t = simulate(problem, start, steps, std::slice::from_ref(&x), None, true).pop()?;
     t.action.is_finite().then_some(Mode {

@@ -165,6 +165,10 @@ struct RunArgs {
     /// Number of episodes (each with independent plant and rollout noise).
     #[arg(long, default_value_t = 1)]
     episodes: usize,
+    /// Also run the deterministic controller (the lambda -> 0 control: the first control of
+    /// the best Laplace mode, replanned every step) on the same plant noise, and compare.
+    #[arg(long, value_parser = ["deterministic"])]
+    compare: Option<String>,
 }
 
 fn parse_vec3(s: &str) -> std::result::Result<[f64; 3], String> {
@@ -387,6 +391,17 @@ struct RunOutput<'a> {
     start: &'a [f64],
     episodes: &'a [EpisodeReport],
     summary: RunSummary,
+    /// With `--compare deterministic`: the deterministic controller on the same noise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    deterministic: Option<DeterministicOutput<'a>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    comparison: Option<Comparison>,
+}
+
+#[derive(Serialize)]
+struct DeterministicOutput<'a> {
+    episodes: &'a [EpisodeReport],
+    summary: RunSummary,
 }
 
 fn summarize(episodes: &[EpisodeReport]) -> RunSummary {
@@ -430,21 +445,13 @@ fn run(args: &RunArgs) -> Result<()> {
     }
     let scenario = scenario(&args.common)?;
     let start = scenario.start_state(args.common.start);
-    let problem = scenario.point_mass_problem()?;
-    let mut controller = Controller::new(problem, scenario.settings.clone())?;
-    let progress = std::io::stderr().is_terminal();
-    let mut episodes = Vec::with_capacity(args.episodes);
-    for e in 0..args.episodes {
-        let report = run_episode(&mut controller, &start, e as u64, None)?;
-        if progress {
-            eprint!("\repisode {}/{}", e + 1, args.episodes);
-        }
-        episodes.push(report);
-    }
-    if progress {
-        eprintln!();
-    }
-    let summary = summarize(&episodes);
+    let episodes = run_episodes(&scenario, &start, args.episodes, false)?;
+    let deterministic = match args.compare {
+        Some(_) => Some(run_episodes(&scenario, &start, args.episodes, true)?),
+        None => None,
+    };
+    let total_steps = (scenario.duration / scenario.dt).round() as usize;
+    let comparison = deterministic.as_ref().map(|d| compare(&episodes, d, total_steps, scenario.dt));
     let out = RunOutput {
         scenario: &scenario.name,
         sampler: scenario.settings.sampler.name(),
@@ -452,13 +459,12 @@ fn run(args: &RunArgs) -> Result<()> {
         seed: scenario.settings.seed,
         start: &start.q,
         episodes: &episodes,
-        summary,
+        summary: summarize(&episodes),
+        deterministic: deterministic.as_ref().map(|d| DeterministicOutput { episodes: d, summary: summarize(d) }),
+        comparison,
     };
     if args.common.json {
-        println!(
-            "{}",
-            serde_json::to_string(&out).expect("reports serialise")
-        );
+        println!("{}", serde_json::to_string(&out).expect("reports serialise"));
         return Ok(());
     }
     println!(
@@ -466,6 +472,40 @@ fn run(args: &RunArgs) -> Result<()> {
         out.scenario, out.sampler, out.samples, out.seed
     );
     println!("start     {:?}", out.start);
+    print_episodes("path-integral control", &episodes, &out.summary);
+    if let Some(d) = &out.deterministic {
+        print_episodes("deterministic control (same plant noise)", d.episodes, &d.summary);
+    }
+    if let Some(c) = &out.comparison {
+        println!("mean |u| over the first half of each episode:");
+        println!("  path-integral  {:.4} (std error {:.4})", c.stochastic_mean_abs_control, c.stochastic_std_error);
+        println!("  deterministic  {:.4} (std error {:.4})", c.deterministic_mean_abs_control, c.deterministic_std_error);
+        println!("  difference     {:.4} (std error {:.4}, paired)", c.difference, c.difference_std_error);
+    }
+    Ok(())
+}
+
+fn run_episodes(scenario: &Scenario, start: &pathint::plant::PlantState, count: usize, deterministic: bool) -> Result<Vec<EpisodeReport>> {
+    let mut settings = scenario.settings.clone();
+    settings.deterministic = deterministic;
+    let mut controller = Controller::new(scenario.point_mass_problem()?, settings)?;
+    let progress = std::io::stderr().is_terminal();
+    let label = if deterministic { "deterministic episode" } else { "episode" };
+    let mut episodes = Vec::with_capacity(count);
+    for e in 0..count {
+        episodes.push(run_episode(&mut controller, start, e as u64, None)?);
+        if progress {
+            eprint!("\r{label} {}/{count}", e + 1);
+        }
+    }
+    if progress {
+        eprintln!();
+    }
+    Ok(episodes)
+}
+
+fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
+    println!("{title}:");
     println!(
         "{:>7} {:>8} {:>10} {:>10} {:>10} {:>6} {:>6} {:>9}",
         "episode", "survived", "cost", "control", "terminal", "steps", "dead", "step ms"
@@ -473,28 +513,79 @@ fn run(args: &RunArgs) -> Result<()> {
     for (i, e) in episodes.iter().enumerate() {
         println!(
             "{:>7} {:>8} {:>10.4} {:>10.4} {:>10.4} {:>6} {:>6} {:>9.3}",
-            i,
-            e.survived,
-            e.cost,
-            e.control_cost,
-            e.terminal_cost,
-            e.steps,
-            e.dead_steps,
-            e.median_step_ms
+            i, e.survived, e.cost, e.control_cost, e.terminal_cost, e.steps, e.dead_steps, e.median_step_ms
         );
     }
-    let s = &out.summary;
     println!("survival_fraction    {:.4}", s.survival_fraction);
-    println!(
-        "mean_cost_survivors  {:.4} (std error {:.4})",
-        s.mean_cost_survivors, s.std_error_cost
-    );
+    println!("mean_cost_survivors  {:.4} (std error {:.4})", s.mean_cost_survivors, s.std_error_cost);
     println!("median_step_ms       {:.3}", s.median_step_ms);
     println!(
         "dead_steps           {} (control steps where every rollout died; the warm start was applied)",
         s.dead_steps
     );
-    Ok(())
+}
+
+/// Both controllers' trajectories and controls, and the mean |u| over the first half.
+#[derive(Serialize)]
+struct Comparison {
+    stochastic_mean_abs_control: f64,
+    stochastic_std_error: f64,
+    deterministic_mean_abs_control: f64,
+    deterministic_std_error: f64,
+    /// Path-integral minus deterministic, paired by episode (same plant noise).
+    difference: f64,
+    difference_std_error: f64,
+    trajectories: Vec<PairedTrajectory>,
+}
+
+#[derive(Serialize)]
+struct Trajectory {
+    /// Times of the states (s).
+    time: Vec<f64>,
+    /// The plant's coordinates q at those times.
+    q: Vec<Vec<f64>>,
+    /// The executed controls (one per step).
+    u: Vec<Vec<f64>>,
+}
+
+#[derive(Serialize)]
+struct PairedTrajectory {
+    episode: usize,
+    stochastic: Trajectory,
+    deterministic: Trajectory,
+}
+
+fn trajectory(e: &EpisodeReport, dt: f64) -> Trajectory {
+    Trajectory {
+        time: (0..e.states.len()).map(|k| k as f64 * dt).collect(),
+        q: e.states.iter().map(|s| s.q.clone()).collect(),
+        u: e.controls.clone(),
+    }
+}
+
+fn compare(stochastic: &[EpisodeReport], deterministic: &[EpisodeReport], total_steps: usize, dt: f64) -> Comparison {
+    use pathint::episode::{mean_and_std_error, mean_control_magnitude};
+    let half = total_steps / 2;
+    let s: Vec<f64> = stochastic.iter().map(|e| mean_control_magnitude(e, half)).collect();
+    let d: Vec<f64> = deterministic.iter().map(|e| mean_control_magnitude(e, half)).collect();
+    let diff: Vec<f64> = s.iter().zip(&d).map(|(a, b)| a - b).collect();
+    let (sm, sse) = mean_and_std_error(&s);
+    let (dm, dse) = mean_and_std_error(&d);
+    let (df, dfse) = mean_and_std_error(&diff);
+    Comparison {
+        stochastic_mean_abs_control: sm,
+        stochastic_std_error: sse,
+        deterministic_mean_abs_control: dm,
+        deterministic_std_error: dse,
+        difference: df,
+        difference_std_error: dfse,
+        trajectories: stochastic
+            .iter()
+            .zip(deterministic)
+            .enumerate()
+            .map(|(episode, (a, b))| PairedTrajectory { episode, stochastic: trajectory(a, dt), deterministic: trajectory(b, dt) })
+            .collect(),
+    }
 }
 
 fn figure_slit(args: &SlitArgs) -> Result<()> {
