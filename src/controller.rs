@@ -184,7 +184,10 @@ impl<P: Plant> Controller<P> {
             .first()
             .and_then(|w| laplace::refine_warm(&self.problem, state, steps, w, settings));
         let l = match warm {
-            Some(mode) => Laplace { cost_to_go: mode.action, modes: vec![mode] },
+            Some(mode) => Laplace {
+                cost_to_go: mode.action,
+                modes: vec![mode],
+            },
             None => {
                 let key = StreamKey {
                     seed: self.settings.seed,
@@ -214,7 +217,13 @@ impl<P: Plant> Controller<P> {
             std_error: 0.0,
             samples: 0,
         };
-        Ok(StepOutcome { estimate, rollouts: Vec::new(), rollout_steps: steps, all_dead: !alive, laplace: Some(l) })
+        Ok(StepOutcome {
+            estimate,
+            rollouts: Vec::new(),
+            rollout_steps: steps,
+            all_dead: !alive,
+            laplace: Some(l),
+        })
     }
 
     /// Samples rollouts from `state`; returns the outcome and the warm start it used. With

@@ -162,7 +162,11 @@ pub fn mean_control_magnitude(report: &EpisodeReport, until: usize) -> f64 {
         .take(until)
         .map(|u| u.iter().map(|c| c * c).sum::<f64>().sqrt())
         .collect();
-    if steps.is_empty() { 0.0 } else { steps.iter().sum::<f64>() / steps.len() as f64 }
+    if steps.is_empty() {
+        0.0
+    } else {
+        steps.iter().sum::<f64>() / steps.len() as f64
+    }
 }
 
 /// Mean and standard error of the mean of a sample (`inf` error for fewer than two).

@@ -293,10 +293,28 @@ pub fn laplace<P: Plant>(
             // stage is needed.
             let x = candidates[alive[c].0].clone();
             if warm_member[c] {
-                refine(problem, start, steps, x, lambda, &[1e-3], settings.warm_iterations, settings)
+                refine(
+                    problem,
+                    start,
+                    steps,
+                    x,
+                    lambda,
+                    &[1e-3],
+                    settings.warm_iterations,
+                    settings,
+                )
             } else {
                 let stages = [1e-1, 1e-2, 1e-3];
-                refine(problem, start, steps, x, lambda, &stages, settings.iterations, settings)
+                refine(
+                    problem,
+                    start,
+                    steps,
+                    x,
+                    lambda,
+                    &stages,
+                    settings.iterations,
+                    settings,
+                )
             }
         })
         .collect();
@@ -438,7 +456,10 @@ pub fn refine_warm<P: Plant>(
         let scale = (problem.noise.nu()[(c, c)] / horizon).sqrt();
         for f in [-1.0, -0.3, -0.1, -0.03, 0.03, 0.1, 0.3, 1.0] {
             let mut x = base.clone();
-            x.iter_mut().skip(c).step_by(m).for_each(|u| *u += f * scale);
+            x.iter_mut()
+                .skip(c)
+                .step_by(m)
+                .for_each(|u| *u += f * scale);
             tries.push(x);
         }
     }
@@ -448,7 +469,16 @@ pub fn refine_warm<P: Plant>(
         .min_by(|&a, &b| evaluated[a].action.total_cmp(&evaluated[b].action))?;
     let lambda = problem.noise.lambda();
     let x = tries.swap_remove(best);
-    refine(problem, start, steps, x, lambda, &[1e-3], settings.warm_iterations, settings)
+    refine(
+        problem,
+        start,
+        steps,
+        x,
+        lambda,
+        &[1e-3],
+        settings.warm_iterations,
+        settings,
+    )
 }
 
 /// L-BFGS on `S + mu B` with `mu = lambda * stage` for each stage in turn, from an alive

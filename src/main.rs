@@ -85,6 +85,63 @@ enum FigureCommand {
     /// Fig. 2: J(x, 0) against the start position on the actuated axis: exact (where the
     /// scenario has a closed form), Laplace, Laplace-guided and naive Monte Carlo.
     Slit(SlitArgs),
+    /// Fig. 3: trajectories (top) and controls (bottom) of the path-integral (left) and the
+    /// deterministic controller (right) on the same plant noise.
+    DelayedChoice(DelayedChoiceArgs),
+    /// J(x, T) - J(0, T) for several times T to the wall: one minimum for nu T > 1, two for
+    /// nu T < 1 (closed form and Monte Carlo).
+    Symmetry(SymmetryArgs),
+}
+
+#[derive(Args)]
+struct DelayedChoiceArgs {
+    /// Scenario file (TOML).
+    scenario: PathBuf,
+    /// The picture: a .svg or .png file.
+    #[arg(long)]
+    out: PathBuf,
+    /// Episodes drawn (each with its own plant noise, shared by both controllers).
+    #[arg(long, default_value_t = 3)]
+    episodes: usize,
+    /// Rollouts per control step of the path-integral controller.
+    #[arg(long, default_value_t = 1000)]
+    samples: usize,
+    /// Seed of every random stream [default: the scenario's controller.seed].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
+}
+
+#[derive(Args)]
+struct SymmetryArgs {
+    /// Scenario file (TOML).
+    scenario: PathBuf,
+    /// The picture: a .svg or .png file.
+    #[arg(long)]
+    out: PathBuf,
+    /// Times to the wall T (s), comma-separated.
+    #[arg(long, value_delimiter = ',', default_value = "2,1.5,1,0.7,0.5")]
+    times: Vec<f64>,
+    /// First x of the grid.
+    #[arg(long, default_value_t = -2.0, allow_hyphen_values = true)]
+    from: f64,
+    /// Last x of the grid.
+    #[arg(long, default_value_t = 2.0, allow_hyphen_values = true)]
+    to: f64,
+    /// Grid points.
+    #[arg(long, default_value_t = 41)]
+    points: usize,
+    /// Rollouts per Monte Carlo estimate.
+    #[arg(long, default_value_t = 20000)]
+    samples: usize,
+    /// Seed of every random stream [default: the scenario's controller.seed].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Worker threads [default: all cores].
+    #[arg(long)]
+    threads: Option<usize>,
 }
 
 #[derive(Args)]
@@ -203,6 +260,12 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Run(a) => with_threads(a.common.threads, || run(&a)),
         Command::Sweep(a) => with_threads(a.threads, || sweep(&a)),
         Command::Figure(FigureCommand::Slit(a)) => with_threads(a.threads, || figure_slit(&a)),
+        Command::Figure(FigureCommand::DelayedChoice(a)) => {
+            with_threads(a.threads, || figure_delayed_choice(&a))
+        }
+        Command::Figure(FigureCommand::Symmetry(a)) => {
+            with_threads(a.threads, || figure_symmetry(&a))
+        }
     }
 }
 
@@ -451,7 +514,9 @@ fn run(args: &RunArgs) -> Result<()> {
         None => None,
     };
     let total_steps = (scenario.duration / scenario.dt).round() as usize;
-    let comparison = deterministic.as_ref().map(|d| compare(&episodes, d, total_steps, scenario.dt));
+    let comparison = deterministic
+        .as_ref()
+        .map(|d| compare(&episodes, d, total_steps, scenario.dt));
     let out = RunOutput {
         scenario: &scenario.name,
         sampler: scenario.settings.sampler.name(),
@@ -460,11 +525,17 @@ fn run(args: &RunArgs) -> Result<()> {
         start: &start.q,
         episodes: &episodes,
         summary: summarize(&episodes),
-        deterministic: deterministic.as_ref().map(|d| DeterministicOutput { episodes: d, summary: summarize(d) }),
+        deterministic: deterministic.as_ref().map(|d| DeterministicOutput {
+            episodes: d,
+            summary: summarize(d),
+        }),
         comparison,
     };
     if args.common.json {
-        println!("{}", serde_json::to_string(&out).expect("reports serialise"));
+        println!(
+            "{}",
+            serde_json::to_string(&out).expect("reports serialise")
+        );
         return Ok(());
     }
     println!(
@@ -474,23 +545,45 @@ fn run(args: &RunArgs) -> Result<()> {
     println!("start     {:?}", out.start);
     print_episodes("path-integral control", &episodes, &out.summary);
     if let Some(d) = &out.deterministic {
-        print_episodes("deterministic control (same plant noise)", d.episodes, &d.summary);
+        print_episodes(
+            "deterministic control (same plant noise)",
+            d.episodes,
+            &d.summary,
+        );
     }
     if let Some(c) = &out.comparison {
         println!("mean |u| over the first half of each episode:");
-        println!("  path-integral  {:.4} (std error {:.4})", c.stochastic_mean_abs_control, c.stochastic_std_error);
-        println!("  deterministic  {:.4} (std error {:.4})", c.deterministic_mean_abs_control, c.deterministic_std_error);
-        println!("  difference     {:.4} (std error {:.4}, paired)", c.difference, c.difference_std_error);
+        println!(
+            "  path-integral  {:.4} (std error {:.4})",
+            c.stochastic_mean_abs_control, c.stochastic_std_error
+        );
+        println!(
+            "  deterministic  {:.4} (std error {:.4})",
+            c.deterministic_mean_abs_control, c.deterministic_std_error
+        );
+        println!(
+            "  difference     {:.4} (std error {:.4}, paired)",
+            c.difference, c.difference_std_error
+        );
     }
     Ok(())
 }
 
-fn run_episodes(scenario: &Scenario, start: &pathint::plant::PlantState, count: usize, deterministic: bool) -> Result<Vec<EpisodeReport>> {
+fn run_episodes(
+    scenario: &Scenario,
+    start: &pathint::plant::PlantState,
+    count: usize,
+    deterministic: bool,
+) -> Result<Vec<EpisodeReport>> {
     let mut settings = scenario.settings.clone();
     settings.deterministic = deterministic;
     let mut controller = Controller::new(scenario.point_mass_problem()?, settings)?;
     let progress = std::io::stderr().is_terminal();
-    let label = if deterministic { "deterministic episode" } else { "episode" };
+    let label = if deterministic {
+        "deterministic episode"
+    } else {
+        "episode"
+    };
     let mut episodes = Vec::with_capacity(count);
     for e in 0..count {
         episodes.push(run_episode(&mut controller, start, e as u64, None)?);
@@ -513,11 +606,21 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
     for (i, e) in episodes.iter().enumerate() {
         println!(
             "{:>7} {:>8} {:>10.4} {:>10.4} {:>10.4} {:>6} {:>6} {:>9.3}",
-            i, e.survived, e.cost, e.control_cost, e.terminal_cost, e.steps, e.dead_steps, e.median_step_ms
+            i,
+            e.survived,
+            e.cost,
+            e.control_cost,
+            e.terminal_cost,
+            e.steps,
+            e.dead_steps,
+            e.median_step_ms
         );
     }
     println!("survival_fraction    {:.4}", s.survival_fraction);
-    println!("mean_cost_survivors  {:.4} (std error {:.4})", s.mean_cost_survivors, s.std_error_cost);
+    println!(
+        "mean_cost_survivors  {:.4} (std error {:.4})",
+        s.mean_cost_survivors, s.std_error_cost
+    );
     println!("median_step_ms       {:.3}", s.median_step_ms);
     println!(
         "dead_steps           {} (control steps where every rollout died; the warm start was applied)",
@@ -563,11 +666,22 @@ fn trajectory(e: &EpisodeReport, dt: f64) -> Trajectory {
     }
 }
 
-fn compare(stochastic: &[EpisodeReport], deterministic: &[EpisodeReport], total_steps: usize, dt: f64) -> Comparison {
+fn compare(
+    stochastic: &[EpisodeReport],
+    deterministic: &[EpisodeReport],
+    total_steps: usize,
+    dt: f64,
+) -> Comparison {
     use pathint::episode::{mean_and_std_error, mean_control_magnitude};
     let half = total_steps / 2;
-    let s: Vec<f64> = stochastic.iter().map(|e| mean_control_magnitude(e, half)).collect();
-    let d: Vec<f64> = deterministic.iter().map(|e| mean_control_magnitude(e, half)).collect();
+    let s: Vec<f64> = stochastic
+        .iter()
+        .map(|e| mean_control_magnitude(e, half))
+        .collect();
+    let d: Vec<f64> = deterministic
+        .iter()
+        .map(|e| mean_control_magnitude(e, half))
+        .collect();
     let diff: Vec<f64> = s.iter().zip(&d).map(|(a, b)| a - b).collect();
     let (sm, sse) = mean_and_std_error(&s);
     let (dm, dse) = mean_and_std_error(&d);
@@ -583,7 +697,11 @@ fn compare(stochastic: &[EpisodeReport], deterministic: &[EpisodeReport], total_
             .iter()
             .zip(deterministic)
             .enumerate()
-            .map(|(episode, (a, b))| PairedTrajectory { episode, stochastic: trajectory(a, dt), deterministic: trajectory(b, dt) })
+            .map(|(episode, (a, b))| PairedTrajectory {
+                episode,
+                stochastic: trajectory(a, dt),
+                deterministic: trajectory(b, dt),
+            })
             .collect(),
     }
 }
@@ -728,5 +846,53 @@ fn sweep(args: &SweepArgs) -> Result<()> {
         (Some(v), None) => println!("the slope changes sign at {} = {v:.4}", args.param),
         _ => println!("the slope does not change sign over these values"),
     }
+    Ok(())
+}
+
+fn load_with_seed(path: &PathBuf, seed: Option<u64>) -> Result<Scenario> {
+    let mut scenario = Scenario::load(path)?;
+    if let Some(seed) = seed {
+        scenario.settings.seed = seed;
+    }
+    Ok(scenario)
+}
+
+fn figure_delayed_choice(args: &DelayedChoiceArgs) -> Result<()> {
+    if args.episodes == 0 || args.samples == 0 {
+        return Err(Error::Input(
+            "need --episodes >= 1 and --samples >= 1".into(),
+        ));
+    }
+    pathint::figure::plot::check_path(&args.out)?;
+    let scenario = load_with_seed(&args.scenario, args.seed)?;
+    let (stochastic, deterministic) =
+        pathint::figure::delayed_choice::paired_episodes(&scenario, args.episodes, args.samples)?;
+    let panels =
+        pathint::figure::delayed_choice::trajectory_panels(&scenario, &stochastic, &deterministic);
+    pathint::figure::plot::draw(&args.out, &panels, 2)?;
+    println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+fn figure_symmetry(args: &SymmetryArgs) -> Result<()> {
+    if args.samples == 0
+        || args.points < 2
+        || !args.from.is_finite()
+        || !args.to.is_finite()
+        || args.from >= args.to
+    {
+        return Err(Error::Input(
+            "need --samples >= 1, --points >= 2 and --from < --to".into(),
+        ));
+    }
+    pathint::figure::plot::check_path(&args.out)?;
+    let scenario = load_with_seed(&args.scenario, args.seed)?;
+    let xs: Vec<f64> = (0..args.points)
+        .map(|i| args.from + (args.to - args.from) * i as f64 / (args.points - 1) as f64)
+        .collect();
+    let panel =
+        pathint::figure::delayed_choice::symmetry_panel(&scenario, &args.times, &xs, args.samples)?;
+    pathint::figure::plot::draw(&args.out, &[panel], 1)?;
+    println!("wrote {}", args.out.display());
     Ok(())
 }

@@ -312,3 +312,63 @@ fn figure_slit_writes_picture_and_table() {
         ".svg or .png",
     );
 }
+
+#[test]
+fn fig3_figures_are_drawn() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let a = dir.join("fig3.svg");
+    let out = pathint(&[
+        "figure",
+        "delayed-choice",
+        "scenarios/delayed_choice.toml",
+        "--out",
+        a.to_str().unwrap(),
+        "--episodes",
+        "1",
+        "--samples",
+        "200",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        std::fs::read_to_string(&a)
+            .unwrap()
+            .contains("deterministic control")
+    );
+    let b = dir.join("symmetry.svg");
+    let out = pathint(&[
+        "figure",
+        "symmetry",
+        "scenarios/delayed_choice.toml",
+        "--out",
+        b.to_str().unwrap(),
+        "--times",
+        "1,0.5",
+        "--points",
+        "3",
+        "--samples",
+        "2000",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(std::fs::read_to_string(&b).unwrap().contains("closed form"));
+    // A time off the dt grid is rejected before any sampling.
+    assert_input_error(
+        &pathint(&[
+            "figure",
+            "symmetry",
+            "scenarios/delayed_choice.toml",
+            "--out",
+            "x.svg",
+            "--times",
+            "0.75",
+        ]),
+        "T = 0.75",
+    );
+}

@@ -1,5 +1,6 @@
 //! Figures: estimates over a grid of states, as tables and as plots (plotters).
 
+pub mod delayed_choice;
 pub mod plot;
 pub mod slit;
 

@@ -1,0 +1,53 @@
+//! Stochastic against deterministic control on the same plant noise (Kappen 2005, Fig. 3):
+//! from x = 0 with T = 2 to the wall, the path-integral control steers between the openings
+//! and commits late; the deterministic (lambda -> 0) control commits at once.
+
+mod common;
+use common::*;
+use pathint::episode::{mean_and_std_error, mean_control_magnitude};
+use pathint::figure::delayed_choice::paired_episodes;
+
+/// Mean |u| over the first half of each episode, path-integral minus deterministic, paired
+/// by episode, and both controllers' survival and mean cost of survivors.
+fn compare(episodes: usize) -> (f64, f64, f64, f64) {
+    let scenario = bundled("delayed_choice.toml");
+    let (stochastic, deterministic) = paired_episodes(&scenario, episodes, 1000).unwrap();
+    let half = 50;
+    let s: Vec<f64> = stochastic
+        .iter()
+        .map(|e| mean_control_magnitude(e, half))
+        .collect();
+    let d: Vec<f64> = deterministic
+        .iter()
+        .map(|e| mean_control_magnitude(e, half))
+        .collect();
+    let diff: Vec<f64> = s.iter().zip(&d).map(|(a, b)| a - b).collect();
+    let (sm, sse) = mean_and_std_error(&s);
+    let (dm, dse) = mean_and_std_error(&d);
+    let (df, dfse) = mean_and_std_error(&diff);
+    let survival = |r: &[pathint::episode::EpisodeReport]| {
+        r.iter().filter(|e| e.survived).count() as f64 / r.len() as f64
+    };
+    println!(
+        "{episodes} episodes: mean |u| first half: path-integral {sm:.4} +- {sse:.4}, deterministic {dm:.4} +- {dse:.4}, \
+         difference {df:.4} +- {dfse:.4}; survival {:.3} vs {:.3}",
+        survival(&stochastic),
+        survival(&deterministic)
+    );
+    (sm, dm, df, dfse)
+}
+
+#[test]
+fn stochastic_control_delays_the_choice() {
+    let (stochastic, deterministic, diff, se) = compare(30);
+    assert!(stochastic < deterministic);
+    assert!(diff < -3.0 * se, "difference {diff} (se {se})");
+}
+
+/// The acceptance run: 200 episodes (about 7 minutes on two cores; README quotes it).
+#[test]
+#[ignore]
+fn stochastic_control_delays_the_choice_200_episodes() {
+    let (_, _, diff, se) = compare(200);
+    assert!(diff < -3.0 * se, "difference {diff} (se {se})");
+}
