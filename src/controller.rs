@@ -174,6 +174,17 @@ impl<P: Plant> Controller<P> {
         plan
     }
 
+    /// The rollout streams' key of the current step.
+    fn stream_key(&self) -> StreamKey {
+        StreamKey {
+            seed: self.settings.seed,
+            purpose: Purpose::Rollout,
+            episode: self.episode,
+            step: self.step,
+            index: 0,
+        }
+    }
+
     /// The deterministic control: the best mode, warm-started from the last one when it still
     /// survives, else searched afresh. Its action is reported as `J` (the `lambda -> 0` limit).
     fn deterministic(&self, state: &PlantState, steps: usize) -> Result<StepOutcome> {
@@ -189,13 +200,7 @@ impl<P: Plant> Controller<P> {
                 modes: vec![mode],
             },
             None => {
-                let key = StreamKey {
-                    seed: self.settings.seed,
-                    purpose: Purpose::Rollout,
-                    episode: self.episode,
-                    step: self.step,
-                    index: 0,
-                };
+                let key = self.stream_key();
                 let mut l = laplace::laplace(&self.problem, state, steps, &[], settings, key);
                 l.modes.truncate(1);
                 l
@@ -247,13 +252,7 @@ impl<P: Plant> Controller<P> {
         };
         let m = self.problem.channels();
         let plan = self.aligned_plan(steps);
-        let key = StreamKey {
-            seed: self.settings.seed,
-            purpose: Purpose::Rollout,
-            episode: self.episode,
-            step: self.step,
-            index: 0,
-        };
+        let key = self.stream_key();
         let mut laplace = None;
         let proposal = match self.settings.sampler {
             SamplerKind::Naive => Proposal::naive(),

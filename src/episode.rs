@@ -182,3 +182,31 @@ pub fn mean_and_std_error(xs: &[f64]) -> (f64, f64) {
     let var = xs.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
     (mean, (var / n).sqrt())
 }
+
+/// Mean `|u|` over the first `until` steps of paired episodes (the same plant noise):
+/// `(mean, std error)` for each controller and for their paired difference `a - b`.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct ControlComparison {
+    /// Mean over episodes of the first controller's mean |u|, and its standard error.
+    pub first: (f64, f64),
+    /// The same for the second controller.
+    pub second: (f64, f64),
+    /// Mean and standard error of the per-episode difference first - second.
+    pub difference: (f64, f64),
+}
+
+/// Compares the control magnitude of paired episodes over their first `until` steps.
+pub fn compare_control_magnitude(
+    a: &[EpisodeReport],
+    b: &[EpisodeReport],
+    until: usize,
+) -> ControlComparison {
+    let ma: Vec<f64> = a.iter().map(|e| mean_control_magnitude(e, until)).collect();
+    let mb: Vec<f64> = b.iter().map(|e| mean_control_magnitude(e, until)).collect();
+    let diff: Vec<f64> = ma.iter().zip(&mb).map(|(x, y)| x - y).collect();
+    ControlComparison {
+        first: mean_and_std_error(&ma),
+        second: mean_and_std_error(&mb),
+        difference: mean_and_std_error(&diff),
+    }
+}

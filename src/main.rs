@@ -672,20 +672,8 @@ fn compare(
     total_steps: usize,
     dt: f64,
 ) -> Comparison {
-    use pathint::episode::{mean_and_std_error, mean_control_magnitude};
-    let half = total_steps / 2;
-    let s: Vec<f64> = stochastic
-        .iter()
-        .map(|e| mean_control_magnitude(e, half))
-        .collect();
-    let d: Vec<f64> = deterministic
-        .iter()
-        .map(|e| mean_control_magnitude(e, half))
-        .collect();
-    let diff: Vec<f64> = s.iter().zip(&d).map(|(a, b)| a - b).collect();
-    let (sm, sse) = mean_and_std_error(&s);
-    let (dm, dse) = mean_and_std_error(&d);
-    let (df, dfse) = mean_and_std_error(&diff);
+    let c = pathint::episode::compare_control_magnitude(stochastic, deterministic, total_steps / 2);
+    let ((sm, sse), (dm, dse), (df, dfse)) = (c.first, c.second, c.difference);
     Comparison {
         stochastic_mean_abs_control: sm,
         stochastic_std_error: sse,
@@ -706,25 +694,22 @@ fn compare(
     }
 }
 
-fn figure_slit(args: &SlitArgs) -> Result<()> {
-    if args.samples == 0
-        || args.points < 2
-        || !args.from.is_finite()
-        || !args.to.is_finite()
-        || args.from >= args.to
-    {
+/// `points` evenly spaced values from `from` to `to`, checked along with the sample count.
+fn grid(from: f64, to: f64, points: usize, samples: usize) -> Result<Vec<f64>> {
+    if samples == 0 || points < 2 || !from.is_finite() || !to.is_finite() || from >= to {
         return Err(Error::Input(
             "need --samples >= 1, --points >= 2 and --from < --to".into(),
         ));
     }
+    Ok((0..points)
+        .map(|i| from + (to - from) * i as f64 / (points - 1) as f64)
+        .collect())
+}
+
+fn figure_slit(args: &SlitArgs) -> Result<()> {
+    let xs = grid(args.from, args.to, args.points, args.samples)?;
     pathint::figure::plot::check_path(&args.out)?;
-    let mut scenario = Scenario::load(&args.scenario)?;
-    if let Some(seed) = args.seed {
-        scenario.settings.seed = seed;
-    }
-    let xs: Vec<f64> = (0..args.points)
-        .map(|i| args.from + (args.to - args.from) * i as f64 / (args.points - 1) as f64)
-        .collect();
+    let scenario = load_with_seed(&args.scenario, args.seed)?;
     let progress = std::io::stderr().is_terminal();
     let rows = pathint::figure::slit::table(&scenario, args.samples, &xs, &mut |done, total| {
         if progress {
@@ -875,21 +860,9 @@ fn figure_delayed_choice(args: &DelayedChoiceArgs) -> Result<()> {
 }
 
 fn figure_symmetry(args: &SymmetryArgs) -> Result<()> {
-    if args.samples == 0
-        || args.points < 2
-        || !args.from.is_finite()
-        || !args.to.is_finite()
-        || args.from >= args.to
-    {
-        return Err(Error::Input(
-            "need --samples >= 1, --points >= 2 and --from < --to".into(),
-        ));
-    }
+    let xs = grid(args.from, args.to, args.points, args.samples)?;
     pathint::figure::plot::check_path(&args.out)?;
     let scenario = load_with_seed(&args.scenario, args.seed)?;
-    let xs: Vec<f64> = (0..args.points)
-        .map(|i| args.from + (args.to - args.from) * i as f64 / (args.points - 1) as f64)
-        .collect();
     let panel =
         pathint::figure::delayed_choice::symmetry_panel(&scenario, &args.times, &xs, args.samples)?;
     pathint::figure::plot::draw(&args.out, &[panel], 1)?;

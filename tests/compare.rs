@@ -4,7 +4,7 @@
 
 mod common;
 use common::*;
-use pathint::episode::{mean_and_std_error, mean_control_magnitude};
+use pathint::episode::compare_control_magnitude;
 use pathint::figure::delayed_choice::paired_episodes;
 
 /// Mean |u| over the first half of each episode, path-integral minus deterministic, paired
@@ -12,19 +12,8 @@ use pathint::figure::delayed_choice::paired_episodes;
 fn compare(episodes: usize) -> (f64, f64, f64, f64) {
     let scenario = bundled("delayed_choice.toml");
     let (stochastic, deterministic) = paired_episodes(&scenario, episodes, 1000).unwrap();
-    let half = 50;
-    let s: Vec<f64> = stochastic
-        .iter()
-        .map(|e| mean_control_magnitude(e, half))
-        .collect();
-    let d: Vec<f64> = deterministic
-        .iter()
-        .map(|e| mean_control_magnitude(e, half))
-        .collect();
-    let diff: Vec<f64> = s.iter().zip(&d).map(|(a, b)| a - b).collect();
-    let (sm, sse) = mean_and_std_error(&s);
-    let (dm, dse) = mean_and_std_error(&d);
-    let (df, dfse) = mean_and_std_error(&diff);
+    let c = compare_control_magnitude(&stochastic, &deterministic, 50);
+    let ((sm, sse), (dm, dse), (df, dfse)) = (c.first, c.second, c.difference);
     let survival = |r: &[pathint::episode::EpisodeReport]| {
         r.iter().filter(|e| e.survived).count() as f64 / r.len() as f64
     };
