@@ -42,9 +42,34 @@ pub struct EpisodeReport {
     pub controls: Vec<Vec<f64>>,
 }
 
-/// Called after every control step with the step index, the time, the plant state the
-/// control was computed for, and the outcome.
-pub type StepObserver<'a> = dyn FnMut(usize, f64, &PlantState, &StepOutcome) + 'a;
+/// What an observer sees of one control step of an episode.
+pub struct StepView<'a> {
+    /// Control step index (0-based).
+    pub step: usize,
+    /// Time of the step's state, seconds.
+    pub time: f64,
+    /// The true plant's state the control was computed for.
+    pub state: &'a PlantState,
+    /// World poses of the plant's probes at that state, read from the true plant's Rapier world.
+    pub probe_poses: &'a [Pose],
+    /// What the controller computed.
+    pub outcome: &'a StepOutcome,
+    /// Cost accumulated so far: control and running costs up to and including this step.
+    pub cost_so_far: f64,
+}
+
+/// Watches an episode as it runs (the recorder is one).
+pub trait EpisodeObserver {
+    /// After every control step, before the true plant moves.
+    fn step(&mut self, view: &StepView) -> Result<()>;
+    /// Once at the end with the final state, its probe poses and the report.
+    fn finish(
+        &mut self,
+        state: &PlantState,
+        probe_poses: &[Pose],
+        report: &EpisodeReport,
+    ) -> Result<()>;
+}
 
 /// Runs one episode from `start` at time 0. The plant noise is drawn from the stream
 /// (seed, episode), independent of the rollouts' streams.
@@ -52,7 +77,7 @@ pub fn run_episode<P: Plant>(
     controller: &mut Controller<P>,
     start: &PlantState,
     episode: u64,
-    observer: Option<&mut StepObserver>,
+    observer: Option<&mut dyn EpisodeObserver>,
 ) -> Result<EpisodeReport> {
     let mut observer = observer;
     controller.reset(episode);
@@ -107,7 +132,14 @@ pub fn run_episode<P: Plant>(
         report.control_cost += problem.noise.control_cost_rate(&u) * dt;
         report.running_cost += running_rate(problem, &state, &poses) * dt;
         if let Some(obs) = observer.as_deref_mut() {
-            obs(k, time, &state, &outcome);
+            obs.step(&StepView {
+                step: k,
+                time,
+                state: &state,
+                probe_poses: &poses,
+                outcome: &outcome,
+                cost_so_far: report.control_cost + report.running_cost,
+            })?;
         }
 
         problem.noise.sample(&mut rng, dt, &mut eps);
@@ -135,6 +167,9 @@ pub fn run_episode<P: Plant>(
         report.cost = report.control_cost + report.running_cost + report.terminal_cost;
     }
     report.median_step_ms = median(&report.step_ms);
+    if let Some(obs) = observer {
+        obs.finish(&state, &poses, &report)?;
+    }
     Ok(report)
 }
 

@@ -9,6 +9,9 @@ pub enum Error {
     /// which key or value and why; the CLI exits with code 2.
     #[error("{0}")]
     Input(String),
+    /// A recording could not be written, or a viewer could not be reached.
+    #[error("recording: {0}")]
+    Recording(String),
     /// A file could not be read or written.
     #[error("{}: {source}", path.display())]
     Io {

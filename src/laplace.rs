@@ -67,6 +67,8 @@ pub struct Mode {
     pub action: f64,
     /// The states along the path, the start included (`steps + 1` states).
     pub states: Vec<PlantState>,
+    /// World positions of the plant's first probe along the path (what a recording draws).
+    pub trace: Vec<[f32; 3]>,
 }
 
 /// The Laplace approximation at one state.
@@ -85,6 +87,8 @@ struct Trajectory {
     /// `sum_k b(clearance_k)` (0 without a barrier range).
     barrier: f64,
     path: Vec<PlantState>,
+    /// The first probe's world positions along `path`.
+    trace: Vec<[f32; 3]>,
 }
 
 /// `b(d) = -log(d/r) + d/r - 1` for `d < r`: zero with zero slope at the range `r`.
@@ -161,6 +165,11 @@ fn simulate_batch<P: Plant>(
             } else {
                 Vec::new()
             },
+            trace: if keep_paths {
+                vec![pose[0].translation.to_array()]
+            } else {
+                Vec::new()
+            },
         });
     }
     for s in n..world.capacity() {
@@ -199,6 +208,7 @@ fn simulate_batch<P: Plant>(
             poses[s].copy_from_slice(&next);
             if keep_paths {
                 out[s].path.push(states[s].clone());
+                out[s].trace.push(next[0].translation.to_array());
             }
         }
     }
@@ -509,6 +519,7 @@ fn refine<P: Plant>(
         controls: x,
         action: t.action,
         states: t.path,
+        trace: t.trace,
     })
 }
 

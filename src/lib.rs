@@ -38,6 +38,8 @@ pub mod lqr;
 pub mod noise;
 pub mod plant;
 pub mod problem;
+#[cfg(feature = "rerun")]
+pub mod record;
 pub mod report;
 pub mod rng;
 pub mod rollout;

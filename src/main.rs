@@ -226,6 +226,29 @@ struct RunArgs {
     /// the best Laplace mode, replanned every step) on the same plant noise, and compare.
     #[arg(long, value_parser = ["deterministic"])]
     compare: Option<String>,
+    #[command(flatten)]
+    record: RecordArgs,
+}
+
+/// Rerun recording of one episode (the path-integral controller's).
+#[derive(Args)]
+struct RecordArgs {
+    /// Write a Rerun recording of one episode to this .rrd file (open it with `rerun FILE`).
+    #[arg(long, value_name = "FILE.rrd")]
+    record: Option<PathBuf>,
+    /// Stream the recording live to a Rerun viewer started from `rerun` on the PATH.
+    #[arg(long, conflicts_with_all = ["record", "connect"])]
+    spawn: bool,
+    /// Stream the recording live to a running viewer: HOST:PORT or rerun+http://HOST:PORT/proxy.
+    #[arg(long, value_name = "ADDR", conflicts_with = "record")]
+    connect: Option<String>,
+    /// At most this many rollouts drawn per step (the heaviest half and a random sample of
+    /// the rest); the control always uses all of them.
+    #[arg(long, value_name = "K", default_value_t = 100)]
+    record_rollouts: usize,
+    /// Which episode is recorded (0-based).
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    record_episode: usize,
 }
 
 fn parse_vec3(s: &str) -> std::result::Result<[f64; 3], String> {
@@ -508,9 +531,10 @@ fn run(args: &RunArgs) -> Result<()> {
     }
     let scenario = scenario(&args.common)?;
     let start = scenario.start_state(args.common.start);
-    let episodes = run_episodes(&scenario, &start, args.episodes, false)?;
+    let recording = recording(&args.record, args.episodes)?;
+    let episodes = run_episodes(&scenario, &start, args.episodes, false, recording.as_ref())?;
     let deterministic = match args.compare {
-        Some(_) => Some(run_episodes(&scenario, &start, args.episodes, true)?),
+        Some(_) => Some(run_episodes(&scenario, &start, args.episodes, true, None)?),
         None => None,
     };
     let total_steps = (scenario.duration / scenario.dt).round() as usize;
@@ -569,14 +593,90 @@ fn run(args: &RunArgs) -> Result<()> {
     Ok(())
 }
 
+/// Where and what to record, checked before any episode runs.
+#[cfg(feature = "rerun")]
+struct Recording {
+    settings: pathint::record::RecordSettings,
+    episode: usize,
+}
+#[cfg(not(feature = "rerun"))]
+enum Recording {}
+
+fn recording(args: &RecordArgs, episodes: usize) -> Result<Option<Recording>> {
+    if args.record.is_none() && !args.spawn && args.connect.is_none() {
+        return Ok(None);
+    }
+    if args.record_episode >= episodes {
+        return Err(Error::Input(format!(
+            "--record-episode {} is not among the {episodes} episode(s) run",
+            args.record_episode
+        )));
+    }
+    if let Some(path) = &args.record
+        && path.extension().and_then(|e| e.to_str()) != Some("rrd")
+    {
+        return Err(Error::Input(format!(
+            "--record {}: a Rerun recording file must end in .rrd",
+            path.display()
+        )));
+    }
+    #[cfg(feature = "rerun")]
+    {
+        use pathint::record::{RecordSettings, Sink};
+        let sink = match (&args.record, &args.connect) {
+            (Some(path), _) => Sink::File(path.clone()),
+            (None, Some(addr)) => Sink::Connect(addr.clone()),
+            (None, None) => Sink::Spawn,
+        };
+        Ok(Some(Recording {
+            settings: RecordSettings {
+                sink,
+                max_rollouts: args.record_rollouts,
+                seed: 0,
+            },
+            episode: args.record_episode,
+        }))
+    }
+    #[cfg(not(feature = "rerun"))]
+    Err(Error::Input(
+        "this pathint was built without the `rerun` feature: --record, --spawn and --connect \
+         are not available"
+            .into(),
+    ))
+}
+
+#[cfg(feature = "rerun")]
+fn recorder<P: pathint::plant::Plant>(
+    scenario: &Scenario,
+    controller: &Controller<P>,
+    recording: &Recording,
+) -> Result<pathint::record::Recorder> {
+    use pathint::record::{RecordSettings, Recorder, Scene};
+    let problem = controller.problem();
+    let scene = Scene {
+        name: scenario.name.clone(),
+        hazards: problem.costs.hazards.clone(),
+        probes: problem.plant.probes().to_vec(),
+        channels: problem.plant.channels().to_vec(),
+        dt: problem.dt,
+    };
+    let settings = RecordSettings {
+        seed: controller.settings().seed,
+        ..recording.settings.clone()
+    };
+    Recorder::new(scene, settings, recording.episode as u64)
+}
+
 fn run_episodes(
     scenario: &Scenario,
     start: &pathint::plant::PlantState,
     count: usize,
     deterministic: bool,
+    recording: Option<&Recording>,
 ) -> Result<Vec<EpisodeReport>> {
     let mut settings = scenario.settings.clone();
     settings.deterministic = deterministic;
+    settings.keep_paths |= recording.is_some();
     let mut controller = Controller::new(scenario.point_mass_problem()?, settings)?;
     let progress = std::io::stderr().is_terminal();
     let label = if deterministic {
@@ -586,7 +686,15 @@ fn run_episodes(
     };
     let mut episodes = Vec::with_capacity(count);
     for e in 0..count {
-        episodes.push(run_episode(&mut controller, start, e as u64, None)?);
+        let report = match recording {
+            #[cfg(feature = "rerun")]
+            Some(r) if r.episode == e => {
+                let mut recorder = recorder(scenario, &controller, r)?;
+                run_episode(&mut controller, start, e as u64, Some(&mut recorder))?
+            }
+            _ => run_episode(&mut controller, start, e as u64, None)?,
+        };
+        episodes.push(report);
         if progress {
             eprint!("\r{label} {}/{count}", e + 1);
         }

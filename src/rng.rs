@@ -17,6 +17,8 @@ pub enum Purpose {
     Plant = 2,
     /// Choices a sampler makes (e.g. which proposal a rollout uses).
     Proposal = 3,
+    /// Choices of a recording (which rollouts are drawn); never feeds back into control.
+    Record = 4,
 }
 
 /// Identifies one stream.

@@ -47,6 +47,15 @@ pub trait Plant: Send + Sync {
 
     /// A Rapier world with room for `capacity` replicas, stepping by `dt` seconds.
     fn batch(&self, capacity: usize, dt: f64) -> Self::Batch;
+
+    /// World poses of the probes at `state`, read back from a Rapier world of one replica.
+    fn probe_poses_at(&self, state: &PlantState) -> Vec<Pose> {
+        let mut batch = self.batch(1, 1.0);
+        batch.restore(0, state);
+        let mut poses = vec![Pose::IDENTITY; self.probes().len()];
+        batch.probe_poses(0, &mut poses);
+        poses
+    }
 }
 
 /// One Rapier world holding replicas of a plant in slots `0..capacity`.

@@ -1,0 +1,867 @@
+//! Rerun recordings of closed-loop episodes.
+//!
+//! A [`Recorder`] is an [`EpisodeObserver`]: after every control step it logs the step's
+//! sampled rollouts (coloured by normalised weight, killed ones in red and cut where they
+//! died), the Laplace modes, the executed path, the plant posed from its Rapier world, and the
+//! step's scalars. Everything is on two timelines, `step` (the control step) and `sim_time`
+//! (seconds). The layout (a 3-D view beside one plot per scalar) is sent as a blueprint.
+//!
+//! Logging happens on the control thread but only copies points into Arrow arrays: the Rerun
+//! SDK batches, encodes and writes on its own threads.
+
+use crate::cost::{Hazards, Region};
+use crate::episode::{EpisodeObserver, EpisodeReport, StepView};
+use crate::error::{Error, Result};
+use crate::plant::PlantState;
+use crate::rng::{Purpose, StreamKey};
+use crate::rollout::Rollout;
+use parry3d::math::Pose;
+use parry3d::shape::{Shape, SharedShape};
+use rand::seq::index::sample;
+use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, TimeSeriesView, Vertical};
+use rerun::{RecordingStream, RecordingStreamBuilder};
+use std::path::PathBuf;
+use std::sync::mpsc;
+use std::thread;
+use std::time::{Duration, Instant};
+
+/// Where a recording goes.
+#[derive(Clone, Debug)]
+pub enum Sink {
+    /// An `.rrd` file.
+    File(PathBuf),
+    /// A Rerun viewer started from `rerun` on the `PATH` (or the one already listening).
+    Spawn,
+    /// A running viewer or server: `HOST:PORT` or a full `rerun+http://HOST:PORT/proxy` URL.
+    Connect(String),
+}
+
+/// How much a recording holds.
+#[derive(Clone, Debug)]
+pub struct RecordSettings {
+    /// Where it goes.
+    pub sink: Sink,
+    /// At most this many rollouts drawn per step: the heaviest half, then a uniform random
+    /// sample of the rest (killed ones included). The estimate always uses all of them.
+    pub max_rollouts: usize,
+    /// Seed of the random choice of drawn rollouts (it never touches the control's streams).
+    pub seed: u64,
+}
+
+/// What is static about the task: drawn once.
+pub struct Scene {
+    /// Recording name shown in the viewer (the scenario's name).
+    pub name: String,
+    /// Killing sets and potentials.
+    pub hazards: Hazards,
+    /// The plant's probe shapes, drawn at their poses every step as `world/plant`.
+    pub probes: Vec<SharedShape>,
+    /// Names of the control channels (`control/<name>`).
+    pub channels: Vec<String>,
+    /// Control time step, seconds.
+    pub dt: f64,
+}
+
+/// Entity paths, in one place so that the layout, the README and the test agree.
+pub mod entity {
+    /// Killing sets, static (children `boxes`, `balls`, `capsules`, `other`).
+    pub const OBSTACLES: &str = "world/obstacles";
+    /// Finite potentials, static.
+    pub const POTENTIALS: &str = "world/potentials";
+    /// Each step's drawn rollouts.
+    pub const ROLLOUTS: &str = "world/rollouts";
+    /// Each step's Laplace modes (when the sampler finds them).
+    pub const LAPLACE: &str = "world/laplace";
+    /// The executed path up to the step.
+    pub const TRAJECTORY: &str = "world/trajectory";
+    /// The plant, posed every step.
+    pub const PLANT: &str = "world/plant";
+    /// `J = -lambda log psi` at each step's state (a gap where every rollout died).
+    pub const COST_TO_GO: &str = "metrics/cost_to_go";
+    /// Effective sample size of the step's weights.
+    pub const ESS: &str = "metrics/ess";
+    /// Fraction of the step's rollouts that survived.
+    pub const ALIVE_FRACTION: &str = "metrics/alive_fraction";
+    /// Cost accumulated by the episode so far.
+    pub const COST: &str = "metrics/cost";
+    /// Prefix of the executed control of each channel.
+    pub const CONTROL: &str = "control";
+}
+
+/// Killed rollouts: one colour outside the weight map.
+const KILLED: [u8; 4] = [220, 50, 47, 170];
+const OBSTACLE: [u8; 4] = [120, 120, 130, 110];
+const POTENTIAL: [u8; 4] = [255, 165, 0, 60];
+const TRAJECTORY: [u8; 4] = [255, 255, 255, 255];
+const LAPLACE: [u8; 4] = [0, 200, 255, 255];
+const PLANT: [u8; 4] = [250, 250, 250, 255];
+
+/// How often the control thread hands its queued frames to the writer: a live viewer lags
+/// by at most this much.
+const SEND_INTERVAL: Duration = Duration::from_millis(250);
+
+/// Drawn rollouts keep at most this many segments (every k-th step, the end point always):
+/// the spread and the kill points stay visible at a quarter of the data of a 100-step path.
+pub const MAX_SEGMENTS: usize = 25;
+
+/// Every k-th point of a path, with k the smallest stride that leaves at most `segments`
+/// segments; the first and last points are always kept (the last is where a killed rollout
+/// died).
+pub fn thin(path: &[[f32; 3]], segments: usize) -> Vec<[f32; 3]> {
+    let n = path.len();
+    if n <= segments + 1 || segments == 0 {
+        return path.to_vec();
+    }
+    let stride = (n - 1).div_ceil(segments);
+    let mut out: Vec<[f32; 3]> = path.iter().step_by(stride).copied().collect();
+    if (n - 1) % stride != 0 {
+        out.push(path[n - 1]);
+    }
+    out
+}
+
+/// Viridis at nine stops: a perceptually uniform map from light (0) to heavy (1) weights.
+const VIRIDIS: [[u8; 3]; 9] = [
+    [68, 1, 84],
+    [71, 44, 122],
+    [59, 81, 139],
+    [44, 113, 142],
+    [33, 144, 141],
+    [39, 173, 129],
+    [92, 200, 99],
+    [170, 220, 50],
+    [253, 231, 37],
+];
+
+/// The weight colour map at `t` in `[0, 1]`.
+pub fn viridis(t: f64) -> [u8; 3] {
+    let t = if t.is_finite() {
+        t.clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let x = t * (VIRIDIS.len() - 1) as f64;
+    let i = (x.floor() as usize).min(VIRIDIS.len() - 2);
+    let f = x - i as f64;
+    let (a, b) = (VIRIDIS[i], VIRIDIS[i + 1]);
+    std::array::from_fn(|c| (a[c] as f64 + f * (b[c] as f64 - a[c] as f64)).round() as u8)
+}
+
+/// Which rollouts to draw: all when there are at most `max`, else the heaviest `max / 2`
+/// (rounded up) and a uniform sample of the others. Returned in index order.
+pub fn select_rollouts(rollouts: &[Rollout], max: usize, key: StreamKey) -> Vec<usize> {
+    let n = rollouts.len();
+    if n <= max {
+        return (0..n).collect();
+    }
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| {
+        rollouts[b]
+            .log_weight
+            .total_cmp(&rollouts[a].log_weight)
+            .then(a.cmp(&b))
+    });
+    let heavy = max.div_ceil(2);
+    let rest = &order[heavy..];
+    let mut chosen: Vec<usize> = order[..heavy].to_vec();
+    let mut rng = key.rng();
+    chosen.extend(
+        sample(&mut rng, rest.len(), max - heavy)
+            .iter()
+            .map(|i| rest[i]),
+    );
+    chosen.sort_unstable();
+    chosen
+}
+
+/// Writes one episode into a Rerun recording. The control thread only picks what to draw
+/// and copies it; a writer thread of its own makes the Rerun calls.
+pub struct Recorder {
+    settings: RecordSettings,
+    dt: f64,
+    episode: u64,
+    first: bool,
+    /// Frames not yet handed to the writer: sent in bunches, so that the writer (and with it
+    /// Rerun's own threads) wakes a few times a second rather than every control step.
+    pending: Vec<Frame>,
+    last_send: Instant,
+    frames: Option<mpsc::Sender<Vec<Frame>>>,
+    writer: Option<thread::JoinHandle<Result<()>>>,
+}
+
+/// What the writer draws for one step.
+struct Frame {
+    step: usize,
+    time: f64,
+    /// Explored region of the first step (the obstacles are drawn then).
+    bounds: Option<Bounds>,
+    plant: Option<Pose>,
+    rollouts: Option<(Vec<Vec<[f32; 3]>>, Vec<rerun::Color>)>,
+    modes: Option<(Vec<Vec<[f32; 3]>>, Vec<String>)>,
+    /// J, ESS, alive fraction and the cost so far (see [`Writer::draw`]).
+    metrics: Option<[f64; 4]>,
+    /// The executed control, per channel.
+    control: Vec<f64>,
+}
+
+impl Recorder {
+    /// Opens the sink and sends the layout and the static entities. Episode `episode`
+    /// selects the random stream of the drawn rollouts.
+    pub fn new(scene: Scene, settings: RecordSettings, episode: u64) -> Result<Self> {
+        let builder = RecordingStreamBuilder::new("pathint")
+            .recording_name(scene.name.clone())
+            .with_blueprint(layout(&scene.channels));
+        let stream = match &settings.sink {
+            Sink::File(path) => builder
+                .save(path)
+                .map_err(|e| Error::Recording(format!("cannot write {}: {e}", path.display())))?,
+            Sink::Spawn => builder.spawn().map_err(|e| {
+                Error::Recording(format!(
+                    "cannot start a Rerun viewer (is `rerun` on the PATH?): {e}"
+                ))
+            })?,
+            Sink::Connect(addr) => {
+                let url = if addr.contains("://") {
+                    addr.clone()
+                } else {
+                    format!("rerun+http://{addr}/proxy")
+                };
+                builder
+                    .connect_grpc_opts(url.clone())
+                    .map_err(|e| Error::Recording(format!("cannot connect to {url}: {e}")))?
+            }
+        };
+        let dt = scene.dt;
+        let mut writer = Writer {
+            stream,
+            control_paths: scene.channels.iter().map(|c| control_path(c)).collect(),
+            scene,
+            trajectory: Vec::new(),
+        };
+        let (frames, inbox) = mpsc::channel::<Vec<Frame>>();
+        let writer = thread::Builder::new()
+            .name("pathint-record".into())
+            .spawn(move || {
+                writer.log_static()?;
+                for bunch in inbox {
+                    for frame in bunch {
+                        writer.draw(frame)?;
+                    }
+                }
+                writer.flush()
+            })
+            .map_err(|e| Error::Recording(format!("cannot start the writer thread: {e}")))?;
+        Ok(Self {
+            settings,
+            dt,
+            episode,
+            first: true,
+            pending: Vec::new(),
+            last_send: Instant::now(),
+            frames: Some(frames),
+            writer: Some(writer),
+        })
+    }
+
+    /// Queues a frame; hands the queue to the writer every [`SEND_INTERVAL`] (and at the end).
+    fn send(&mut self, frame: Frame, last: bool) -> Result<()> {
+        self.pending.push(frame);
+        if !last && self.last_send.elapsed() < SEND_INTERVAL {
+            return Ok(());
+        }
+        self.last_send = Instant::now();
+        let bunch = std::mem::take(&mut self.pending);
+        let sent = self.frames.as_ref().is_some_and(|f| f.send(bunch).is_ok());
+        if sent {
+            Ok(())
+        } else {
+            // The writer stopped on an error: report it.
+            self.close()
+                .and(Err(Error::Recording("the writer thread stopped".into())))
+        }
+    }
+
+    /// Waits until the writer has drawn and flushed everything, and reports its error.
+    fn close(&mut self) -> Result<()> {
+        self.frames = None;
+        match self.writer.take() {
+            Some(w) => w
+                .join()
+                .map_err(|_| Error::Recording("the writer thread panicked".into()))?,
+            None => Ok(()),
+        }
+    }
+}
+
+impl EpisodeObserver for Recorder {
+    fn step(&mut self, view: &StepView) -> Result<()> {
+        let outcome = view.outcome;
+        let bounds = std::mem::take(&mut self.first).then(|| {
+            let mut bounds = Bounds::default();
+            for p in view.probe_poses {
+                bounds.add(p.translation.to_array());
+            }
+            for r in &outcome.rollouts {
+                r.path.iter().for_each(|p| bounds.add(*p));
+            }
+            if let Some(l) = &outcome.laplace {
+                l.modes
+                    .iter()
+                    .flat_map(|m| &m.trace)
+                    .for_each(|p| bounds.add(*p));
+            }
+            bounds
+        });
+
+        let key = StreamKey {
+            seed: self.settings.seed,
+            purpose: Purpose::Record,
+            episode: self.episode,
+            step: view.step as u64,
+            index: 0,
+        };
+        let chosen = select_rollouts(&outcome.rollouts, self.settings.max_rollouts, key);
+        let best = outcome
+            .rollouts
+            .iter()
+            .map(|r| r.log_weight)
+            .fold(f64::NEG_INFINITY, f64::max);
+        let mut strips = Vec::with_capacity(chosen.len());
+        let mut colors = Vec::with_capacity(chosen.len());
+        for &i in &chosen {
+            let r = &outcome.rollouts[i];
+            if r.path.len() < 2 {
+                continue;
+            }
+            strips.push(thin(&r.path, MAX_SEGMENTS));
+            colors.push(if r.alive() {
+                let c = viridis((r.log_weight - best).exp());
+                rerun::Color::from_rgb(c[0], c[1], c[2])
+            } else {
+                rgba(KILLED)
+            });
+        }
+        let modes = outcome.laplace.as_ref().map(|l| {
+            let traces = l.modes.iter().map(|m| m.trace.clone()).collect();
+            let labels = l
+                .modes
+                .iter()
+                .enumerate()
+                .map(|(i, m)| format!("mode {i}: S = {:.3}", m.action))
+                .collect();
+            (traces, labels)
+        });
+        let e = &outcome.estimate;
+        let metrics = Some([e.cost_to_go, e.ess, e.alive_fraction, view.cost_so_far]);
+        self.send(
+            Frame {
+                step: view.step,
+                time: view.time,
+                bounds,
+                plant: view.probe_poses.first().copied(),
+                rollouts: Some((strips, colors)),
+                modes,
+                metrics,
+                control: e.control.clone(),
+            },
+            false,
+        )
+    }
+
+    fn finish(
+        &mut self,
+        _state: &PlantState,
+        poses: &[Pose],
+        report: &EpisodeReport,
+    ) -> Result<()> {
+        // The final state, one step after the last control.
+        self.send(
+            Frame {
+                step: report.steps,
+                time: report.steps as f64 * self.dt,
+                bounds: None,
+                plant: poses.first().copied(),
+                rollouts: None,
+                modes: None,
+                metrics: None,
+                control: Vec::new(),
+            },
+            true,
+        )?;
+        self.close()
+    }
+}
+
+/// The Rerun side: owns the stream and what is static.
+struct Writer {
+    stream: RecordingStream,
+    /// `control/<channel>`, in channel order.
+    control_paths: Vec<String>,
+    scene: Scene,
+    trajectory: Vec<[f32; 3]>,
+}
+
+impl Writer {
+    fn flush(&self) -> Result<()> {
+        self.stream
+            .flush_blocking()
+            .map_err(|e| Error::Recording(e.to_string()))
+    }
+
+    fn log_static(&self) -> Result<()> {
+        let rec = &self.stream;
+        check(rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP()))?;
+        let series = |path: &str, name: &str, color: [u8; 3]| {
+            check(
+                rec.log_static(
+                    path,
+                    &rerun::SeriesLines::new()
+                        .with_names([name])
+                        .with_colors([rerun::Color::from_rgb(color[0], color[1], color[2])]),
+                ),
+            )
+        };
+        series(entity::COST_TO_GO, "J = -lambda log psi", [31, 119, 180])?;
+        series(entity::ESS, "effective sample size", [44, 160, 44])?;
+        series(entity::ALIVE_FRACTION, "alive fraction", [214, 39, 40])?;
+        series(entity::COST, "cost so far", [148, 103, 189])?;
+        for name in &self.scene.channels {
+            series(&control_path(name), &format!("u {name}"), [255, 127, 14])?;
+        }
+        // The plant's geometry in its own frame; `world/plant` is posed every step.
+        for (i, shape) in self.scene.probes.iter().enumerate() {
+            let path = format!("{}/probe_{i}", entity::PLANT);
+            log_shape(rec, &path, &**shape, &Pose::IDENTITY, PLANT, true)?;
+        }
+        check(
+            rec.log_static(
+                format!("{}/marker", entity::PLANT),
+                &rerun::Points3D::new([[0.0f32; 3]])
+                    .with_radii([rerun::Radius::new_ui_points(5.0)])
+                    .with_colors([rgba(PLANT)]),
+            ),
+        )
+    }
+
+    /// Obstacles are drawn once. Those of a size comparable to the region the first step
+    /// explores are drawn whole; larger ones (a slit wall 1000 long, which would shrink the
+    /// view to nothing) are clipped to the whole picture.
+    fn log_obstacles(&self, explored: Bounds) -> Result<()> {
+        let hazards = &self.scene.hazards;
+        let regions = || {
+            hazards
+                .killing
+                .iter()
+                .chain(hazards.potentials.iter().map(|(r, _)| r))
+        };
+        let mut bounds = explored;
+        let scale = 10.0 * explored.extent().max(1.0);
+        for region in regions() {
+            let aabb = region.shape().compute_aabb(region.pose());
+            if (aabb.maxs - aabb.mins).max_element() as f64 <= scale {
+                bounds.add(aabb.mins.to_array());
+                bounds.add(aabb.maxs.to_array());
+            }
+        }
+        let bounds = bounds.padded();
+        let rec = &self.stream;
+        for (i, region) in hazards.killing.iter().enumerate() {
+            log_region(rec, entity::OBSTACLES, i, region, OBSTACLE, &bounds)?;
+        }
+        for (i, (region, _)) in hazards.potentials.iter().enumerate() {
+            log_region(rec, entity::POTENTIALS, i, region, POTENTIAL, &bounds)?;
+        }
+        Ok(())
+    }
+
+    fn draw(&mut self, frame: Frame) -> Result<()> {
+        let rec = &self.stream;
+        rec.set_time_sequence("step", frame.step as i64);
+        rec.set_duration_secs("sim_time", frame.time);
+        if let Some(b) = frame.bounds {
+            self.log_obstacles(b)?;
+        }
+        if let Some(pose) = frame.plant {
+            self.trajectory.push(pose.translation.to_array());
+            check(rec.log(entity::PLANT, &transform(&pose)))?;
+            check(
+                rec.log(
+                    entity::TRAJECTORY,
+                    &rerun::LineStrips3D::new([self.trajectory.as_slice()])
+                        .with_colors([rgba(TRAJECTORY)])
+                        .with_radii([rerun::Radius::new_ui_points(2.0)]),
+                ),
+            )?;
+        }
+        if let Some((strips, colors)) = frame.rollouts {
+            check(
+                rec.log(
+                    entity::ROLLOUTS,
+                    &rerun::LineStrips3D::new(strips)
+                        .with_colors(colors)
+                        .with_radii([rerun::Radius::new_ui_points(0.75)]),
+                ),
+            )?;
+        }
+        if let Some((traces, labels)) = frame.modes {
+            check(
+                rec.log(
+                    entity::LAPLACE,
+                    &rerun::LineStrips3D::new(traces)
+                        .with_colors([rgba(LAPLACE)])
+                        .with_radii([rerun::Radius::new_ui_points(1.5)])
+                        .with_labels(labels),
+                ),
+            )?;
+        }
+        let metrics = [
+            entity::COST_TO_GO,
+            entity::ESS,
+            entity::ALIVE_FRACTION,
+            entity::COST,
+        ];
+        let values = frame.metrics.iter().flatten().copied();
+        let scalars = metrics.iter().copied().zip(values);
+        let controls = self.control_paths.iter().map(String::as_str);
+        for (path, v) in scalars.chain(controls.zip(frame.control)) {
+            // A gap in the plot where the value is undefined (every rollout died).
+            let v = if v.is_finite() { v } else { f64::NAN };
+            check(rec.log(path, &rerun::Scalars::single(v)))?;
+        }
+        Ok(())
+    }
+}
+
+/// The viewer layout: the 3-D world on the left, one plot per scalar on the right.
+fn layout(channels: &[String]) -> Blueprint {
+    let mut plots: Vec<rerun::blueprint::ContainerLike> = [
+        (entity::COST_TO_GO, "cost-to-go J"),
+        (entity::ESS, "effective sample size"),
+        (entity::ALIVE_FRACTION, "alive fraction"),
+        (entity::COST, "cost so far"),
+    ]
+    .into_iter()
+    .map(|(path, name)| {
+        TimeSeriesView::new(name)
+            .with_origin(format!("/{path}"))
+            .into()
+    })
+    .collect();
+    if !channels.is_empty() {
+        plots.push(
+            TimeSeriesView::new("control u")
+                .with_origin(format!("/{}", entity::CONTROL))
+                .into(),
+        );
+    }
+    Blueprint::new(
+        Horizontal::new([
+            Spatial3DView::new("world").with_origin("/world").into(),
+            Vertical::new(plots).into(),
+        ])
+        .with_column_shares([3.0, 2.0]),
+    )
+}
+
+fn control_path(channel: &str) -> String {
+    format!("{}/{channel}", entity::CONTROL)
+}
+
+fn check(r: rerun::RecordingStreamResult<()>) -> Result<()> {
+    r.map_err(|e| Error::Recording(e.to_string()))
+}
+
+fn rgba(c: [u8; 4]) -> rerun::Color {
+    rerun::Color::from_unmultiplied_rgba(c[0], c[1], c[2], c[3])
+}
+
+fn transform(pose: &Pose) -> rerun::Transform3D {
+    let q = pose.rotation;
+    rerun::Transform3D::from_translation_rotation(
+        pose.translation.to_array(),
+        rerun::Quaternion::from_xyzw([q.x, q.y, q.z, q.w]),
+    )
+}
+
+/// An axis-aligned box of the points seen, for clipping what extends far beyond them.
+#[derive(Clone, Copy, Debug)]
+struct Bounds {
+    min: [f64; 3],
+    max: [f64; 3],
+}
+
+impl Default for Bounds {
+    fn default() -> Self {
+        Self {
+            min: [f64::INFINITY; 3],
+            max: [f64::NEG_INFINITY; 3],
+        }
+    }
+}
+
+impl Bounds {
+    fn add(&mut self, p: [f32; 3]) {
+        for (i, v) in p.into_iter().enumerate() {
+            self.min[i] = self.min[i].min(v as f64);
+            self.max[i] = self.max[i].max(v as f64);
+        }
+    }
+
+    /// The largest side (0 when empty).
+    fn extent(&self) -> f64 {
+        (0..3)
+            .map(|i| self.max[i] - self.min[i])
+            .fold(0.0, f64::max)
+    }
+
+    /// Grown by the largest extent on every side (at least 1 m): generous, so that walls
+    /// framing an opening stay in view, yet finite.
+    fn padded(&self) -> Self {
+        if self.min[0] > self.max[0] {
+            return Self {
+                min: [-1.0; 3],
+                max: [1.0; 3],
+            };
+        }
+        let pad = self.extent().max(1.0);
+        Self {
+            min: self.min.map(|v| v - pad),
+            max: self.max.map(|v| v + pad),
+        }
+    }
+
+    /// The part of an axis-aligned box inside the bounds, if any.
+    fn clip(&self, center: [f64; 3], half: [f64; 3]) -> Option<([f64; 3], [f64; 3])> {
+        let mut c = [0.0; 3];
+        let mut h = [0.0; 3];
+        for i in 0..3 {
+            let lo = (center[i] - half[i]).max(self.min[i]);
+            let hi = (center[i] + half[i]).min(self.max[i]);
+            if lo > hi {
+                return None;
+            }
+            c[i] = 0.5 * (lo + hi);
+            h[i] = 0.5 * (hi - lo);
+        }
+        Some((c, h))
+    }
+}
+
+/// One killing set or potential at `PARENT/<kind>_<i>`; axis-aligned boxes are clipped.
+fn log_region(
+    rec: &RecordingStream,
+    parent: &str,
+    i: usize,
+    region: &Region,
+    color: [u8; 4],
+    bounds: &Bounds,
+) -> Result<()> {
+    if let Some((center, half)) = region.as_box() {
+        let Some((c, h)) = bounds.clip(center, half) else {
+            return Ok(());
+        };
+        return check(
+            rec.log_static(
+                format!("{parent}/box_{i}"),
+                &rerun::Boxes3D::from_centers_and_half_sizes(
+                    [c.map(|v| v as f32)],
+                    [h.map(|v| v as f32)],
+                )
+                .with_colors([rgba(color)])
+                .with_fill_mode(rerun::FillMode::Solid),
+            ),
+        );
+    }
+    log_shape(
+        rec,
+        &format!("{parent}/shape_{i}"),
+        region.shape(),
+        region.pose(),
+        color,
+        true,
+    )
+}
+
+/// Draws a parry shape at `pose` as the matching Rerun primitive (boxes, ellipsoids,
+/// capsules, cylinders, triangle meshes); any other shape as its bounding box, labelled so.
+fn log_shape(
+    rec: &RecordingStream,
+    path: &str,
+    shape: &dyn Shape,
+    pose: &Pose,
+    color: [u8; 4],
+    solid: bool,
+) -> Result<()> {
+    let t = pose.translation.to_array();
+    let q = pose.rotation;
+    let quat = rerun::Quaternion::from_xyzw([q.x, q.y, q.z, q.w]);
+    let fill = if solid {
+        rerun::FillMode::Solid
+    } else {
+        rerun::FillMode::MajorWireframe
+    };
+    if let Some(c) = shape.as_cuboid() {
+        return check(
+            rec.log_static(
+                path,
+                &rerun::Boxes3D::from_centers_and_half_sizes([t], [c.half_extents.to_array()])
+                    .with_quaternions([quat])
+                    .with_colors([rgba(color)])
+                    .with_fill_mode(fill),
+            ),
+        );
+    }
+    if let Some(b) = shape.as_ball() {
+        return check(
+            rec.log_static(
+                path,
+                &rerun::Ellipsoids3D::from_centers_and_radii([t], [b.radius])
+                    .with_colors([rgba(color)])
+                    .with_fill_mode(fill),
+            ),
+        );
+    }
+    if let Some(c) = shape.as_capsule() {
+        let a = (*pose * c.segment.a).to_array();
+        let b = (*pose * c.segment.b).to_array();
+        return check(
+            rec.log_static(
+                path,
+                &rerun::Capsules3D::from_endpoints_and_radii([a], [b], [c.radius])
+                    .with_colors([rgba(color)])
+                    .with_fill_mode(fill),
+            ),
+        );
+    }
+    if let Some(c) = shape.as_cylinder() {
+        // parry's cylinders stand on y, Rerun's on z.
+        let to_y = parry3d::math::Rotation::from_rotation_x(-std::f32::consts::FRAC_PI_2);
+        let r = q * to_y;
+        return check(
+            rec.log_static(
+                path,
+                &rerun::Cylinders3D::from_lengths_and_radii([2.0 * c.half_height], [c.radius])
+                    .with_centers([t])
+                    .with_quaternions([rerun::Quaternion::from_xyzw([r.x, r.y, r.z, r.w])])
+                    .with_colors([rgba(color)])
+                    .with_fill_mode(fill),
+            ),
+        );
+    }
+    if let Some(m) = shape.as_trimesh() {
+        let vertices: Vec<[f32; 3]> = m
+            .vertices()
+            .iter()
+            .map(|v| (*pose * *v).to_array())
+            .collect();
+        return check(
+            rec.log_static(
+                path,
+                &rerun::Mesh3D::new(vertices)
+                    .with_triangle_indices(
+                        m.indices().iter().map(|t| rerun::TriangleIndices(t.into())),
+                    )
+                    .with_albedo_factor(*rgba(color)),
+            ),
+        );
+    }
+    let aabb = shape.compute_aabb(pose);
+    check(
+        rec.log_static(
+            path,
+            &rerun::Boxes3D::from_centers_and_half_sizes(
+                [aabb.center().to_array()],
+                [aabb.half_extents().to_array()],
+            )
+            .with_colors([rgba(color)])
+            .with_labels(["bounding box"]),
+        ),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn rollouts(log_weights: &[f64]) -> Vec<Rollout> {
+        log_weights
+            .iter()
+            .map(|&w| Rollout {
+                log_weight: w,
+                state_cost: 0.0,
+                death_step: w.is_infinite().then_some(3),
+                inputs: Vec::new(),
+                path: Vec::new(),
+                component: None,
+            })
+            .collect()
+    }
+
+    fn key(step: u64) -> StreamKey {
+        StreamKey {
+            seed: 7,
+            purpose: Purpose::Record,
+            episode: 0,
+            step,
+            index: 0,
+        }
+    }
+
+    #[test]
+    fn the_cap_keeps_the_heaviest_half_and_samples_the_rest() {
+        // Weights 0..100 in scrambled order, every third one killed.
+        let w: Vec<f64> = (0..100)
+            .map(|i| {
+                let v = ((i * 37) % 100) as f64;
+                if i % 3 == 0 { f64::NEG_INFINITY } else { v }
+            })
+            .collect();
+        let r = rollouts(&w);
+        let chosen = select_rollouts(&r, 10, key(0));
+        assert_eq!(chosen.len(), 10);
+        assert!(chosen.windows(2).all(|p| p[0] < p[1]), "distinct, in order");
+        let mut alive: Vec<f64> = w.iter().copied().filter(|v| v.is_finite()).collect();
+        alive.sort_by(|a, b| b.total_cmp(a));
+        for top in &alive[..5] {
+            assert!(chosen.iter().any(|&i| w[i] == *top), "heaviest {top} drawn");
+        }
+        assert_eq!(chosen, select_rollouts(&r, 10, key(0)), "seeded");
+        assert_ne!(
+            chosen,
+            select_rollouts(&r, 10, key(1)),
+            "a fresh sample per step"
+        );
+        assert_eq!(
+            select_rollouts(&r, 100, key(0)).len(),
+            100,
+            "all when under the cap"
+        );
+        assert!(select_rollouts(&r, 0, key(0)).is_empty());
+    }
+
+    #[test]
+    fn thinning_keeps_the_ends_and_at_most_the_segments_asked() {
+        let path: Vec<[f32; 3]> = (0..101).map(|i| [i as f32, 0.0, 0.0]).collect();
+        let t = thin(&path, 25);
+        assert_eq!(t.len(), 26);
+        assert_eq!((t[0], t[25]), (path[0], path[100]));
+        assert!(t.windows(2).all(|p| p[1][0] - p[0][0] == 4.0));
+        // 51 points: stride 2, 25 segments; 52: stride 3 lands on the end; 53: stride 3 and
+        // the end point added.
+        assert_eq!(thin(&path[..51], 25).len(), 26);
+        assert_eq!(thin(&path[..52], 25).len(), 18);
+        let t = thin(&path[..53], 25);
+        assert_eq!((t.len(), *t.last().unwrap()), (19, path[52]));
+        assert_eq!(thin(&path[..10], 25), path[..10].to_vec());
+    }
+
+    #[test]
+    fn the_colour_map_runs_from_dark_to_light() {
+        assert_eq!(viridis(0.0), VIRIDIS[0]);
+        assert_eq!(viridis(1.0), VIRIDIS[8]);
+        assert_eq!(viridis(f64::NAN), VIRIDIS[0]);
+        let luma = |c: [u8; 3]| 0.3 * c[0] as f64 + 0.59 * c[1] as f64 + 0.11 * c[2] as f64;
+        let l: Vec<f64> = (0..=20).map(|i| luma(viridis(i as f64 / 20.0))).collect();
+        assert!(l.windows(2).all(|p| p[1] > p[0]), "{l:?}");
+    }
+}

@@ -1,0 +1,215 @@
+//! Rerun recordings, read back with the official Rerun CLI of the same version (an independent
+//! reader): `rerun rrd verify` must accept the file and `rerun rrd print` must list every
+//! entity with one row per control step.
+#![cfg(feature = "rerun")]
+
+use pathint::record::entity;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::sync::OnceLock;
+
+/// The Python SDK version that must read the files: the Rust SDK's own.
+const RERUN_SDK: &str = "rerun-sdk==0.36.3";
+
+/// The `rerun` CLI: `PATHINT_RERUN_CLI` (set by `.ci/run`), else a virtualenv under
+/// `target/` that this test creates once with the pinned `rerun-sdk` from PyPI.
+fn rerun_cli() -> &'static Path {
+    static CLI: OnceLock<PathBuf> = OnceLock::new();
+    CLI.get_or_init(|| {
+        if let Some(p) = std::env::var_os("PATHINT_RERUN_CLI") {
+            return PathBuf::from(p);
+        }
+        let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join("target/rerun-venv");
+        let cli = venv.join("bin/rerun");
+        if !cli.exists() {
+            let ok = |c: &mut Command| c.status().map(|s| s.success()).unwrap_or(false);
+            assert!(
+                ok(Command::new("python3").args(["-m", "venv"]).arg(&venv)),
+                "cannot create a Python virtualenv at {}",
+                venv.display()
+            );
+            assert!(
+                ok(Command::new(venv.join("bin/pip")).args(["install", "-q", RERUN_SDK])),
+                "cannot install {RERUN_SDK} (set PATHINT_RERUN_CLI to a rerun CLI instead)"
+            );
+        }
+        cli
+    })
+}
+
+fn rerun(args: &[&str], file: &Path) -> String {
+    let out = Command::new(rerun_cli())
+        .args(args)
+        .arg(file)
+        .env("RERUN_ANALYTICS", "0")
+        .output()
+        .expect("the rerun CLI runs");
+    assert!(
+        out.status.success(),
+        "rerun {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned() + &String::from_utf8_lossy(&out.stderr)
+}
+
+/// Rows per (entity path, archetype) from `rerun rrd print` lines such as
+/// `Chunk(..) with 3 rows (1008 B) - /world/rollouts - data columns: [LineStrips3D:strips]`.
+fn rows(listing: &str) -> BTreeMap<(String, String), usize> {
+    let mut out = BTreeMap::new();
+    for line in listing.lines().filter(|l| l.starts_with("Chunk(")) {
+        let n: usize = line
+            .split(" with ")
+            .nth(1)
+            .and_then(|r| r.split(' ').next())
+            .and_then(|n| n.parse().ok())
+            .expect("a row count");
+        let mut parts = line.split(" - ");
+        let path = parts
+            .nth(1)
+            .expect("an entity path")
+            .trim_start_matches('/');
+        let columns = parts.next().unwrap_or_default();
+        let archetype = columns
+            .trim_start_matches("data columns: [")
+            .split(':')
+            .next()
+            .unwrap_or_default();
+        *out.entry((path.to_string(), archetype.to_string()))
+            .or_insert(0) += n;
+    }
+    out
+}
+
+fn count(rows: &BTreeMap<(String, String), usize>, path: &str, archetype: &str) -> usize {
+    rows.get(&(path.to_string(), archetype.to_string()))
+        .copied()
+        .unwrap_or(0)
+}
+
+fn record(name: &str, extra: &[&str]) -> (PathBuf, serde_json::Value) {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("record");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join(name);
+    let _ = std::fs::remove_file(&file);
+    let out = Command::new(env!("CARGO_BIN_EXE_pathint"))
+        .args(["run", "scenarios/double_slit.toml", "--json", "--record"])
+        .arg(&file)
+        .args(extra)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "pathint run failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report = serde_json::from_slice(&out.stdout).expect("JSON report");
+    (file, report)
+}
+
+/// Checks the entities every recording has: one row per control step, the trajectory and the
+/// plant also at the final state, and the slit wall's three boxes.
+fn check_rows(file: &Path, steps: usize) -> BTreeMap<(String, String), usize> {
+    let verify = rerun(&["rrd", "verify"], file);
+    assert!(verify.contains("verified without error"), "{verify}");
+    let rows = rows(&rerun(&["rrd", "print"], file));
+
+    assert_eq!(
+        count(&rows, entity::ROLLOUTS, "LineStrips3D"),
+        steps,
+        "{rows:?}"
+    );
+    // Trajectory and plant: the state of every step and the final one.
+    assert_eq!(count(&rows, entity::TRAJECTORY, "LineStrips3D"), steps + 1);
+    assert_eq!(count(&rows, entity::PLANT, "Transform3D"), steps + 1);
+    for path in [
+        entity::COST_TO_GO,
+        entity::ESS,
+        entity::ALIVE_FRACTION,
+        entity::COST,
+        "control/y",
+    ] {
+        assert_eq!(count(&rows, path, "Scalars"), steps, "{path}: {rows:?}");
+    }
+    // The three killing boxes of the slit wall, static (one row each).
+    let obstacles: usize = (0..3)
+        .map(|i| count(&rows, &format!("{}/box_{i}", entity::OBSTACLES), "Boxes3D"))
+        .sum();
+    assert_eq!(obstacles, 3, "{rows:?}");
+    rows
+}
+
+#[test]
+fn main_job_recording_reads_back_with_one_row_per_step() {
+    // The README's main job: from y = 0 the plant dies at the wall (step 50), and so does
+    // every rollout: J is infinite (plotted as a gap) but every row is there.
+    let (file, report) = record("double_slit.rrd", &[]);
+    let episode = &report["episodes"][0];
+    assert_eq!(episode["survived"], false);
+    check_rows(&file, episode["steps"].as_u64().unwrap() as usize);
+}
+
+#[test]
+fn a_whole_episode_at_the_default_settings_stays_small() {
+    // From the shadow of the lower opening this seed's plant gets through: 100 steps, 100
+    // rollouts each, all drawn.
+    let (file, report) = record("double_slit_100.rrd", &["--start", "0,-5,0", "--seed", "2"]);
+    let episode = &report["episodes"][0];
+    assert_eq!(episode["survived"], true);
+    assert_eq!(episode["steps"], 100);
+    check_rows(&file, 100);
+    let size = std::fs::metadata(&file).unwrap().len();
+    assert!(size < 20 << 20, "{size} bytes");
+}
+
+#[test]
+fn laplace_modes_and_the_rollout_cap_are_recorded() {
+    let (file, report) = record(
+        "laplace.rrd",
+        &[
+            "--sampler",
+            "laplace",
+            "--start",
+            "0,-5,0",
+            "--seed",
+            "2",
+            "--samples",
+            "60",
+            "--record-rollouts",
+            "10",
+        ],
+    );
+    let steps = report["episodes"][0]["steps"].as_u64().unwrap() as usize;
+    assert!(steps > 0);
+    let rows = check_rows(&file, steps);
+    assert_eq!(count(&rows, entity::LAPLACE, "LineStrips3D"), steps);
+}
+
+#[test]
+fn bad_recording_options_are_input_errors() {
+    let run = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_pathint"))
+            .args(["run", "scenarios/double_slit.toml"])
+            .args(args)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .output()
+            .unwrap()
+    };
+    for (args, needle) in [
+        (&["--record", "slit.txt"][..], "must end in .rrd"),
+        (
+            &["--record", "/no/such/dir/slit.rrd"][..],
+            "/no/such/dir/slit.rrd",
+        ),
+        (
+            &["--record", "x.rrd", "--record-episode", "1"][..],
+            "--record-episode 1",
+        ),
+    ] {
+        let out = run(args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
