@@ -114,7 +114,7 @@ pub fn thin(path: &[[f32; 3]], segments: usize) -> Vec<[f32; 3]> {
     }
     let stride = (n - 1).div_ceil(segments);
     let mut out: Vec<[f32; 3]> = path.iter().step_by(stride).copied().collect();
-    if (n - 1) % stride != 0 {
+    if !(n - 1).is_multiple_of(stride) {
         out.push(path[n - 1]);
     }
     out
@@ -189,6 +189,9 @@ pub struct Recorder {
     writer: Option<thread::JoinHandle<Result<()>>>,
 }
 
+/// A polyline of world positions.
+type Strip = Vec<[f32; 3]>;
+
 /// What the writer draws for one step.
 struct Frame {
     step: usize,
@@ -196,8 +199,10 @@ struct Frame {
     /// Explored region of the first step (the obstacles are drawn then).
     bounds: Option<Bounds>,
     plant: Option<Pose>,
-    rollouts: Option<(Vec<Vec<[f32; 3]>>, Vec<rerun::Color>)>,
-    modes: Option<(Vec<Vec<[f32; 3]>>, Vec<String>)>,
+    /// Drawn rollouts and their colours.
+    rollouts: Option<(Vec<Strip>, Vec<rerun::Color>)>,
+    /// Laplace modes and their labels.
+    modes: Option<(Vec<Strip>, Vec<String>)>,
     /// J, ESS, alive fraction and the cost so far (see [`Writer::draw`]).
     metrics: Option<[f64; 4]>,
     /// The executed control, per channel.
