@@ -46,3 +46,4 @@ pub mod rollout;
 pub mod sampler;
 pub mod scenario;
 pub mod sweep;
+pub mod urdf;

@@ -33,6 +33,44 @@ enum Command {
     /// Draw one of the paper's figures from a scenario.
     #[command(subcommand)]
     Figure(FigureCommand),
+    /// List a URDF's links and joints, its mass, and the world pose of one link at given joint
+    /// values, as read back from the Rapier multibody.
+    Inspect(InspectArgs),
+}
+
+#[derive(Args)]
+struct InspectArgs {
+    /// The robot (a .urdf file).
+    urdf: PathBuf,
+    /// A folder in which `package://NAME/...` meshes are looked up as NAME/...; repeatable.
+    /// Also searched: each ROS_PACKAGE_PATH entry, the URDF's folder and the folders above.
+    #[arg(long = "package-path", value_name = "DIR")]
+    package_paths: Vec<PathBuf>,
+    /// Joint values NAME=VALUE,... (rad or m); unset joints are at 0. Values outside the
+    /// limits are used as given, with a warning.
+    #[arg(long, value_delimiter = ',', value_parser = parse_assignment)]
+    q: Vec<(String, f64)>,
+    /// The link whose world pose is reported (any link, frames on fixed joints too)
+    /// [default: the last link of the file].
+    #[arg(long)]
+    link: Option<String>,
+    /// Print one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
+}
+
+fn parse_assignment(s: &str) -> std::result::Result<(String, f64), String> {
+    let (name, value) = s
+        .split_once('=')
+        .ok_or_else(|| format!("expected NAME=VALUE, got \"{s}\""))?;
+    let value: f64 = value
+        .trim()
+        .parse()
+        .map_err(|_| format!("\"{value}\" is not a number"))?;
+    if !value.is_finite() {
+        return Err(format!("{name}: the value must be finite"));
+    }
+    Ok((name.trim().to_string(), value))
 }
 
 #[derive(Args)]
@@ -289,6 +327,7 @@ fn dispatch(cli: Cli) -> Result<()> {
         Command::Figure(FigureCommand::Symmetry(a)) => {
             with_threads(a.threads, || figure_symmetry(&a))
         }
+        Command::Inspect(a) => inspect(&a),
     }
 }
 
@@ -975,5 +1014,57 @@ fn figure_symmetry(args: &SymmetryArgs) -> Result<()> {
         pathint::figure::delayed_choice::symmetry_panel(&scenario, &args.times, &xs, args.samples)?;
     pathint::figure::plot::draw(&args.out, &[panel], 1)?;
     println!("wrote {}", args.out.display());
+    Ok(())
+}
+
+fn inspect(args: &InspectArgs) -> Result<()> {
+    let packages = pathint::urdf::PackagePaths::with_environment(args.package_paths.clone());
+    let report =
+        pathint::urdf::inspect::inspect(&args.urdf, &packages, &args.q, args.link.as_deref())?;
+    for w in &report.warnings {
+        eprintln!("warning: {w}");
+    }
+    if args.json {
+        println!(
+            "{}",
+            serde_json::to_string(&report).expect("reports serialise")
+        );
+        return Ok(());
+    }
+    println!(
+        "robot   {} ({} dof, mass {:.4} kg)",
+        report.robot, report.dof, report.mass
+    );
+    println!("links   {}", report.links.join(", "));
+    println!(
+        "{:<22} {:<10} {:<22} {:>10} {:>10} {:<8} {:<18} child",
+        "joint", "type", "axis", "lower", "upper", "actuated", "parent"
+    );
+    let limit = |v: Option<f64>| v.map_or("-".to_string(), |v| format!("{v:.4}"));
+    for j in &report.joints {
+        let axis = format!("{:.3} {:.3} {:.3}", j.axis[0], j.axis[1], j.axis[2]);
+        let actuated = match &j.mimic {
+            Some(m) => format!("mimics {m}"),
+            None => j.actuated.to_string(),
+        };
+        println!(
+            "{:<22} {:<10} {:<22} {:>10} {:>10} {:<8} {:<18} {}",
+            j.name,
+            j.kind,
+            axis,
+            limit(j.lower),
+            limit(j.upper),
+            actuated,
+            j.parent,
+            j.child
+        );
+    }
+    let q: Vec<String> = report.q.iter().map(|(n, v)| format!("{n}={v}")).collect();
+    println!("q       {}", q.join(","));
+    let [x, y, z] = report.position;
+    let [qx, qy, qz, qw] = report.rotation;
+    println!("link    {}", report.link);
+    println!("position [{x:.6}, {y:.6}, {z:.6}] m");
+    println!("rotation [{qx:.6}, {qy:.6}, {qz:.6}, {qw:.6}] (x, y, z, w)");
     Ok(())
 }

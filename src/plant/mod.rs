@@ -8,8 +8,10 @@
 //! of one.
 
 pub mod point_mass;
+pub mod urdf_arm;
 
 pub use point_mass::{ControlMode, PointMass};
+pub use urdf_arm::{ArmControl, ArmOptions, LimitHandling, UrdfArm};
 
 use crate::error::Result;
 use parry3d::math::Pose;
@@ -45,6 +47,22 @@ pub trait Plant: Send + Sync {
     /// Checks that a state has the right dimensions and finite values.
     fn check_state(&self, state: &PlantState) -> Result<()>;
 
+    /// Number of task frames (links whose poses costs read, e.g. a reach target's tool).
+    fn frame_count(&self) -> usize {
+        0
+    }
+
+    /// States the plant itself forbids (a joint past a killing limit, links of an arm touching
+    /// each other), given the probes' poses: a rollout reaching one dies.
+    fn forbidden(&self, _state: &PlantState, _probe_poses: &[Pose]) -> bool {
+        false
+    }
+
+    /// Running cost rate the plant itself charges (soft joint limits).
+    fn penalty_rate(&self, _state: &PlantState) -> f64 {
+        0.0
+    }
+
     /// A Rapier world with room for `capacity` replicas, stepping by `dt` seconds.
     fn batch(&self, capacity: usize, dt: f64) -> Self::Batch;
 
@@ -75,4 +93,6 @@ pub trait RolloutBatch: Send {
     fn read(&self, slot: usize, out: &mut PlantState);
     /// World poses of the plant's probes for replica `slot`, in the order of [`Plant::probes`].
     fn probe_poses(&self, slot: usize, out: &mut [Pose]);
+    /// World poses of the task frames for replica `slot` (see [`Plant::frame_count`]).
+    fn frame_poses(&self, _slot: usize, _out: &mut [Pose]) {}
 }

@@ -1,0 +1,709 @@
+//! A URDF arm as a Rapier multibody (reduced coordinates), many replicas to a world.
+//!
+//! The state is the positions and velocities of the joints that are degrees of freedom
+//! (moving, not mimicking another), in URDF order. Actuated joints carry control and noise:
+//! joint torques (forces on prismatic joints) applied as equal and opposite torques on the two
+//! links, which the multibody maps to exactly that generalised force; or, in velocity mode,
+//! the joint velocity itself (`qd = u + eps`) on a kinematic joint. Passive joints follow the
+//! dynamics, mimic joints their leader (a Rapier DoF coupling).
+//!
+//! Replicas carry no Rapier colliders: the links' collision shapes are the probes, queried
+//! against the task's hazards (and against each other for self-collision) by parry.
+
+use crate::error::{Error, Result};
+use crate::plant::{Plant, PlantState, RolloutBatch};
+use crate::urdf::{JointKind, RobotModel};
+use parry3d::math::Pose;
+use parry3d::shape::SharedShape;
+use rapier3d::prelude::*;
+use rapier3d_urdf::{UrdfLoaderOptions, UrdfRobot};
+use std::path::Path;
+use std::sync::Arc;
+
+/// What the actuated joints' inputs are.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum ArmControl {
+    /// Joint torques (N m; N on prismatic joints); second order.
+    Torque,
+    /// Joint velocities (rad/s or m/s); first order, `qd = u + eps`.
+    Velocity,
+}
+
+/// What happens at a joint limit.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum LimitHandling {
+    /// Leaving the range kills a rollout (a killing set in joint space).
+    Kill,
+    /// A running cost `rate` per second (per joint outside its range).
+    Potential(f64),
+    /// Limits are not part of the task.
+    Ignore,
+}
+
+/// How an arm is driven and what counts as a collision.
+#[derive(Clone, Debug)]
+pub struct ArmOptions {
+    /// Input of the actuated joints.
+    pub control: ArmControl,
+    /// Actuated joints by name; `None`: every degree of freedom.
+    pub actuated: Option<Vec<String>>,
+    /// Gravity, m/s^2.
+    pub gravity: [f64; 3],
+    /// Contact between non-adjacent links kills (adjacent links, and links rigidly joined, never
+    /// count).
+    pub self_collision: bool,
+    /// Joint limits.
+    pub limits: LimitHandling,
+    /// Links (any URDF link, frames on fixed joints included) whose poses the task reads.
+    pub frames: Vec<String>,
+    /// Constraint solver iterations of the Rapier world.
+    pub solver_iterations: usize,
+}
+
+impl Default for ArmOptions {
+    fn default() -> Self {
+        Self {
+            control: ArmControl::Torque,
+            actuated: None,
+            gravity: [0.0, 0.0, -9.81],
+            self_collision: true,
+            limits: LimitHandling::Kill,
+            frames: Vec::new(),
+            solver_iterations: 4,
+        }
+    }
+}
+
+/// One state coordinate: a joint that is a degree of freedom.
+#[derive(Clone, Debug)]
+struct Dof {
+    joint: usize,
+    prismatic: bool,
+    limits: Option<(f64, f64)>,
+}
+
+/// A URDF arm, ready to be replicated into rollout worlds.
+pub struct UrdfArm {
+    model: Arc<RobotModel>,
+    template: UrdfRobot,
+    options: ArmOptions,
+    dofs: Vec<Dof>,
+    dof_names: Vec<String>,
+    /// Indices into `dofs` of the actuated joints.
+    actuated: Vec<usize>,
+    channels: Vec<String>,
+    probes: Vec<SharedShape>,
+    /// URDF link of each probe and the probe's pose in that link's frame.
+    probe_links: Vec<(usize, Pose)>,
+    /// Probe pairs tested for self-collision.
+    self_pairs: Vec<(usize, usize)>,
+    frames: Vec<usize>,
+}
+
+fn loader_options(colliders: bool) -> UrdfLoaderOptions {
+    UrdfLoaderOptions {
+        create_colliders_from_collision_shapes: colliders,
+        create_colliders_from_visual_shapes: false,
+        apply_imported_mass_props: true,
+        enable_joint_collisions: false,
+        make_roots_fixed: true,
+        // Every URDF link keeps its own body, so that any link (a `tool0` frame too) can be
+        // read back by name.
+        squeeze_empty_fixed_links: false,
+        // Convex hulls keep the swept kill queries cheap and exact for convex links.
+        mesh_converter: Some(MeshConverter::ConvexHull),
+        rigid_body_blueprint: RigidBodyBuilder::dynamic()
+            .can_sleep(false)
+            .linear_damping(0.0)
+            .angular_damping(0.0)
+            .ccd_enabled(false),
+        ..UrdfLoaderOptions::default()
+    }
+}
+
+impl UrdfArm {
+    /// Builds the arm from a loaded model.
+    pub fn new(model: RobotModel, options: ArmOptions) -> Result<Self> {
+        let bad = |why: String| Error::input(format!("{}: {why}", model.path.display()));
+        let root = Path::new("/");
+        let template = UrdfRobot::from_robot(&model.robot, loader_options(false), root);
+        let with_colliders = UrdfRobot::from_robot(&model.robot, loader_options(true), root);
+
+        let dofs: Vec<Dof> = model
+            .joints
+            .iter()
+            .enumerate()
+            .filter(|(_, j)| j.is_dof())
+            .map(|(i, j)| Dof {
+                joint: i,
+                prismatic: j.kind == JointKind::Prismatic,
+                limits: j.limits,
+            })
+            .collect();
+        let dof_names: Vec<String> = dofs
+            .iter()
+            .map(|d| model.joints[d.joint].name.clone())
+            .collect();
+        let actuated: Vec<usize> = match &options.actuated {
+            None => (0..dofs.len()).collect(),
+            Some(names) => names
+                .iter()
+                .map(|n| {
+                    dof_names.iter().position(|d| d == n).ok_or_else(|| {
+                        let why = match model.joint_index(n) {
+                            Some(_) => "is fixed or mimics another joint".to_string(),
+                            None => "is not a joint of the robot".to_string(),
+                        };
+                        bad(format!(
+                            "actuated joint `{n}` {why}; the degrees of freedom are: {}",
+                            dof_names.join(", ")
+                        ))
+                    })
+                })
+                .collect::<Result<_>>()?,
+        };
+        let channels = actuated.iter().map(|&i| dof_names[i].clone()).collect();
+
+        let mut probes = Vec::new();
+        let mut probe_links = Vec::new();
+        for (link, l) in with_colliders.links.iter().enumerate() {
+            for c in &l.colliders {
+                probes.push(c.collider.shared_shape().clone());
+                probe_links.push((
+                    link,
+                    *c.collider.position_wrt_parent().unwrap_or(&Pose::IDENTITY),
+                ));
+            }
+        }
+        let self_pairs = if options.self_collision {
+            self_collision_pairs(&model, &probe_links)
+        } else {
+            Vec::new()
+        };
+        let frames = options
+            .frames
+            .iter()
+            .map(|f| {
+                model
+                    .link_index(f)
+                    .ok_or_else(|| bad(format!("link `{f}` is not a link of the robot")))
+            })
+            .collect::<Result<_>>()?;
+        Ok(Self {
+            model: Arc::new(model),
+            template,
+            options,
+            dofs,
+            dof_names,
+            actuated,
+            channels,
+            probes,
+            probe_links,
+            self_pairs,
+            frames,
+        })
+    }
+
+    /// The loaded URDF.
+    pub fn model(&self) -> &RobotModel {
+        &self.model
+    }
+
+    /// How it is driven.
+    pub fn options(&self) -> &ArmOptions {
+        &self.options
+    }
+
+    /// Names of the state coordinates (the degrees of freedom), in order.
+    pub fn dof_names(&self) -> &[String] {
+        &self.dof_names
+    }
+
+    /// Link of each probe (index into the model's links).
+    pub fn probe_links(&self) -> Vec<usize> {
+        self.probe_links.iter().map(|(l, _)| *l).collect()
+    }
+
+    /// A state at rest with the given joint positions (unnamed joints at 0).
+    pub fn state_at(&self, positions: &[(String, f64)]) -> Result<PlantState> {
+        let mut q = vec![0.0; self.dofs.len()];
+        for (name, value) in positions {
+            let i = self
+                .dof_names
+                .iter()
+                .position(|d| d == name)
+                .ok_or_else(|| {
+                    Error::input(format!(
+                        "`{name}` is not a degree of freedom of {}; they are: {}",
+                        self.model.name,
+                        self.dof_names.join(", ")
+                    ))
+                })?;
+            q[i] = *value;
+        }
+        Ok(PlantState {
+            v: vec![0.0; q.len()],
+            q,
+        })
+    }
+
+    /// World poses of every URDF link at `state`, read back from a Rapier world.
+    pub fn link_poses(&self, state: &PlantState) -> Vec<Pose> {
+        let mut batch = self.batch(1, 0.01);
+        batch.restore(0, state);
+        (0..self.model.links.len())
+            .map(|l| *batch.world.bodies[batch.replicas[0].bodies[l]].position())
+            .collect()
+    }
+
+    /// Joints outside their range at `state`, by name.
+    pub fn outside_limits(&self, state: &PlantState) -> Vec<String> {
+        self.dofs
+            .iter()
+            .zip(&state.q)
+            .filter(|(d, q)| d.limits.is_some_and(|(lo, hi)| **q < lo || **q > hi))
+            .map(|(d, _)| self.model.joints[d.joint].name.clone())
+            .collect()
+    }
+}
+
+/// Probe pairs on links that are neither the same rigid group (links joined by fixed joints)
+/// nor adjacent groups (joined by one moving joint).
+fn self_collision_pairs(model: &RobotModel, probe_links: &[(usize, Pose)]) -> Vec<(usize, usize)> {
+    let n = model.links.len();
+    let mut group: Vec<usize> = (0..n).collect();
+    fn find(group: &mut [usize], mut i: usize) -> usize {
+        while group[i] != i {
+            group[i] = group[group[i]];
+            i = group[i];
+        }
+        i
+    }
+    for j in model.joints.iter().filter(|j| j.kind == JointKind::Fixed) {
+        let (a, b) = (find(&mut group, j.parent), find(&mut group, j.child));
+        group[a] = b;
+    }
+    let groups: Vec<usize> = (0..n).map(|i| find(&mut group, i)).collect();
+    let adjacent: Vec<(usize, usize)> = model
+        .joints
+        .iter()
+        .filter(|j| j.kind != JointKind::Fixed)
+        .map(|j| (groups[j.parent], groups[j.child]))
+        .collect();
+    let mut pairs = Vec::new();
+    for a in 0..probe_links.len() {
+        for b in a + 1..probe_links.len() {
+            let (ga, gb) = (groups[probe_links[a].0], groups[probe_links[b].0]);
+            if ga == gb || adjacent.contains(&(ga, gb)) || adjacent.contains(&(gb, ga)) {
+                continue;
+            }
+            pairs.push((a, b));
+        }
+    }
+    pairs
+}
+
+impl Plant for UrdfArm {
+    type Batch = ArmBatch;
+
+    fn channels(&self) -> &[String] {
+        &self.channels
+    }
+
+    fn coordinate_index(&self, name: &str) -> Option<usize> {
+        self.dof_names.iter().position(|d| d == name)
+    }
+
+    fn coordinate_names(&self) -> Vec<String> {
+        self.dof_names.clone()
+    }
+
+    fn probes(&self) -> &[SharedShape] {
+        &self.probes
+    }
+
+    fn frame_count(&self) -> usize {
+        self.frames.len()
+    }
+
+    fn check_state(&self, state: &PlantState) -> Result<()> {
+        let n = self.dofs.len();
+        if state.q.len() != n || state.v.len() != n {
+            return Err(Error::input(format!(
+                "a state of {} has {n} joint positions and {n} velocities",
+                self.model.name
+            )));
+        }
+        if state.q.iter().chain(&state.v).any(|x| !x.is_finite()) {
+            return Err(Error::input("the state must be finite"));
+        }
+        Ok(())
+    }
+
+    fn forbidden(&self, state: &PlantState, poses: &[Pose]) -> bool {
+        if self.options.limits == LimitHandling::Kill
+            && self
+                .dofs
+                .iter()
+                .zip(&state.q)
+                .any(|(d, q)| d.limits.is_some_and(|(lo, hi)| *q < lo || *q > hi))
+        {
+            return true;
+        }
+        self.self_pairs.iter().any(|&(a, b)| {
+            parry3d::query::intersection_test(
+                &poses[a],
+                &*self.probes[a],
+                &poses[b],
+                &*self.probes[b],
+            )
+            .is_ok_and(|hit| hit.intersecting)
+        })
+    }
+
+    fn penalty_rate(&self, state: &PlantState) -> f64 {
+        match self.options.limits {
+            LimitHandling::Potential(rate) => {
+                let outside = self
+                    .dofs
+                    .iter()
+                    .zip(&state.q)
+                    .filter(|(d, q)| d.limits.is_some_and(|(lo, hi)| **q < lo || **q > hi))
+                    .count();
+                rate * outside as f64
+            }
+            _ => 0.0,
+        }
+    }
+
+    fn batch(&self, capacity: usize, dt: f64) -> ArmBatch {
+        ArmBatch::new(self, capacity, dt)
+    }
+}
+
+/// Where a degree of freedom lives in one replica's multibody.
+#[derive(Clone, Copy, Debug)]
+struct DofSlot {
+    /// Index of the multibody link (the joint's child).
+    link: usize,
+    /// Index into the generalised coordinates.
+    assembly: usize,
+}
+
+/// A mimic joint in one replica: `q = multiplier * q_leader + offset`.
+#[derive(Clone, Copy, Debug)]
+struct MimicSlot {
+    joint: usize,
+    follower: DofSlot,
+    prismatic: bool,
+    leader: DofSlot,
+    /// Index of the leader among the state's degrees of freedom.
+    leader_dof: usize,
+    leader_prismatic: bool,
+    multiplier: f64,
+    offset: f64,
+}
+
+struct Replica {
+    bodies: Vec<RigidBodyHandle>,
+    multibody: Option<rapier3d::dynamics::MultibodyIndex>,
+    dofs: Vec<DofSlot>,
+    mimics: Vec<MimicSlot>,
+    active: bool,
+}
+
+/// Replicas of an arm in one Rapier world.
+pub struct ArmBatch {
+    world: PhysicsWorld,
+    replicas: Vec<Replica>,
+    /// Per degree of freedom: parent and child URDF links and the joint axis in the child's
+    /// frame (the joint's frame on the child side).
+    axes: Vec<(usize, usize, Vector, Vector)>,
+    actuated: Vec<usize>,
+    prismatic: Vec<bool>,
+    control: ArmControl,
+    probe_links: Vec<(usize, Pose)>,
+    frames: Vec<usize>,
+    disp: Vec<Real>,
+}
+
+impl ArmBatch {
+    fn new(arm: &UrdfArm, capacity: usize, dt: f64) -> Self {
+        let mut world = PhysicsWorld::new();
+        let g = arm.options.gravity;
+        world.gravity = Vector::new(g[0] as Real, g[1] as Real, g[2] as Real);
+        world.integration_parameters = IntegrationParameters {
+            dt: dt as Real,
+            num_solver_iterations: arm.options.solver_iterations.max(1),
+            max_ccd_substeps: 0,
+            normalized_max_linear_velocity: Real::MAX,
+            ..IntegrationParameters::default()
+        };
+        let model = &arm.model;
+        let velocity = arm.options.control == ArmControl::Velocity;
+        let kinematic: Vec<bool> = {
+            let mut k = vec![false; model.joints.len()];
+            if velocity {
+                for &a in &arm.actuated {
+                    k[arm.dofs[a].joint] = true;
+                }
+            }
+            k
+        };
+        let mut axes = Vec::new();
+        let mut replicas = Vec::with_capacity(capacity);
+        for _ in 0..capacity {
+            let robot = arm.template.clone();
+            let bodies: Vec<RigidBodyHandle> = robot
+                .links
+                .into_iter()
+                .map(|l| world.bodies.insert(l.body))
+                .collect();
+            let mut child_frames = vec![None; model.joints.len()];
+            for j in robot.joints {
+                let urdf = j.urdf_joint_index;
+                let mut data = j.joint;
+                // Limits are task terms (kill or potential), not constraints.
+                data.limit_axes = JointAxesMask::empty();
+                child_frames[urdf] = Some(data.local_frame2);
+                let (b1, b2) = (bodies[j.link1], bodies[j.link2]);
+                if kinematic[urdf] {
+                    world.multibody_joints.insert_kinematic(b1, b2, data, true);
+                } else {
+                    world.multibody_joints.insert(b1, b2, data, true);
+                }
+            }
+            // A fixed root starts as a free 6-dof root and collapses at the first forward
+            // kinematics: resolve it now, so that the coordinate indices below are final.
+            if let Some(j) = model.joints.first()
+                && let Some(link) = world.multibody_joints.rigid_body_link(bodies[j.child])
+            {
+                let index = link.multibody;
+                if let Some(mb) = world.multibody_joints.get_multibody_mut(index) {
+                    mb.forward_kinematics(&world.bodies, true);
+                }
+            }
+            let slot_of = |world: &PhysicsWorld, joint: usize| {
+                let child = bodies[model.joints[joint].child];
+                let link = world
+                    .multibody_joints
+                    .rigid_body_link(child)
+                    .expect("every moving link is in the multibody");
+                let mb = &world.multibody_joints[link.multibody];
+                DofSlot {
+                    link: link.id,
+                    assembly: mb.link(link.id).expect("link").assembly_id(),
+                }
+            };
+            let dofs: Vec<DofSlot> = arm.dofs.iter().map(|d| slot_of(&world, d.joint)).collect();
+            let mut mimics = Vec::new();
+            for (i, j) in model.joints.iter().enumerate() {
+                if let Some(m) = &j.mimic {
+                    mimics.push(MimicSlot {
+                        joint: i,
+                        follower: slot_of(&world, i),
+                        prismatic: j.kind == JointKind::Prismatic,
+                        leader: slot_of(&world, m.leader),
+                        leader_dof: arm
+                            .dofs
+                            .iter()
+                            .position(|d| d.joint == m.leader)
+                            .expect("a mimic leader is a degree of freedom"),
+                        leader_prismatic: model.joints[m.leader].kind == JointKind::Prismatic,
+                        multiplier: m.multiplier,
+                        offset: m.offset,
+                    });
+                }
+            }
+            // A robot without joints is one fixed body and no multibody.
+            let multibody = model.joints.first().and_then(|j| {
+                let link = world.multibody_joints.rigid_body_link(bodies[j.child])?;
+                Some(link.multibody)
+            });
+            if let Some(mb) = multibody.and_then(|m| world.multibody_joints.get_multibody_mut(m)) {
+                // Rapier's default 0.1 per angular dof becomes the URDF's damping (0 when absent).
+                let damping = mb.damping_mut();
+                damping.fill(0.0);
+                for (d, s) in arm.dofs.iter().zip(&dofs) {
+                    damping[s.assembly] = model.joints[d.joint].damping as Real;
+                }
+                for m in &mimics {
+                    mb.damping_mut()[m.follower.assembly] = model.joints[m.joint].damping as Real;
+                    // Spatial axis of the coordinate: LinX for sliders, AngX for hinges.
+                    let axis = |p: bool| if p { 0 } else { 3 };
+                    mb.add_dof_coupling(rapier3d::dynamics::MultibodyDofCoupling {
+                        link1: m.leader.link,
+                        dof1: 0,
+                        axis1: axis(m.leader_prismatic),
+                        link2: m.follower.link,
+                        dof2: 0,
+                        axis2: axis(m.prismatic),
+                        coeff: m.multiplier as Real,
+                        offset: m.offset as Real,
+                    });
+                }
+            }
+            if axes.is_empty() {
+                axes = arm
+                    .dofs
+                    .iter()
+                    .map(|d| {
+                        let j = &model.joints[d.joint];
+                        let frame = child_frames[d.joint].expect("joint frame");
+                        (
+                            j.parent,
+                            j.child,
+                            frame.rotation * Vector::X,
+                            frame.translation,
+                        )
+                    })
+                    .collect();
+            }
+            replicas.push(Replica {
+                bodies,
+                multibody,
+                dofs,
+                mimics,
+                active: true,
+            });
+        }
+        let ndofs = replicas
+            .first()
+            .and_then(|r| r.multibody)
+            .map_or(0, |m| world.multibody_joints[m].ndofs());
+        Self {
+            world,
+            replicas,
+            axes,
+            actuated: arm.actuated.clone(),
+            prismatic: arm.dofs.iter().map(|d| d.prismatic).collect(),
+            control: arm.options.control,
+            probe_links: arm.probe_links.clone(),
+            frames: arm.frames.clone(),
+            disp: vec![0.0; ndofs],
+        }
+    }
+
+    fn coordinate(&self, r: &Replica, s: DofSlot, prismatic: bool) -> Real {
+        let mb = &self.world.multibody_joints[r.multibody.expect("a robot with joints")];
+        let c = mb.link(s.link).expect("link").joint.coords();
+        if prismatic { c[0] } else { c[3] }
+    }
+}
+
+impl RolloutBatch for ArmBatch {
+    fn capacity(&self) -> usize {
+        self.replicas.len()
+    }
+
+    fn restore(&mut self, slot: usize, state: &PlantState) {
+        let r = &self.replicas[slot];
+        let Some(multibody) = r.multibody else {
+            return;
+        };
+        self.disp.fill(0.0);
+        let mut velocities = vec![0.0; self.disp.len()];
+        for (i, s) in r.dofs.iter().enumerate() {
+            let current = self.coordinate(r, *s, self.prismatic[i]);
+            self.disp[s.assembly] = state.q[i] as Real - current;
+            velocities[s.assembly] = state.v[i] as Real;
+        }
+        for m in &r.mimics {
+            let target = m.multiplier * state.q[m.leader_dof] + m.offset;
+            let current = self.coordinate(r, m.follower, m.prismatic);
+            self.disp[m.follower.assembly] = target as Real - current;
+            velocities[m.follower.assembly] = (m.multiplier * state.v[m.leader_dof]) as Real;
+        }
+        let world = &mut self.world;
+        let mb = world
+            .multibody_joints
+            .get_multibody_mut(multibody)
+            .expect("multibody");
+        mb.apply_displacements(&self.disp);
+        mb.generalized_velocity_mut().copy_from_slice(&velocities);
+        mb.forward_kinematics(&world.bodies, false);
+        mb.update_rigid_bodies(&mut world.bodies, true);
+        for &b in &r.bodies {
+            world.bodies[b].reset_forces(false);
+            world.bodies[b].reset_torques(false);
+        }
+        self.replicas[slot].active = true;
+    }
+
+    fn apply(&mut self, slot: usize, input: &[f64]) {
+        let r = &self.replicas[slot];
+        match self.control {
+            ArmControl::Velocity => {
+                let Some(mb) = r
+                    .multibody
+                    .and_then(|m| self.world.multibody_joints.get_multibody_mut(m))
+                else {
+                    return;
+                };
+                let mut v = mb.generalized_velocity_mut();
+                for (&a, u) in self.actuated.iter().zip(input) {
+                    v[r.dofs[a].assembly] = *u as Real;
+                }
+            }
+            ArmControl::Torque => {
+                for &b in &r.bodies {
+                    self.world.bodies[b].reset_forces(false);
+                    self.world.bodies[b].reset_torques(false);
+                }
+                for (&a, u) in self.actuated.iter().zip(input) {
+                    let (parent, child, axis, anchor) = self.axes[a];
+                    let (pb, cb) = (r.bodies[parent], r.bodies[child]);
+                    let pose = *self.world.bodies[cb].position();
+                    let axis = pose.rotation * axis;
+                    let tau = *u as Real;
+                    if self.prismatic[a] {
+                        let at = pose * anchor;
+                        self.world.bodies[cb].add_force_at_point(axis * tau, at, true);
+                        self.world.bodies[pb].add_force_at_point(-axis * tau, at, true);
+                    } else {
+                        self.world.bodies[cb].add_torque(axis * tau, true);
+                        self.world.bodies[pb].add_torque(-axis * tau, true);
+                    }
+                }
+            }
+        }
+    }
+
+    fn step(&mut self) {
+        self.world.step();
+    }
+
+    fn retire(&mut self, slot: usize) {
+        // The replica keeps being simulated (a multibody's links cannot be switched off one
+        // by one) but is no longer read.
+        self.replicas[slot].active = false;
+    }
+
+    fn read(&self, slot: usize, out: &mut PlantState) {
+        let r = &self.replicas[slot];
+        out.q.clear();
+        out.v.clear();
+        let Some(multibody) = r.multibody else {
+            return;
+        };
+        let v = self.world.multibody_joints[multibody].generalized_velocity();
+        for (i, s) in r.dofs.iter().enumerate() {
+            out.q.push(self.coordinate(r, *s, self.prismatic[i]) as f64);
+            out.v.push(v[s.assembly] as f64);
+        }
+    }
+
+    fn probe_poses(&self, slot: usize, out: &mut [Pose]) {
+        let r = &self.replicas[slot];
+        for (o, (link, local)) in out.iter_mut().zip(&self.probe_links) {
+            *o = *self.world.bodies[r.bodies[*link]].position() * *local;
+        }
+    }
+
+    fn frame_poses(&self, slot: usize, out: &mut [Pose]) {
+        let r = &self.replicas[slot];
+        for (o, link) in out.iter_mut().zip(&self.frames) {
+            *o = *self.world.bodies[r.bodies[*link]].position();
+        }
+    }
+}

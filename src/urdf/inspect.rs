@@ -1,0 +1,150 @@
+//! What `pathint inspect` reports about a URDF: its links and joints, its mass, and the world
+//! pose of a link at given joint values, read back from the Rapier multibody.
+
+use crate::error::{Error, Result};
+use crate::plant::{ArmOptions, UrdfArm};
+use crate::urdf::{JointKind, PackagePaths, RobotModel};
+use serde::Serialize;
+use std::path::Path;
+
+/// One joint as listed.
+#[derive(Clone, Debug, Serialize)]
+pub struct JointRow {
+    /// Name.
+    pub name: String,
+    /// `revolute`, `continuous`, `prismatic` or `fixed`.
+    #[serde(rename = "type")]
+    pub kind: &'static str,
+    /// Unit axis in the joint frame.
+    pub axis: [f64; 3],
+    /// Lower limit (`null` when unlimited).
+    pub lower: Option<f64>,
+    /// Upper limit (`null` when unlimited).
+    pub upper: Option<f64>,
+    /// A degree of freedom that takes control (every moving joint that mimics none).
+    pub actuated: bool,
+    /// The joint it mimics, if any.
+    pub mimic: Option<String>,
+    /// Parent link.
+    pub parent: String,
+    /// Child link.
+    pub child: String,
+}
+
+/// The report.
+#[derive(Clone, Debug, Serialize)]
+pub struct Inspection {
+    /// `<robot name>`.
+    pub robot: String,
+    /// Link names, in file order.
+    pub links: Vec<String>,
+    /// Joints, in file order.
+    pub joints: Vec<JointRow>,
+    /// Total mass, kg (massless moving links counted with the mass they were given).
+    pub mass: f64,
+    /// Degrees of freedom.
+    pub dof: usize,
+    /// The link whose pose follows.
+    pub link: String,
+    /// Its world position, m.
+    pub position: [f64; 3],
+    /// Its world orientation, quaternion `[x, y, z, w]`.
+    pub rotation: [f64; 4],
+    /// Joint values used (every degree of freedom).
+    pub q: Vec<(String, f64)>,
+    /// Accepted input that deserves attention (ignored extension elements, massless links,
+    /// joint values outside their limits).
+    pub warnings: Vec<String>,
+}
+
+/// Loads `urdf`, sets the named joints (others at 0) and reads back the pose of `link` (the
+/// last link of the file when `None`).
+pub fn inspect(
+    urdf: &Path,
+    packages: &PackagePaths,
+    q: &[(String, f64)],
+    link: Option<&str>,
+) -> Result<Inspection> {
+    let model = RobotModel::load(urdf, packages)?;
+    let link_index = match link {
+        Some(name) => model.link_index(name).ok_or_else(|| {
+            Error::input(format!(
+                "--link {name}: not a link of {}; its links are: {}",
+                model.name,
+                model.links.join(", ")
+            ))
+        })?,
+        None => model.links.len() - 1,
+    };
+    let joints = model
+        .joints
+        .iter()
+        .map(|j| JointRow {
+            name: j.name.clone(),
+            kind: j.kind.name(),
+            axis: j.axis,
+            lower: j.limits.map(|l| l.0),
+            upper: j.limits.map(|l| l.1),
+            actuated: j.is_dof(),
+            mimic: j
+                .mimic
+                .as_ref()
+                .map(|m| model.joints[m.leader].name.clone()),
+            parent: model.links[j.parent].clone(),
+            child: model.links[j.child].clone(),
+        })
+        .collect();
+    let mut warnings = model.warnings.clone();
+    for (name, _) in q {
+        if let Some(j) = model.joint_index(name) {
+            let j = &model.joints[j];
+            if j.kind == JointKind::Fixed {
+                return Err(Error::input(format!(
+                    "--q {name}: a fixed joint has no value"
+                )));
+            }
+            if let Some(m) = &j.mimic {
+                return Err(Error::input(format!(
+                    "--q {name}: it mimics `{}`; set that joint instead",
+                    model.joints[m.leader].name
+                )));
+            }
+        }
+    }
+    let arm = UrdfArm::new(
+        model,
+        ArmOptions {
+            self_collision: false,
+            ..ArmOptions::default()
+        },
+    )?;
+    let state = arm.state_at(q)?;
+    for name in arm.outside_limits(&state) {
+        let value = q.iter().find(|(n, _)| *n == name).map_or(0.0, |(_, v)| *v);
+        warnings.push(format!(
+            "joint `{name}` = {value} is outside its limits; used as given"
+        ));
+    }
+    let poses = arm.link_poses(&state);
+    let pose = poses[link_index];
+    let model = arm.model();
+    let t = pose.translation;
+    let r = pose.rotation;
+    Ok(Inspection {
+        robot: model.name.clone(),
+        links: model.links.clone(),
+        joints,
+        mass: model.total_mass(),
+        dof: arm.dof_names().len(),
+        link: model.links[link_index].clone(),
+        position: [t.x as f64, t.y as f64, t.z as f64],
+        rotation: [r.x as f64, r.y as f64, r.z as f64, r.w as f64],
+        q: arm
+            .dof_names()
+            .iter()
+            .cloned()
+            .zip(state.q.iter().copied())
+            .collect(),
+        warnings,
+    })
+}

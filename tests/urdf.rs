@@ -1,0 +1,399 @@
+//! URDF arms: forward kinematics against an independent computation, the loader on files as
+//! found in the field, bad input, and the multibody's dynamics against closed forms.
+
+use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
+use pathint::plant::Plant;
+use pathint::plant::{ArmControl, ArmOptions, PlantState, RolloutBatch, UrdfArm};
+use pathint::urdf::{PackagePaths, RobotModel};
+use rand::{Rng, SeedableRng};
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn repo(path: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
+}
+
+/// World pose of `link` from the URDF text alone: the product of each joint's origin
+/// (translation, then fixed-axis roll-pitch-yaw) and its motion about or along its axis.
+fn reference_pose(robot: &urdf_rs::Robot, link: &str, q: &dyn Fn(&str) -> f64) -> Isometry3<f64> {
+    let parent_joint = |l: &str| robot.joints.iter().find(|j| j.child.link == l);
+    let mut chain = Vec::new();
+    let mut at = link.to_string();
+    while let Some(j) = parent_joint(&at) {
+        chain.push(j);
+        at = j.parent.link.clone();
+    }
+    let mut pose = Isometry3::identity();
+    for j in chain.iter().rev() {
+        let [x, y, z] = j.origin.xyz.0;
+        let [r, p, yaw] = j.origin.rpy.0;
+        let origin = Isometry3::from_parts(
+            Translation3::new(x, y, z),
+            UnitQuaternion::from_euler_angles(r, p, yaw),
+        );
+        let axis = Vector3::from(j.axis.xyz.0).normalize();
+        let value = match &j.mimic {
+            Some(m) => m.multiplier.unwrap_or(1.0) * q(&m.joint) + m.offset.unwrap_or(0.0),
+            None => q(&j.name),
+        };
+        let motion = match j.joint_type {
+            urdf_rs::JointType::Revolute | urdf_rs::JointType::Continuous => Isometry3::from_parts(
+                Translation3::identity(),
+                UnitQuaternion::from_scaled_axis(axis * value),
+            ),
+            urdf_rs::JointType::Prismatic => {
+                Isometry3::from_parts(Translation3::from(axis * value), UnitQuaternion::identity())
+            }
+            _ => Isometry3::identity(),
+        };
+        pose = pose * origin * motion;
+    }
+    pose
+}
+
+fn load(path: &Path) -> RobotModel {
+    RobotModel::load(path, &PackagePaths::default()).unwrap_or_else(|e| panic!("{e}"))
+}
+
+#[test]
+fn forward_kinematics_of_every_bundled_robot_match_the_urdf_to_1e_5_m() {
+    let robots = [
+        "robots/planar_2link/planar_2link.urdf",
+        "robots/planar_3link/planar_3link.urdf",
+        "robots/arm7_description/urdf/arm7.urdf",
+    ];
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    for file in robots {
+        let path = repo(file);
+        let text = std::fs::read_to_string(&path).unwrap();
+        let robot = urdf_rs::read_from_string(&text).unwrap();
+        let arm = UrdfArm::new(load(&path), ArmOptions::default()).unwrap();
+        let mut worst = 0.0f64;
+        for _ in 0..50 {
+            // Random values inside the limits (outside them for the arm7's joint 4 at 0 is
+            // covered by inspect's warning test).
+            let q: Vec<(String, f64)> = arm
+                .model()
+                .joints
+                .iter()
+                .filter(|j| j.is_dof())
+                .map(|j| {
+                    let (lo, hi) = j.limits.unwrap_or((-3.0, 3.0));
+                    (j.name.clone(), rng.random_range(lo..hi))
+                })
+                .collect();
+            let state = arm.state_at(&q).unwrap();
+            let poses = arm.link_poses(&state);
+            let value = |name: &str| q.iter().find(|(n, _)| n == name).map_or(0.0, |(_, v)| *v);
+            for (l, name) in arm.model().links.iter().enumerate() {
+                let want = reference_pose(&robot, name, &value);
+                let got = poses[l].translation;
+                let err = (Vector3::new(got.x as f64, got.y as f64, got.z as f64)
+                    - want.translation.vector)
+                    .norm();
+                worst = worst.max(err);
+                let r = poses[l].rotation;
+                let got_r = UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+                    r.w as f64, r.x as f64, r.y as f64, r.z as f64,
+                ));
+                assert!(got_r.angle_to(&want.rotation) < 1e-5, "{file}: {name}");
+            }
+        }
+        assert!(worst < 1e-5, "{file}: position error {worst} m");
+    }
+}
+
+#[derive(serde::Deserialize)]
+struct Manifest {
+    case: Vec<Case>,
+}
+
+#[derive(serde::Deserialize)]
+struct Case {
+    file: String,
+    #[serde(default)]
+    package_paths: Vec<String>,
+    #[serde(default)]
+    template: bool,
+    dof: Option<usize>,
+    links: Option<usize>,
+    error: Option<String>,
+    why: String,
+}
+
+#[test]
+fn field_urdfs_load_with_the_right_dof_or_fail_clearly() {
+    let dir = repo("tests/data/urdf");
+    let manifest: Manifest =
+        toml::from_str(&std::fs::read_to_string(dir.join("manifest.toml")).unwrap()).unwrap();
+    assert!(manifest.case.len() >= 15);
+    let tmp = Path::new(env!("CARGO_TARGET_TMPDIR")).join("urdf");
+    std::fs::create_dir_all(&tmp).unwrap();
+    for case in &manifest.case {
+        let mut path = dir.join(&case.file);
+        if case.template {
+            let folder = path.parent().unwrap().canonicalize().unwrap();
+            let text = std::fs::read_to_string(&path).unwrap();
+            let text = text.replace("@DIR@", folder.to_str().unwrap());
+            path = tmp.join(Path::new(&case.file).file_stem().unwrap());
+            std::fs::write(&path, text).unwrap();
+        }
+        let packages = PackagePaths {
+            explicit: case.package_paths.iter().map(|p| dir.join(p)).collect(),
+            ros: Vec::new(),
+        };
+        let loaded = RobotModel::load(&path, &packages).and_then(|m| {
+            let dof = m.joints.iter().filter(|j| j.is_dof()).count();
+            let links = m.links.len();
+            // The multibody must build too.
+            UrdfArm::new(m, ArmOptions::default()).map(|arm| (dof, links, arm))
+        });
+        match (&case.error, loaded) {
+            (None, Ok((dof, links, arm))) => {
+                assert_eq!(Some(dof), case.dof, "{}: {}", case.file, case.why);
+                assert_eq!(Some(links), case.links, "{}: {}", case.file, case.why);
+                assert_eq!(arm.dof_names().len(), dof);
+                // Every collision shape became a probe (meshes are never dropped).
+                let collisions: usize = arm
+                    .model()
+                    .robot
+                    .links
+                    .iter()
+                    .map(|l| l.collision.len())
+                    .sum();
+                assert!(arm.probes().len() >= collisions, "{}", case.file);
+            }
+            (None, Err(e)) => panic!("{}: {} ({})", case.file, e, case.why),
+            (Some(needle), Ok(_)) => {
+                panic!("{}: loaded, expected an error with `{needle}`", case.file)
+            }
+            (Some(needle), Err(e)) => {
+                let msg = e.to_string();
+                assert!(
+                    msg.contains(needle.as_str()),
+                    "{}: `{msg}` lacks `{needle}`",
+                    case.file
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn mimic_joints_follow_their_leader() {
+    let arm = UrdfArm::new(
+        load(&repo("tests/data/urdf/mimic.urdf")),
+        ArmOptions::default(),
+    )
+    .unwrap();
+    let model = arm.model();
+    let at = |q: f64| {
+        let poses = arm.link_poses(&arm.state_at(&[("finger_joint1".into(), q)]).unwrap());
+        let p = |name: &str| poses[model.link_index(name).unwrap()].translation;
+        (p("left_finger"), p("right_finger"))
+    };
+    let (l0, r0) = at(0.0);
+    let (l1, r1) = at(0.03);
+    // The leader moved 0.03 along its axis, and the follower (multiplier 1) by as much.
+    assert!(((l1 - l0).length() - 0.03).abs() < 1e-6, "{l0:?} {l1:?}");
+    assert!(((r1 - r0).length() - 0.03).abs() < 1e-6, "{r0:?} {r1:?}");
+}
+
+fn run_cli(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_pathint"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn inspect_reports_the_pose_of_a_merged_frame_and_warns_outside_limits() {
+    let out = run_cli(&[
+        "inspect",
+        "robots/planar_2link/planar_2link.urdf",
+        "--q",
+        "joint1=0.5,joint2=3.0",
+        "--link",
+        "tool0",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    // Hand-derived planar formula; joint2 = 3.0 is past its limit 2.8 and used as given.
+    let (a, b) = (0.5f64, 0.5f64 + 3.0);
+    let x = 0.5 * a.cos() + 0.4 * b.cos();
+    let y = 0.5 * a.sin() + 0.4 * b.sin();
+    let p = &v["position"];
+    assert!((p[0].as_f64().unwrap() - x).abs() < 1e-5);
+    assert!((p[1].as_f64().unwrap() - y).abs() < 1e-5);
+    assert!((p[2].as_f64().unwrap() - 0.05).abs() < 1e-5);
+    assert_eq!(v["link"], "tool0");
+    assert!((v["mass"].as_f64().unwrap() - 2.8).abs() < 1e-9);
+    let joints = v["joints"].as_array().unwrap();
+    assert_eq!(joints.len(), 3);
+    assert_eq!(joints[2]["type"], "fixed");
+    assert_eq!(joints[2]["actuated"], false);
+    assert_eq!(joints[0]["lower"], -2.8);
+    let qz = v["rotation"][2].as_f64().unwrap();
+    assert!((qz - (b / 2.0).sin()).abs() < 1e-5);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("joint2") && err.contains("outside its limits"),
+        "{err}"
+    );
+}
+
+#[test]
+fn bad_robot_files_are_input_errors() {
+    for (file, needle) in [
+        ("tests/data/urdf/bad/not_xml.urdf", "not XML"),
+        ("tests/data/urdf/bad/missing_link.urdf", "forearm_link"),
+        ("tests/data/urdf/bad/loop.urdf", "kinematic loop"),
+        (
+            "tests/data/urdf/bad/mesh_not_mesh.urdf",
+            "not a readable mesh",
+        ),
+        ("tests/data/urdf/bad/missing_mesh.urdf", "looked in"),
+        ("tests/data/urdf/no_such_file.urdf", "no_such_file.urdf"),
+    ] {
+        let out = run_cli(&["inspect", file]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{file}: {err}");
+        assert!(err.contains(needle), "{file}: {err}");
+        assert!(!err.contains("panicked"), "{file}: {err}");
+    }
+    let out = run_cli(&[
+        "inspect",
+        "robots/planar_2link/planar_2link.urdf",
+        "--link",
+        "nope",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    let out = run_cli(&[
+        "inspect",
+        "robots/planar_2link/planar_2link.urdf",
+        "--q",
+        "joint9=1",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+}
+
+/// A single link on a revolute joint about y through the origin: a 1 kg box 0.1 x 0.1 x 0.4
+/// with its centre 0.3 below the axis.
+fn pendulum(dir: &Path) -> PathBuf {
+    let urdf = r#"<?xml version="1.0"?>
+<robot name="pendulum">
+  <link name="base"/>
+  <link name="bob">
+    <inertial>
+      <origin xyz="0 0 -0.3"/>
+      <mass value="1"/>
+      <inertia ixx="0.014166666666666666" ixy="0" ixz="0" iyy="0.014166666666666666" iyz="0" izz="0.0016666666666666668"/>
+    </inertial>
+  </link>
+  <joint name="hinge" type="continuous">
+    <parent link="base"/>
+    <child link="bob"/>
+    <axis xyz="0 1 0"/>
+  </joint>
+</robot>"#;
+    std::fs::create_dir_all(dir).unwrap();
+    let path = dir.join("pendulum.urdf");
+    std::fs::write(&path, urdf).unwrap();
+    path
+}
+
+/// Inertia about the hinge: I_c + m d^2.
+const PENDULUM_I: f64 = 0.014166666666666666 + 1.0 * 0.3 * 0.3;
+
+#[test]
+fn a_constant_torque_gives_qd_equal_tau_over_i_t() {
+    let path = pendulum(&Path::new(env!("CARGO_TARGET_TMPDIR")).join("torque"));
+    let arm = UrdfArm::new(
+        load(&path),
+        ArmOptions {
+            control: ArmControl::Torque,
+            gravity: [0.0; 3],
+            ..ArmOptions::default()
+        },
+    )
+    .unwrap();
+    let dt = 0.01;
+    let mut batch = arm.batch(1, dt);
+    batch.restore(
+        0,
+        &PlantState {
+            q: vec![0.0],
+            v: vec![0.0],
+        },
+    );
+    let tau = 0.5;
+    let mut state = PlantState {
+        q: vec![],
+        v: vec![],
+    };
+    for _ in 0..100 {
+        batch.apply(0, &[tau]);
+        batch.step();
+    }
+    batch.read(0, &mut state);
+    let t = 100.0 * dt;
+    let want = tau / PENDULUM_I * t;
+    assert!(
+        (state.v[0] - want).abs() < 0.01 * want,
+        "qd {} vs {want}",
+        state.v[0]
+    );
+    let q_want = 0.5 * tau / PENDULUM_I * t * t;
+    assert!(
+        (state.q[0] - q_want).abs() < 0.01 * q_want,
+        "q {} vs {q_want}",
+        state.q[0]
+    );
+}
+
+#[test]
+fn a_pendulum_swings_with_the_period_of_theory() {
+    let path = pendulum(&Path::new(env!("CARGO_TARGET_TMPDIR")).join("period"));
+    let arm = UrdfArm::new(load(&path), ArmOptions::default()).unwrap();
+    let dt = 0.001;
+    let mut batch = arm.batch(1, dt);
+    // Small amplitude: the finite-amplitude correction (1 + theta0^2/16) is below 2e-4.
+    batch.restore(
+        0,
+        &PlantState {
+            q: vec![0.05],
+            v: vec![0.0],
+        },
+    );
+    let mut state = PlantState {
+        q: vec![],
+        v: vec![],
+    };
+    let mut crossings = Vec::new();
+    let mut last = 0.05;
+    for k in 1..=4000 {
+        batch.apply(0, &[0.0]);
+        batch.step();
+        batch.read(0, &mut state);
+        let q = state.q[0];
+        if last > 0.0 && q <= 0.0 || last < 0.0 && q >= 0.0 {
+            // Linear interpolation of the crossing time.
+            crossings.push((k as f64 - q / (q - last)) * dt);
+        }
+        last = q;
+    }
+    assert!(crossings.len() >= 4, "{crossings:?}");
+    let period =
+        2.0 * (crossings[crossings.len() - 1] - crossings[0]) / (crossings.len() - 1) as f64;
+    let theory = 2.0 * std::f64::consts::PI * (PENDULUM_I / (1.0 * 9.81 * 0.3)).sqrt();
+    assert!(
+        (period - theory).abs() < 0.01 * theory,
+        "period {period} vs {theory}"
+    );
+}
