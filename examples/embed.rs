@@ -39,6 +39,7 @@ fn main() -> pathint::error::Result<()> {
             target: vec![0.0],
             weight: 1.0,
         }),
+        reach: None,
         running: vec![],
         hazards: Hazards {
             killing: vec![wall(-1000.0, -6.0), wall(-4.0, 6.0), wall(8.0, 1000.0)],

@@ -364,11 +364,45 @@ impl QuadraticCost {
     }
 }
 
+/// `weight/2 * |p - target|^2` on the world position `p` of a task frame (a link of an arm,
+/// e.g. its tool): the reach end cost.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReachCost {
+    /// Index of the frame among the plant's task frames.
+    pub frame: usize,
+    /// The frame's name (a link of the robot).
+    pub link: String,
+    /// Target position, m.
+    pub target: [f64; 3],
+    /// Weight.
+    pub weight: f64,
+}
+
+impl ReachCost {
+    /// Distance from the frame to the target, m.
+    pub fn distance(&self, frames: &[Pose]) -> f64 {
+        let p = frames[self.frame].translation;
+        let d = [
+            p.x as f64 - self.target[0],
+            p.y as f64 - self.target[1],
+            p.z as f64 - self.target[2],
+        ];
+        (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+    }
+
+    /// The cost at the frames' poses.
+    pub fn eval(&self, frames: &[Pose]) -> f64 {
+        0.5 * self.weight * self.distance(frames).powi(2)
+    }
+}
+
 /// What the task charges: `phi` at the end of a rollout and `V` per second along it.
 #[derive(Clone, Default)]
 pub struct Costs {
-    /// End cost `phi`; `None` charges nothing.
+    /// End cost `phi` on state coordinates; `None` charges nothing.
     pub terminal: Option<QuadraticCost>,
+    /// End cost on a task frame's position (adds to `terminal`).
+    pub reach: Option<ReachCost>,
     /// State-dependent running costs, summed into the rate `V` (per second).
     pub running: Vec<QuadraticCost>,
     /// Killing sets and finite potentials.
@@ -376,9 +410,10 @@ pub struct Costs {
 }
 
 impl Costs {
-    /// End cost `phi` at `state` (0 without one).
-    pub fn terminal(&self, state: &PlantState) -> f64 {
+    /// End cost `phi` at `state`, whose task frames are at `frames` (0 without one).
+    pub fn terminal(&self, state: &PlantState, frames: &[Pose]) -> f64 {
         self.terminal.as_ref().map_or(0.0, |c| c.eval(state))
+            + self.reach.as_ref().map_or(0.0, |c| c.eval(frames))
     }
     /// State-dependent running rate (without potentials, which need the geometry).
     pub fn running_rate(&self, state: &PlantState) -> f64 {

@@ -40,6 +40,12 @@ pub struct EpisodeReport {
     /// The executed controls.
     #[serde(skip)]
     pub controls: Vec<Vec<f64>>,
+    /// What killed the plant, if something did.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub death: Option<String>,
+    /// With a reach cost: the distance from its frame to the target at the end, m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub reach_error: Option<f64>,
 }
 
 /// What an observer sees of one control step of an episode.
@@ -52,6 +58,8 @@ pub struct StepView<'a> {
     pub state: &'a PlantState,
     /// World poses of the plant's probes at that state, read from the true plant's Rapier world.
     pub probe_poses: &'a [Pose],
+    /// The point whose path is drawn (an arm's tool, a point mass's centre).
+    pub trace: [f32; 3],
     /// What the controller computed.
     pub outcome: &'a StepOutcome,
     /// Cost accumulated so far: control and running costs up to and including this step.
@@ -62,11 +70,12 @@ pub struct StepView<'a> {
 pub trait EpisodeObserver {
     /// After every control step, before the true plant moves.
     fn step(&mut self, view: &StepView) -> Result<()>;
-    /// Once at the end with the final state, its probe poses and the report.
+    /// Once at the end with the final state, its probe poses, trace point and the report.
     fn finish(
         &mut self,
         state: &PlantState,
         probe_poses: &[Pose],
+        trace: [f32; 3],
         report: &EpisodeReport,
     ) -> Result<()>;
 }
@@ -88,8 +97,7 @@ pub fn run_episode<P: Plant>(
     let total_steps = problem.total_steps();
     let mut plant = problem.plant.batch(1, dt);
     plant.restore(0, start);
-    let probes = problem.plant.probes().to_vec();
-    let mut poses = vec![Pose::IDENTITY; probes.len()];
+    let mut poses = vec![Pose::IDENTITY; problem.plant.probes().len()];
     let mut next_poses = poses.clone();
     plant.probe_poses(0, &mut poses);
     let mut rng = StreamKey {
@@ -103,7 +111,7 @@ pub fn run_episode<P: Plant>(
 
     let mut state = start.clone();
     let mut report = EpisodeReport {
-        survived: !problem.costs.hazards.kills_any(&probes, &poses, &poses),
+        survived: !problem.dies(start, &poses, &poses),
         cost: f64::INFINITY,
         control_cost: 0.0,
         running_cost: 0.0,
@@ -114,6 +122,8 @@ pub fn run_episode<P: Plant>(
         step_ms: Vec::with_capacity(total_steps),
         states: vec![start.clone()],
         controls: Vec::with_capacity(total_steps),
+        reach_error: None,
+        death: None,
     };
     let mut eps = vec![0.0; m];
     let mut input = vec![0.0; m];
@@ -137,6 +147,7 @@ pub fn run_episode<P: Plant>(
                 time,
                 state: &state,
                 probe_poses: &poses,
+                trace: plant.trace_point(0, &poses),
                 outcome: &outcome,
                 cost_so_far: report.control_cost + report.running_cost,
             })?;
@@ -150,25 +161,33 @@ pub fn run_episode<P: Plant>(
         plant.step();
         plant.read(0, &mut state);
         plant.probe_poses(0, &mut next_poses);
-        let killed = problem
-            .costs
-            .hazards
-            .kills_any(&probes, &poses, &next_poses);
+        let killed = problem.dies(&state, &poses, &next_poses);
         poses.copy_from_slice(&next_poses);
         report.states.push(state.clone());
         report.controls.push(u);
         report.steps += 1;
         if killed {
             report.survived = false;
+            report.death = Some(
+                problem
+                    .plant
+                    .forbidden_reason(&state, &poses)
+                    .unwrap_or_else(|| format!("touched an obstacle at step {k}")),
+            );
         }
     }
     if report.survived {
-        report.terminal_cost = controller.problem().costs.terminal(&state);
+        report.terminal_cost = controller.problem().terminal_cost(&plant, 0, &state);
         report.cost = report.control_cost + report.running_cost + report.terminal_cost;
     }
     report.median_step_ms = median(&report.step_ms);
+    if let Some(reach) = &controller.problem().costs.reach {
+        let mut frames = vec![Pose::IDENTITY; controller.problem().plant.frame_count()];
+        plant.frame_poses(0, &mut frames);
+        report.reach_error = Some(reach.distance(&frames));
+    }
     if let Some(obs) = observer {
-        obs.finish(&state, &poses, &report)?;
+        obs.finish(&state, &poses, plant.trace_point(0, &poses), &report)?;
     }
     Ok(report)
 }

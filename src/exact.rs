@@ -8,7 +8,7 @@
 //! `N(y | x, nu (t1 - t))` over the openings against it is a sum of erf terms.
 
 use crate::plant::ControlMode;
-use crate::scenario::{PlantSpec, Scenario};
+use crate::scenario::Scenario;
 
 /// The geometry of a slit problem read off a scenario.
 #[derive(Clone, Debug, PartialEq)]
@@ -41,7 +41,9 @@ pub fn normal_cdf(z: f64) -> f64 {
 impl SlitProblem {
     /// The slit structure of a scenario, or `None` when it has no closed form here.
     pub fn of(scenario: &Scenario) -> Option<Self> {
-        let PlantSpec::PointMass { plant, .. } = &scenario.plant;
+        let Ok((plant, _)) = scenario.point_mass() else {
+            return None;
+        };
         if plant.control_mode() != ControlMode::Velocity || plant.actuated().len() != 1 {
             return None;
         }

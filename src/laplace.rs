@@ -153,7 +153,7 @@ fn simulate_batch<P: Plant>(
     for (s, pose) in poses.iter_mut().enumerate() {
         world.restore(s, start);
         world.probe_poses(s, pose);
-        let dead = hazards.kills_any(probes, pose, pose);
+        let dead = problem.dies(start, pose, pose);
         if dead {
             world.retire(s);
         }
@@ -166,7 +166,7 @@ fn simulate_batch<P: Plant>(
                 Vec::new()
             },
             trace: if keep_paths {
-                vec![pose[0].translation.to_array()]
+                vec![world.trace_point(s, pose)]
             } else {
                 Vec::new()
             },
@@ -198,7 +198,7 @@ fn simulate_batch<P: Plant>(
             }
             world.read(s, &mut states[s]);
             world.probe_poses(s, &mut next);
-            if hazards.kills_any(probes, &poses[s], &next) {
+            if problem.dies(&states[s], &poses[s], &next) {
                 out[s].action = f64::INFINITY;
                 world.retire(s);
             } else if let Some(range) = barrier_range {
@@ -208,13 +208,13 @@ fn simulate_batch<P: Plant>(
             poses[s].copy_from_slice(&next);
             if keep_paths {
                 out[s].path.push(states[s].clone());
-                out[s].trace.push(next[0].translation.to_array());
+                out[s].trace.push(world.trace_point(s, &next));
             }
         }
     }
-    for (t, state) in out.iter_mut().zip(&states) {
+    for (s, (t, state)) in out.iter_mut().zip(&states).enumerate() {
         if t.action.is_finite() {
-            t.action += problem.costs.terminal(state);
+            t.action += problem.terminal_cost(world, s, state);
         }
     }
     out

@@ -348,6 +348,16 @@ fn with_threads(threads: Option<usize>, job: impl FnOnce() -> Result<()> + Send)
 /// Loads the scenario and applies the command-line overrides.
 fn scenario(common: &Common) -> Result<Scenario> {
     let mut scenario = Scenario::load(&common.scenario)?;
+    for w in &scenario.warnings {
+        eprintln!("warning: {w}");
+    }
+    if common.start.is_some() && !scenario.is_point_mass() {
+        return Err(Error::Input(
+            "--start X,Y,Z is a point mass's position; an arm starts at the scenario's \
+             plant.start joint positions"
+                .into(),
+        ));
+    }
     let s = &mut scenario.settings;
     if let Some(n) = common.samples {
         if n == 0 {
@@ -394,8 +404,19 @@ struct ModesOutput {
 
 fn estimate(args: &EstimateArgs) -> Result<()> {
     let scenario = scenario(&args.common)?;
+    if scenario.is_point_mass() {
+        estimate_with(args, &scenario, scenario.point_mass_problem()?)
+    } else {
+        estimate_with(args, &scenario, scenario.arm_problem()?)
+    }
+}
+
+fn estimate_with<P: pathint::plant::Plant>(
+    args: &EstimateArgs,
+    scenario: &Scenario,
+    problem: pathint::problem::Problem<P>,
+) -> Result<()> {
     let start = scenario.start_state(args.common.start);
-    let problem = scenario.point_mass_problem()?;
     let channels = scenario.channels();
     let mut controller = Controller::new(problem, scenario.settings.clone())?;
     if let Some(path) = &args.nominal {
@@ -713,10 +734,27 @@ fn run_episodes(
     deterministic: bool,
     recording: Option<&Recording>,
 ) -> Result<Vec<EpisodeReport>> {
+    if scenario.is_point_mass() {
+        let problem = scenario.point_mass_problem()?;
+        episodes_with(scenario, problem, start, count, deterministic, recording)
+    } else {
+        let problem = scenario.arm_problem()?;
+        episodes_with(scenario, problem, start, count, deterministic, recording)
+    }
+}
+
+fn episodes_with<P: pathint::plant::Plant>(
+    scenario: &Scenario,
+    problem: pathint::problem::Problem<P>,
+    start: &pathint::plant::PlantState,
+    count: usize,
+    deterministic: bool,
+    recording: Option<&Recording>,
+) -> Result<Vec<EpisodeReport>> {
     let mut settings = scenario.settings.clone();
     settings.deterministic = deterministic;
     settings.keep_paths |= recording.is_some();
-    let mut controller = Controller::new(scenario.point_mass_problem()?, settings)?;
+    let mut controller = Controller::new(problem, settings)?;
     let progress = std::io::stderr().is_terminal();
     let label = if deterministic {
         "deterministic episode"
@@ -762,6 +800,18 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
             e.dead_steps,
             e.median_step_ms
         );
+    }
+    if episodes.iter().any(|e| e.reach_error.is_some()) {
+        let errors: Vec<String> = episodes
+            .iter()
+            .map(|e| e.reach_error.map_or("-".into(), |d| format!("{:.4}", d)))
+            .collect();
+        println!("reach error (m, end of each episode): {}", errors.join(" "));
+    }
+    for (i, e) in episodes.iter().enumerate() {
+        if let Some(d) = &e.death {
+            println!("episode {i} died: {d}");
+        }
     }
     println!("survival_fraction    {:.4}", s.survival_fraction);
     println!(

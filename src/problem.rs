@@ -3,7 +3,8 @@
 use crate::cost::Costs;
 use crate::error::{Error, Result};
 use crate::noise::NoiseModel;
-use crate::plant::{Plant, PlantState};
+use crate::plant::{Plant, PlantState, RolloutBatch};
+use parry3d::math::Pose;
 
 /// Times are compared on the `dt` grid with this relative tolerance.
 const GRID_TOLERANCE: f64 = 1e-6;
@@ -97,6 +98,25 @@ impl<P: Plant> Problem<P> {
             Some(h) => to_end.min(((h / self.dt).round() as usize).max(1)),
             None => to_end,
         })
+    }
+
+    /// Does a replica die moving from probe poses `from` to `to`, ending at `state`: it
+    /// touched a killing set on the way, or the plant forbids where it ended.
+    pub fn dies(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> bool {
+        self.costs.hazards.kills_any(self.plant.probes(), from, to)
+            || self.plant.forbidden(state, to)
+    }
+
+    /// End cost of replica `slot` of `batch`, at `state`.
+    pub fn terminal_cost<B: RolloutBatch>(
+        &self,
+        batch: &B,
+        slot: usize,
+        state: &PlantState,
+    ) -> f64 {
+        let mut frames = vec![Pose::IDENTITY; self.plant.frame_count()];
+        batch.frame_poses(slot, &mut frames);
+        self.costs.terminal(state, &frames)
     }
 
     /// Checks a state against the plant (dimensions, finite values).

@@ -74,7 +74,7 @@ pub mod entity {
     pub const LAPLACE: &str = "world/laplace";
     /// The executed path up to the step.
     pub const TRAJECTORY: &str = "world/trajectory";
-    /// The plant, posed every step.
+    /// The plant: each collision probe `probe_<i>` posed every step from the simulation.
     pub const PLANT: &str = "world/plant";
     /// `J = -lambda log psi` at each step's state (a gap where every rollout died).
     pub const COST_TO_GO: &str = "metrics/cost_to_go";
@@ -198,7 +198,8 @@ struct Frame {
     time: f64,
     /// Explored region of the first step (the obstacles are drawn then).
     bounds: Option<Bounds>,
-    plant: Option<Pose>,
+    /// The plant's probe poses and its trace point.
+    plant: Option<(Vec<Pose>, [f32; 3])>,
     /// Drawn rollouts and their colours.
     rollouts: Option<(Vec<Strip>, Vec<rerun::Color>)>,
     /// Laplace modes and their labels.
@@ -363,7 +364,7 @@ impl EpisodeObserver for Recorder {
                 step: view.step,
                 time: view.time,
                 bounds,
-                plant: view.probe_poses.first().copied(),
+                plant: Some((view.probe_poses.to_vec(), view.trace)),
                 rollouts: Some((strips, colors)),
                 modes,
                 metrics,
@@ -377,6 +378,7 @@ impl EpisodeObserver for Recorder {
         &mut self,
         _state: &PlantState,
         poses: &[Pose],
+        trace: [f32; 3],
         report: &EpisodeReport,
     ) -> Result<()> {
         // The final state, one step after the last control.
@@ -385,7 +387,7 @@ impl EpisodeObserver for Recorder {
                 step: report.steps,
                 time: report.steps as f64 * self.dt,
                 bounds: None,
-                plant: poses.first().copied(),
+                plant: Some((poses.to_vec(), trace)),
                 rollouts: None,
                 modes: None,
                 metrics: None,
@@ -433,14 +435,14 @@ impl Writer {
         for name in &self.scene.channels {
             series(&control_path(name), &format!("u {name}"), [255, 127, 14])?;
         }
-        // The plant's geometry in its own frame; `world/plant` is posed every step.
+        // Each probe's geometry in its own frame; `world/plant/probe_<i>` is posed every step.
         for (i, shape) in self.scene.probes.iter().enumerate() {
-            let path = format!("{}/probe_{i}", entity::PLANT);
+            let path = format!("{}/shape", probe_path(i));
             log_shape(rec, &path, &**shape, &Pose::IDENTITY, PLANT, true)?;
         }
         check(
             rec.log_static(
-                format!("{}/marker", entity::PLANT),
+                format!("{}/marker", probe_path(0)),
                 &rerun::Points3D::new([[0.0f32; 3]])
                     .with_radii([rerun::Radius::new_ui_points(5.0)])
                     .with_colors([rgba(PLANT)]),
@@ -486,9 +488,11 @@ impl Writer {
         if let Some(b) = frame.bounds {
             self.log_obstacles(b)?;
         }
-        if let Some(pose) = frame.plant {
-            self.trajectory.push(pose.translation.to_array());
-            check(rec.log(entity::PLANT, &transform(&pose)))?;
+        if let Some((poses, trace)) = frame.plant {
+            self.trajectory.push(trace);
+            for (i, pose) in poses.iter().enumerate() {
+                check(rec.log(probe_path(i), &transform(pose)))?;
+            }
             check(
                 rec.log(
                     entity::TRAJECTORY,
@@ -566,6 +570,11 @@ fn layout(channels: &[String]) -> Blueprint {
         ])
         .with_column_shares([3.0, 2.0]),
     )
+}
+
+/// `world/plant/probe_<i>`: one collision shape of the plant (an arm has one or more per link).
+pub fn probe_path(i: usize) -> String {
+    format!("{}/probe_{i}", entity::PLANT)
 }
 
 fn control_path(channel: &str) -> String {

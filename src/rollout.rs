@@ -98,7 +98,6 @@ fn simulate_batch<P: Plant>(
     let proposal = request.proposal;
     let ncomp = proposal.components().len();
     let probes = problem.plant.probes();
-    let hazards = &problem.costs.hazards;
 
     let mut slots: Vec<Slot> = (0..len)
         .map(|s| {
@@ -106,14 +105,14 @@ fn simulate_batch<P: Plant>(
             world.restore(s, request.start);
             let mut poses = vec![Pose::IDENTITY; probes.len()];
             world.probe_poses(s, &mut poses);
-            let born_dead = hazards.kills_any(probes, &poses, &poses);
+            let born_dead = problem.dies(request.start, &poses, &poses);
             if born_dead {
                 world.retire(s);
             }
             let mut path = Vec::new();
             if request.keep_paths {
                 path.reserve(request.steps + 1);
-                path.push(poses[0].translation.to_array());
+                path.push(world.trace_point(s, &poses));
             }
             Slot {
                 rng: StreamKey {
@@ -198,10 +197,10 @@ fn simulate_batch<P: Plant>(
             }
             world.read(s, &mut slot.state);
             world.probe_poses(s, &mut poses);
-            let killed = hazards.kills_any(probes, &slot.probes, &poses);
+            let killed = problem.dies(&slot.state, &slot.probes, &poses);
             slot.probes.copy_from_slice(&poses);
             if request.keep_paths {
-                slot.rollout.path.push(poses[0].translation.to_array());
+                slot.rollout.path.push(world.trace_point(s, &poses));
             }
             if killed {
                 slot.alive = false;
@@ -214,9 +213,10 @@ fn simulate_batch<P: Plant>(
 
     slots
         .into_iter()
-        .map(|mut slot| {
+        .enumerate()
+        .map(|(s, mut slot)| {
             if slot.alive {
-                let state_cost = slot.cost + problem.costs.terminal(&slot.state);
+                let state_cost = slot.cost + problem.terminal_cost(world, s, &slot.state);
                 slot.rollout.state_cost = state_cost;
                 slot.rollout.log_weight =
                     -state_cost / lambda - mixture_log_ratio(proposal, &slot.log_ratio);
@@ -233,7 +233,7 @@ pub(crate) fn running_rate<P: Plant>(
     probes: &[Pose],
 ) -> f64 {
     let costs = &problem.costs;
-    let mut rate = costs.running_rate(state);
+    let mut rate = costs.running_rate(state) + problem.plant.penalty_rate(state);
     if !costs.hazards.potentials.is_empty() {
         for (shape, pose) in problem.plant.probes().iter().zip(probes) {
             rate += costs.hazards.potential_rate(&**shape, pose);

@@ -5,7 +5,7 @@
 use crate::controller::Controller;
 use crate::error::{Error, Result};
 use crate::exact::SlitProblem;
-use crate::scenario::{PlantSpec, Scenario};
+use crate::scenario::Scenario;
 use serde::Serialize;
 use std::path::Path;
 
@@ -124,7 +124,7 @@ pub fn sweep(
     let mut slopes = Vec::new();
     for (i, &value) in values.iter().enumerate() {
         let scenario = Scenario::parse(&set_param(source, param, value)?, file)?;
-        let PlantSpec::PointMass { plant, start } = &scenario.plant;
+        let (plant, start) = scenario.point_mass()?;
         let axis = plant.actuated()[0];
         let mut settings = scenario.settings.clone();
         if let Some(n) = samples {

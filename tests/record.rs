@@ -3,7 +3,7 @@
 //! entity with one row per control step.
 #![cfg(feature = "rerun")]
 
-use pathint::record::entity;
+use pathint::record::{entity, probe_path};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -122,7 +122,7 @@ fn check_rows(file: &Path, steps: usize) -> BTreeMap<(String, String), usize> {
     );
     // Trajectory and plant: the state of every step and the final one.
     assert_eq!(count(&rows, entity::TRAJECTORY, "LineStrips3D"), steps + 1);
-    assert_eq!(count(&rows, entity::PLANT, "Transform3D"), steps + 1);
+    assert_eq!(count(&rows, &probe_path(0), "Transform3D"), steps + 1);
     for path in [
         entity::COST_TO_GO,
         entity::ESS,

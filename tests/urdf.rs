@@ -323,7 +323,8 @@ fn a_constant_torque_gives_qd_equal_tau_over_i_t() {
         },
     )
     .unwrap();
-    let dt = 0.01;
+    // Symplectic Euler puts q ahead of 1/2 a t^2 by a fraction 1/N after N steps: 400 here.
+    let dt = 0.0025;
     let mut batch = arm.batch(1, dt);
     batch.restore(
         0,
@@ -337,12 +338,12 @@ fn a_constant_torque_gives_qd_equal_tau_over_i_t() {
         q: vec![],
         v: vec![],
     };
-    for _ in 0..100 {
+    for _ in 0..400 {
         batch.apply(0, &[tau]);
         batch.step();
     }
     batch.read(0, &mut state);
-    let t = 100.0 * dt;
+    let t = 400.0 * dt;
     let want = tau / PENDULUM_I * t;
     assert!(
         (state.v[0] - want).abs() < 0.01 * want,
@@ -396,4 +397,49 @@ fn a_pendulum_swings_with_the_period_of_theory() {
         (period - theory).abs() < 0.01 * theory,
         "period {period} vs {theory}"
     );
+}
+
+#[test]
+fn velocity_control_integrates_the_commanded_joint_velocity() {
+    let arm = UrdfArm::new(
+        load(&repo("robots/arm7_description/urdf/arm7.urdf")),
+        ArmOptions {
+            control: ArmControl::Velocity,
+            ..ArmOptions::default()
+        },
+    )
+    .unwrap();
+    let dt = 0.02;
+    let mut batch = arm.batch(3, dt);
+    let start = arm
+        .state_at(&[
+            ("joint2".into(), -0.785),
+            ("joint4".into(), -2.356),
+            ("joint6".into(), 1.571),
+        ])
+        .unwrap();
+    for s in 0..3 {
+        batch.restore(s, &start);
+    }
+    let u = [0.5, -0.2, 0.1, 0.3, -0.4, 0.2, 0.6];
+    for _ in 0..50 {
+        batch.apply(1, &u);
+        batch.apply(0, &[0.0; 7]);
+        batch.apply(2, &[0.0; 7]);
+        batch.step();
+    }
+    let mut state = PlantState {
+        q: vec![],
+        v: vec![],
+    };
+    batch.read(1, &mut state);
+    for (i, (q, u)) in state.q.iter().zip(u).enumerate() {
+        let want = start.q[i] + u * 50.0 * dt;
+        assert!((q - want).abs() < 1e-4, "joint {i}: {q} vs {want}");
+    }
+    // Gravity does not move velocity-controlled joints; replicas do not disturb each other.
+    batch.read(0, &mut state);
+    for (i, (q, q0)) in state.q.iter().zip(&start.q).enumerate() {
+        assert!((q - q0).abs() < 1e-5, "joint {i}: {q}");
+    }
 }

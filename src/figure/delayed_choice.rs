@@ -8,7 +8,7 @@ use crate::controller::Controller;
 use crate::episode::{EpisodeReport, run_episode};
 use crate::error::{Error, Result};
 use crate::exact::SlitProblem;
-use crate::scenario::{PlantSpec, Scenario};
+use crate::scenario::Scenario;
 
 /// Runs `episodes` episodes of both controllers on the same noise; returns
 /// `(stochastic, deterministic)` reports.
@@ -36,7 +36,9 @@ pub fn trajectory_panels(
     stochastic: &[EpisodeReport],
     deterministic: &[EpisodeReport],
 ) -> Vec<Panel> {
-    let PlantSpec::PointMass { plant, .. } = &scenario.plant;
+    let Ok((plant, _)) = scenario.point_mass() else {
+        return Vec::new();
+    };
     let axis = plant.actuated()[0];
     let dt = scenario.dt;
     let openings = SlitProblem::of(scenario).and_then(|s| {
@@ -120,7 +122,7 @@ pub fn symmetry_panel(
         .wall
         .clone()
         .ok_or_else(|| Error::Input("the scenario has no wall".into()))?;
-    let PlantSpec::PointMass { plant, start } = &scenario.plant;
+    let (plant, start) = scenario.point_mass()?;
     let mut settings = scenario.settings.clone();
     settings.samples = samples;
     let controller = Controller::new(scenario.point_mass_problem()?, settings)?;
@@ -152,7 +154,7 @@ pub fn symmetry_panel(
             color,
         });
         let at_x = |x: f64| -> Result<f64> {
-            let mut p = *start;
+            let mut p = start;
             p[slit.axis] = x;
             p[slit.forward] = forward;
             Ok(controller

@@ -6,7 +6,7 @@ use crate::controller::Controller;
 use crate::error::{Error, Result};
 use crate::exact::SlitProblem;
 use crate::sampler::SamplerKind;
-use crate::scenario::{PlantSpec, Scenario};
+use crate::scenario::Scenario;
 use serde::Serialize;
 
 /// One row of the table: one start position.
@@ -40,7 +40,7 @@ pub fn table(
     xs: &[f64],
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Vec<SlitRow>> {
-    let PlantSpec::PointMass { plant, start } = &scenario.plant;
+    let (plant, start) = scenario.point_mass()?;
     let axis = plant.actuated()[0];
     let exact = SlitProblem::of(scenario);
     let controller = |sampler| -> Result<Controller<_>> {
@@ -53,7 +53,7 @@ pub fn table(
     let naive = controller(SamplerKind::Naive)?;
     let mut rows = Vec::with_capacity(xs.len());
     for (i, &x) in xs.iter().enumerate() {
-        let mut position = *start;
+        let mut position = start;
         position[axis] = x;
         let state = plant.state_at(position);
         let g = guided.estimate(&state, 0.0)?;

@@ -58,6 +58,11 @@ pub trait Plant: Send + Sync {
         false
     }
 
+    /// Why [`Plant::forbidden`] holds, in words (for reports); `None` when it does not.
+    fn forbidden_reason(&self, _state: &PlantState, _probe_poses: &[Pose]) -> Option<String> {
+        None
+    }
+
     /// Running cost rate the plant itself charges (soft joint limits).
     fn penalty_rate(&self, _state: &PlantState) -> f64 {
         0.0
@@ -95,4 +100,11 @@ pub trait RolloutBatch: Send {
     fn probe_poses(&self, slot: usize, out: &mut [Pose]);
     /// World poses of the task frames for replica `slot` (see [`Plant::frame_count`]).
     fn frame_poses(&self, _slot: usize, _out: &mut [Pose]) {}
+    /// The point whose path a recording draws for replica `slot` (given its probe poses):
+    /// the first task frame if the plant has one (an arm's tool), else the first probe.
+    fn trace_point(&self, _slot: usize, probe_poses: &[Pose]) -> [f32; 3] {
+        probe_poses
+            .first()
+            .map_or([0.0; 3], |p| p.translation.to_array())
+    }
 }

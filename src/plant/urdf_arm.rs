@@ -52,6 +52,8 @@ pub struct ArmOptions {
     /// Contact between non-adjacent links kills (adjacent links, and links rigidly joined, never
     /// count).
     pub self_collision: bool,
+    /// Link pairs whose contact is not checked (as an SRDF's `disable_collisions`).
+    pub self_collision_ignore: Vec<(String, String)>,
     /// Joint limits.
     pub limits: LimitHandling,
     /// Links (any URDF link, frames on fixed joints included) whose poses the task reads.
@@ -67,9 +69,12 @@ impl Default for ArmOptions {
             actuated: None,
             gravity: [0.0, 0.0, -9.81],
             self_collision: true,
+            self_collision_ignore: Vec::new(),
             limits: LimitHandling::Kill,
             frames: Vec::new(),
-            solver_iterations: 4,
+            // Reduced coordinates without contacts or limit constraints need no solver
+            // iterations beyond one; mimic couplings (constraints) get four.
+            solver_iterations: 1,
         }
     }
 }
@@ -83,6 +88,7 @@ struct Dof {
 }
 
 /// A URDF arm, ready to be replicated into rollout worlds.
+#[derive(Clone)]
 pub struct UrdfArm {
     model: Arc<RobotModel>,
     template: UrdfRobot,
@@ -175,8 +181,25 @@ impl UrdfArm {
                 ));
             }
         }
+        let mut ignored = Vec::new();
+        for (a, b) in &options.self_collision_ignore {
+            let find = |n: &str| {
+                model.link_index(n).ok_or_else(|| {
+                    bad(format!(
+                        "self-collision pair: `{n}` is not a link of the robot"
+                    ))
+                })
+            };
+            ignored.push((find(a)?, find(b)?));
+        }
         let self_pairs = if options.self_collision {
             self_collision_pairs(&model, &probe_links)
+                .into_iter()
+                .filter(|&(a, b)| {
+                    let (la, lb) = (probe_links[a].0, probe_links[b].0);
+                    !ignored.contains(&(la, lb)) && !ignored.contains(&(lb, la))
+                })
+                .collect()
         } else {
             Vec::new()
         };
@@ -267,6 +290,41 @@ impl UrdfArm {
     }
 }
 
+/// Why the plant forbids a state.
+#[derive(Clone, Copy, Debug)]
+enum Violation {
+    /// Degree of freedom `d` left its range (and limits kill).
+    Limit(usize),
+    /// Probes `a` and `b` (on non-adjacent links) intersect.
+    Contact(usize, usize),
+}
+
+impl UrdfArm {
+    fn violation(&self, state: &PlantState, poses: &[Pose]) -> Option<Violation> {
+        if self.options.limits == LimitHandling::Kill
+            && let Some(d) = self
+                .dofs
+                .iter()
+                .zip(&state.q)
+                .position(|(d, q)| d.limits.is_some_and(|(lo, hi)| *q < lo || *q > hi))
+        {
+            return Some(Violation::Limit(d));
+        }
+        self.self_pairs
+            .iter()
+            .find(|&&(a, b)| {
+                parry3d::query::intersection_test(
+                    &poses[a],
+                    &*self.probes[a],
+                    &poses[b],
+                    &*self.probes[b],
+                )
+                .is_ok_and(|hit| hit.intersecting)
+            })
+            .map(|&(a, b)| Violation::Contact(a, b))
+    }
+}
+
 /// Probe pairs on links that are neither the same rigid group (links joined by fixed joints)
 /// nor adjacent groups (joined by one moving joint).
 fn self_collision_pairs(model: &RobotModel, probe_links: &[(usize, Pose)]) -> Vec<(usize, usize)> {
@@ -341,23 +399,23 @@ impl Plant for UrdfArm {
     }
 
     fn forbidden(&self, state: &PlantState, poses: &[Pose]) -> bool {
-        if self.options.limits == LimitHandling::Kill
-            && self
-                .dofs
-                .iter()
-                .zip(&state.q)
-                .any(|(d, q)| d.limits.is_some_and(|(lo, hi)| *q < lo || *q > hi))
-        {
-            return true;
-        }
-        self.self_pairs.iter().any(|&(a, b)| {
-            parry3d::query::intersection_test(
-                &poses[a],
-                &*self.probes[a],
-                &poses[b],
-                &*self.probes[b],
-            )
-            .is_ok_and(|hit| hit.intersecting)
+        self.violation(state, poses).is_some()
+    }
+
+    fn forbidden_reason(&self, state: &PlantState, poses: &[Pose]) -> Option<String> {
+        let model = &self.model;
+        self.violation(state, poses).map(|v| match v {
+            Violation::Limit(d) => {
+                let (lo, hi) = self.dofs[d].limits.unwrap_or_default();
+                format!(
+                    "joint `{}` = {:.4} left its limits [{lo}, {hi}]",
+                    self.dof_names[d], state.q[d]
+                )
+            }
+            Violation::Contact(a, b) => format!(
+                "links `{}` and `{}` touch",
+                model.links[self.probe_links[a].0], model.links[self.probe_links[b].0]
+            ),
         })
     }
 
@@ -434,7 +492,11 @@ impl ArmBatch {
         world.gravity = Vector::new(g[0] as Real, g[1] as Real, g[2] as Real);
         world.integration_parameters = IntegrationParameters {
             dt: dt as Real,
-            num_solver_iterations: arm.options.solver_iterations.max(1),
+            num_solver_iterations: if arm.model.joints.iter().any(|j| j.mimic.is_some()) {
+                arm.options.solver_iterations.max(4)
+            } else {
+                arm.options.solver_iterations.max(1)
+            },
             max_ccd_substeps: 0,
             normalized_max_linear_velocity: Real::MAX,
             ..IntegrationParameters::default()
@@ -601,17 +663,20 @@ impl RolloutBatch for ArmBatch {
         let Some(multibody) = r.multibody else {
             return;
         };
-        self.disp.fill(0.0);
+        // Coordinates are set in two displacements, to 0 (x + -x is exactly 0) and then to
+        // the target (0 + t is exactly t), so that a restored replica does not depend on
+        // what the world simulated before: results are the same whatever the thread count.
+        let mut target = vec![0.0; self.disp.len()];
         let mut velocities = vec![0.0; self.disp.len()];
+        self.disp.fill(0.0);
         for (i, s) in r.dofs.iter().enumerate() {
-            let current = self.coordinate(r, *s, self.prismatic[i]);
-            self.disp[s.assembly] = state.q[i] as Real - current;
+            self.disp[s.assembly] = -self.coordinate(r, *s, self.prismatic[i]);
+            target[s.assembly] = state.q[i] as Real;
             velocities[s.assembly] = state.v[i] as Real;
         }
         for m in &r.mimics {
-            let target = m.multiplier * state.q[m.leader_dof] + m.offset;
-            let current = self.coordinate(r, m.follower, m.prismatic);
-            self.disp[m.follower.assembly] = target as Real - current;
+            self.disp[m.follower.assembly] = -self.coordinate(r, m.follower, m.prismatic);
+            target[m.follower.assembly] = (m.multiplier * state.q[m.leader_dof] + m.offset) as Real;
             velocities[m.follower.assembly] = (m.multiplier * state.v[m.leader_dof]) as Real;
         }
         let world = &mut self.world;
@@ -620,6 +685,7 @@ impl RolloutBatch for ArmBatch {
             .get_multibody_mut(multibody)
             .expect("multibody");
         mb.apply_displacements(&self.disp);
+        mb.apply_displacements(&target);
         mb.generalized_velocity_mut().copy_from_slice(&velocities);
         mb.forward_kinematics(&world.bodies, false);
         mb.update_rigid_bodies(&mut world.bodies, true);
@@ -704,6 +770,17 @@ impl RolloutBatch for ArmBatch {
         let r = &self.replicas[slot];
         for (o, link) in out.iter_mut().zip(&self.frames) {
             *o = *self.world.bodies[r.bodies[*link]].position();
+        }
+    }
+
+    fn trace_point(&self, slot: usize, probe_poses: &[Pose]) -> [f32; 3] {
+        let r = &self.replicas[slot];
+        match self.frames.first() {
+            Some(&link) => self.world.bodies[r.bodies[link]].translation().to_array(),
+            None => probe_poses.first().map_or_else(
+                || self.world.bodies[r.bodies[0]].translation().to_array(),
+                |p| p.translation.to_array(),
+            ),
         }
     }
 }

@@ -3,6 +3,7 @@
 //! The format is the project's contract (`SCENARIO_FORMAT.md`). Unknown keys and values out of
 //! range are errors that name the key and its line.
 
+mod arm;
 mod schema;
 mod validate;
 

@@ -6,7 +6,7 @@ use crate::cost::{Costs, Hazards, QuadraticCost, Region};
 use crate::error::{Error, Result};
 use crate::noise::NoiseModel;
 use crate::plant::point_mass::AXES;
-use crate::plant::{ControlMode, Plant, PlantState, PointMass};
+use crate::plant::{ControlMode, Plant, PlantState, PointMass, UrdfArm};
 use crate::problem::Problem;
 use crate::sampler::SamplerKind;
 use nalgebra::DMatrix;
@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use toml::Spanned;
 
 /// The plant a scenario describes.
-#[derive(Clone, Debug)]
+#[derive(Clone)]
 pub enum PlantSpec {
     /// A point mass and its start position.
     PointMass {
@@ -23,6 +23,13 @@ pub enum PlantSpec {
         plant: PointMass,
         /// Start position (m).
         start: [f64; 3],
+    },
+    /// A URDF arm and its start state (joint positions, at rest).
+    Urdf {
+        /// The loaded arm.
+        arm: Box<UrdfArm>,
+        /// Start state.
+        start: PlantState,
     },
 }
 
@@ -47,33 +54,73 @@ pub struct Scenario {
     pub costs: Costs,
     /// Controller settings (defaults where the file gives none).
     pub settings: Settings,
+    /// Accepted input that deserves the user's attention (from the URDF loader).
+    pub warnings: Vec<String>,
 }
 
 impl Scenario {
     /// The point-mass control problem of this scenario.
     pub fn point_mass_problem(&self) -> Result<Problem<PointMass>> {
         match &self.plant {
-            PlantSpec::PointMass { plant, .. } => Problem::new(
-                plant.clone(),
-                self.noise.clone(),
-                self.costs.clone(),
-                self.dt,
-                self.duration,
-            ),
+            PlantSpec::PointMass { plant, .. } => self.problem(plant.clone()),
+            PlantSpec::Urdf { .. } => Err(Error::input(format!(
+                "{}: this command needs a point-mass scenario; this one is a URDF arm",
+                self.path.display()
+            ))),
         }
     }
 
-    /// The start state; `position` overrides the scenario's start position.
+    /// The arm control problem of a URDF scenario.
+    pub fn arm_problem(&self) -> Result<Problem<UrdfArm>> {
+        match &self.plant {
+            PlantSpec::Urdf { arm, .. } => self.problem((**arm).clone()),
+            PlantSpec::PointMass { .. } => Err(Error::input(format!(
+                "{}: not a URDF scenario",
+                self.path.display()
+            ))),
+        }
+    }
+
+    fn problem<P: Plant>(&self, plant: P) -> Result<Problem<P>> {
+        Problem::new(
+            plant,
+            self.noise.clone(),
+            self.costs.clone(),
+            self.dt,
+            self.duration,
+        )
+    }
+
+    /// The start state; `position` overrides a point mass's start position (an arm's start is
+    /// its joint positions; see [`Scenario::is_point_mass`]).
     pub fn start_state(&self, position: Option<[f64; 3]>) -> PlantState {
         match &self.plant {
             PlantSpec::PointMass { plant, start } => plant.state_at(position.unwrap_or(*start)),
+            PlantSpec::Urdf { start, .. } => start.clone(),
         }
+    }
+
+    /// The point mass and its start position, or an error for an arm scenario.
+    pub fn point_mass(&self) -> Result<(&PointMass, [f64; 3])> {
+        match &self.plant {
+            PlantSpec::PointMass { plant, start } => Ok((plant, *start)),
+            PlantSpec::Urdf { .. } => Err(Error::input(format!(
+                "{}: this command needs a point-mass scenario; this one is a URDF arm",
+                self.path.display()
+            ))),
+        }
+    }
+
+    /// The plant is a point mass (positions are [x, y, z]).
+    pub fn is_point_mass(&self) -> bool {
+        matches!(self.plant, PlantSpec::PointMass { .. })
     }
 
     /// Names of the actuated channels.
     pub fn channels(&self) -> Vec<String> {
         match &self.plant {
             PlantSpec::PointMass { plant, .. } => plant.channels().to_vec(),
+            PlantSpec::Urdf { arm, .. } => arm.channels().to_vec(),
         }
     }
 }
@@ -92,7 +139,7 @@ impl Context<'_> {
     }
 
     /// An error about `key` at `span`.
-    fn err(&self, span: Range<usize>, key: &str, msg: impl std::fmt::Display) -> Error {
+    pub(super) fn err(&self, span: Range<usize>, key: &str, msg: impl std::fmt::Display) -> Error {
         Error::input(format!(
             "{}:{}: `{key}`: {msg}",
             self.path.display(),
@@ -100,7 +147,7 @@ impl Context<'_> {
         ))
     }
 
-    fn positive(&self, v: &Spanned<f64>, key: &str) -> Result<f64> {
+    pub(super) fn positive(&self, v: &Spanned<f64>, key: &str) -> Result<f64> {
         let x = *v.get_ref();
         if x.is_finite() && x > 0.0 {
             Ok(x)
@@ -109,7 +156,12 @@ impl Context<'_> {
         }
     }
 
-    fn finite_vec(&self, v: &Spanned<Vec<f64>>, key: &str, len: usize) -> Result<Vec<f64>> {
+    pub(super) fn finite_vec(
+        &self,
+        v: &Spanned<Vec<f64>>,
+        key: &str,
+        len: usize,
+    ) -> Result<Vec<f64>> {
         let xs = v.get_ref();
         if xs.len() != len {
             return Err(self.err(
@@ -124,17 +176,53 @@ impl Context<'_> {
         Ok(xs.clone())
     }
 
-    fn vec3(&self, v: &Spanned<Vec<f64>>, key: &str) -> Result<[f64; 3]> {
+    pub(super) fn vec3(&self, v: &Spanned<Vec<f64>>, key: &str) -> Result<[f64; 3]> {
         let xs = self.finite_vec(v, key, 3)?;
         Ok([xs[0], xs[1], xs[2]])
     }
 
     pub fn scenario(&self, raw: RawScenario) -> Result<Scenario> {
         let plant_span = raw.plant.span();
-        let (plant, start) = self.point_mass(raw.plant.into_inner(), plant_span)?;
-        let channels = plant.channels().len();
-        let noise = self.noise(raw.noise.into_inner(), channels)?;
         let task = raw.task.into_inner();
+        let raw_plant = raw.plant.into_inner();
+        let mut warnings = Vec::new();
+        let (plant, terminal, reach, running) = if raw_plant.kind.get_ref() == "urdf" {
+            let (arm, start, reach, w) =
+                self.urdf_plant(raw_plant, plant_span, task.terminal_cost.as_ref())?;
+            warnings = w;
+            let terminal = match (&task.terminal_cost, &reach) {
+                (Some(c), None) => Some(self.cost(c, &*arm, "task.terminal_cost")?),
+                _ => None,
+            };
+            let running = task
+                .running_cost
+                .iter()
+                .map(|c| self.cost(c, &*arm, "task.running_cost"))
+                .collect::<Result<Vec<_>>>()?;
+            (PlantSpec::Urdf { arm, start }, terminal, reach, running)
+        } else {
+            let (plant, start) = self.point_mass(raw_plant, plant_span)?;
+            let terminal = match &task.terminal_cost {
+                Some(c) => Some(self.cost(c, &plant, "task.terminal_cost")?),
+                None => None,
+            };
+            let running = task
+                .running_cost
+                .iter()
+                .map(|c| self.cost(c, &plant, "task.running_cost"))
+                .collect::<Result<Vec<_>>>()?;
+            (
+                PlantSpec::PointMass { plant, start },
+                terminal,
+                None,
+                running,
+            )
+        };
+        let channels = match &plant {
+            PlantSpec::PointMass { plant, .. } => plant.channels().len(),
+            PlantSpec::Urdf { arm, .. } => arm.channels().len(),
+        };
+        let noise = self.noise(raw.noise.into_inner(), channels)?;
         let duration = self.positive(&task.duration, "task.duration")?;
         let dt = self.positive(&task.dt, "task.dt")?;
         let steps = duration / dt;
@@ -145,15 +233,6 @@ impl Context<'_> {
                 format!("task.duration = {duration} must be a whole number of steps of dt = {dt}"),
             ));
         }
-        let terminal = match &task.terminal_cost {
-            Some(c) => Some(self.cost(c, &plant, "task.terminal_cost")?),
-            None => None,
-        };
-        let running = task
-            .running_cost
-            .iter()
-            .map(|c| self.cost(c, &plant, "task.running_cost"))
-            .collect::<Result<Vec<_>>>()?;
         let killing = raw
             .obstacle
             .iter()
@@ -196,12 +275,13 @@ impl Context<'_> {
             name: raw.name.into_inner(),
             description: raw.description,
             path: self.path.to_path_buf(),
-            plant: PlantSpec::PointMass { plant, start },
+            plant,
             noise,
             duration,
             dt,
             costs: Costs {
                 terminal,
+                reach,
                 running,
                 hazards: Hazards {
                     killing,
@@ -209,6 +289,7 @@ impl Context<'_> {
                 },
             },
             settings,
+            warnings,
         })
     }
 
@@ -216,13 +297,6 @@ impl Context<'_> {
         let kind = raw.kind.get_ref().as_str();
         match kind {
             "point_mass" => {}
-            "urdf" => {
-                return Err(self.err(
-                    raw.kind.span(),
-                    "plant.type",
-                    "URDF arms are not supported by this version yet; use \"point_mass\"",
-                ));
-            }
             other => {
                 return Err(self.err(
                     raw.kind.span(),
@@ -242,6 +316,18 @@ impl Context<'_> {
                 raw.fixed_base.as_ref().map(|v| v.span()),
             ),
             ("plant.gravity", raw.gravity.as_ref().map(|v| v.span())),
+            (
+                "plant.self_collision",
+                raw.self_collision.as_ref().map(|v| v.span()),
+            ),
+            (
+                "plant.self_collision_ignore",
+                raw.self_collision_ignore.as_ref().map(|v| v.span()),
+            ),
+            (
+                "plant.joint_limits",
+                raw.joint_limits.as_ref().map(|v| v.span()),
+            ),
         ] {
             if let Some(s) = present {
                 return Err(self.err(s, key, "applies only to type = \"urdf\""));
@@ -421,12 +507,15 @@ impl Context<'_> {
         }
     }
 
-    fn cost(&self, c: &Spanned<RawCost>, plant: &PointMass, key: &str) -> Result<QuadraticCost> {
+    fn cost<P: Plant>(&self, c: &Spanned<RawCost>, plant: &P, key: &str) -> Result<QuadraticCost> {
         let raw = c.get_ref();
         match raw.kind.get_ref().as_str() {
             "quadratic" => {}
-            "reach" => {
+            "reach" if key == "task.terminal_cost" => {
                 return Err(self.err(raw.kind.span(), key, "a `reach` cost needs a URDF plant"));
+            }
+            "reach" => {
+                return Err(self.err(raw.kind.span(), key, "`reach` is an end cost only"));
             }
             other => {
                 return Err(self.err(

@@ -1,0 +1,244 @@
+//! The `type = "urdf"` plant of a scenario: the robot file, how it is driven, its start and
+//! the reach end cost (which decides the task frame the arm reports).
+
+use super::schema::{RawCost, RawPlant};
+use super::validate::Context;
+use crate::cost::ReachCost;
+use crate::error::Result;
+use crate::plant::{ArmControl, ArmOptions, LimitHandling, PlantState, UrdfArm};
+use crate::urdf::{PackagePaths, RobotModel};
+use std::ops::Range;
+use toml::Spanned;
+
+/// A validated arm plant: the arm, its start, the reach cost (if the end cost is one) and the
+/// loader's warnings.
+pub(super) type ArmPlant = (Box<UrdfArm>, PlantState, Option<ReachCost>, Vec<String>);
+
+impl Context<'_> {
+    /// Validates a `type = "urdf"` plant against the task's end cost.
+    pub(super) fn urdf_plant(
+        &self,
+        raw: RawPlant,
+        span: Range<usize>,
+        terminal: Option<&Spanned<RawCost>>,
+    ) -> Result<ArmPlant> {
+        for (key, present) in [
+            ("plant.radius", raw.radius.as_ref().map(|v| v.span())),
+            ("plant.mass", raw.mass.as_ref().map(|v| v.span())),
+            ("plant.drift", raw.drift.as_ref().map(|v| v.span())),
+        ] {
+            if let Some(s) = present {
+                return Err(self.err(s, key, "applies only to type = \"point_mass\""));
+            }
+        }
+        let base = self.path.parent().unwrap_or(std::path::Path::new("."));
+        let Some(urdf) = &raw.urdf else {
+            return Err(self.err(span, "plant.urdf", "is required: the robot's .urdf file"));
+        };
+        let urdf_path = base.join(urdf.get_ref());
+        let explicit = raw
+            .package_paths
+            .as_ref()
+            .map(|p| p.get_ref().iter().map(|d| base.join(d)).collect())
+            .unwrap_or_default();
+        let model = RobotModel::load(&urdf_path, &PackagePaths::with_environment(explicit))
+            .map_err(|e| self.err(urdf.span(), "plant.urdf", e))?;
+        let warnings = model.warnings.clone();
+
+        let control = match raw.control.as_ref().map(|c| c.get_ref().as_str()) {
+            None | Some("torque") => ArmControl::Torque,
+            Some("velocity") => ArmControl::Velocity,
+            Some(other) => {
+                let c = raw.control.as_ref().expect("present");
+                return Err(self.err(
+                    c.span(),
+                    "plant.control",
+                    format!("unknown control \"{other}\": expected \"torque\" or \"velocity\""),
+                ));
+            }
+        };
+        if let Some(f) = &raw.fixed_base
+            && !*f.get_ref()
+        {
+            return Err(self.err(
+                f.span(),
+                "plant.fixed_base",
+                "floating bases are not supported: the URDF's root link is fixed to the world",
+            ));
+        }
+        let gravity = match &raw.gravity {
+            Some(g) => self.vec3(g, "plant.gravity")?,
+            None => [0.0, 0.0, -9.81],
+        };
+        let self_collision = match raw.self_collision.as_ref().map(|s| s.get_ref().as_str()) {
+            None | Some("kill") => true,
+            Some("ignore") => false,
+            Some(other) => {
+                let s = raw.self_collision.as_ref().expect("present");
+                return Err(self.err(
+                    s.span(),
+                    "plant.self_collision",
+                    format!("unknown value \"{other}\": expected \"kill\" or \"ignore\""),
+                ));
+            }
+        };
+        let limits = match &raw.joint_limits {
+            None => LimitHandling::Kill,
+            Some(v) => match v.get_ref() {
+                toml::Value::String(s) if s == "kill" => LimitHandling::Kill,
+                toml::Value::String(s) if s == "ignore" => LimitHandling::Ignore,
+                toml::Value::Table(t) if t.len() == 1 && t.contains_key("potential") => {
+                    match t["potential"]
+                        .as_float()
+                        .or(t["potential"].as_integer().map(|i| i as f64))
+                    {
+                        Some(r) if r.is_finite() && r >= 0.0 => LimitHandling::Potential(r),
+                        _ => {
+                            return Err(self.err(
+                                v.span(),
+                                "plant.joint_limits.potential",
+                                "must be a rate >= 0 (cost per second per joint outside its range)",
+                            ));
+                        }
+                    }
+                }
+                _ => {
+                    return Err(self.err(
+                        v.span(),
+                        "plant.joint_limits",
+                        "expected \"kill\", \"ignore\" or { potential = RATE }",
+                    ));
+                }
+            },
+        };
+
+        let mut self_collision_ignore = Vec::new();
+        if let Some(pairs) = &raw.self_collision_ignore {
+            for pair in pairs.get_ref() {
+                match pair.as_slice() {
+                    [a, b] => self_collision_ignore.push((a.clone(), b.clone())),
+                    _ => {
+                        return Err(self.err(
+                            pairs.span(),
+                            "plant.self_collision_ignore",
+                            "expected pairs of link names: [[\"link5\", \"link7\"], ...]",
+                        ));
+                    }
+                }
+            }
+        }
+        let reach = match terminal {
+            Some(c) if c.get_ref().kind.get_ref() == "reach" => Some(self.reach(c, &model)?),
+            _ => None,
+        };
+        let options = ArmOptions {
+            control,
+            actuated: raw.actuated.as_ref().map(|a| a.get_ref().clone()),
+            gravity,
+            self_collision,
+            self_collision_ignore,
+            limits,
+            frames: reach.iter().map(|r| r.link.clone()).collect(),
+            ..ArmOptions::default()
+        };
+        let arm = UrdfArm::new(model, options).map_err(|e| self.err(span.clone(), "plant", e))?;
+        if crate::plant::Plant::channels(&arm).is_empty() {
+            return Err(self.err(
+                span.clone(),
+                "plant.actuated",
+                "the robot has no moving joint",
+            ));
+        }
+
+        let start = match &raw.start {
+            None => arm.state_at(&[])?,
+            Some(s) => {
+                let Some(table) = s.get_ref().as_table() else {
+                    return Err(self.err(
+                        s.span(),
+                        "plant.start",
+                        "an arm starts at joint positions: { joint1 = 0.0, joint2 = 0.5, ... }",
+                    ));
+                };
+                let mut q = Vec::new();
+                for (name, value) in table {
+                    let v = value
+                        .as_float()
+                        .or(value.as_integer().map(|i| i as f64))
+                        .filter(|v| v.is_finite())
+                        .ok_or_else(|| {
+                            self.err(s.span(), &format!("plant.start.{name}"), "must be a number")
+                        })?;
+                    q.push((name.clone(), v));
+                }
+                arm.state_at(&q)
+                    .map_err(|e| self.err(s.span(), "plant.start", e))?
+            }
+        };
+        let outside = arm.outside_limits(&start);
+        if !outside.is_empty() && arm.options().limits == LimitHandling::Kill {
+            let s = raw.start.as_ref().map_or(span, |s| s.span());
+            return Err(self.err(
+                s,
+                "plant.start",
+                format!(
+                    "joints {} start outside their limits, which kill (set plant.joint_limits \
+                     to \"ignore\" or a potential to allow it)",
+                    outside.join(", ")
+                ),
+            ));
+        }
+        Ok((Box::new(arm), start, reach, warnings))
+    }
+
+    fn reach(&self, c: &Spanned<RawCost>, model: &RobotModel) -> Result<ReachCost> {
+        let key = "task.terminal_cost";
+        let raw = c.get_ref();
+        if let Some(axes) = &raw.axes {
+            return Err(self.err(axes.span(), key, "`axes` belongs to a quadratic cost"));
+        }
+        let Some(link) = &raw.link else {
+            return Err(self.err(
+                c.span(),
+                key,
+                "a reach cost needs `link` (e.g. the tool frame)",
+            ));
+        };
+        if model.link_index(link.get_ref()).is_none() {
+            return Err(self.err(
+                link.span(),
+                &format!("{key}.link"),
+                format!(
+                    "`{}` is not a link of {}; its links are: {}",
+                    link.get_ref(),
+                    model.name,
+                    model.links.join(", ")
+                ),
+            ));
+        }
+        let Some(target) = &raw.target else {
+            return Err(self.err(c.span(), key, "a reach cost needs `target` [x, y, z]"));
+        };
+        let target = self.vec3(target, &format!("{key}.target"))?;
+        let weight = match &raw.weight {
+            Some(w) => {
+                let x = *w.get_ref();
+                if !(x.is_finite() && x >= 0.0) {
+                    return Err(self.err(
+                        w.span(),
+                        &format!("{key}.weight"),
+                        format!("must be >= 0, got {x}"),
+                    ));
+                }
+                x
+            }
+            None => 1.0,
+        };
+        Ok(ReachCost {
+            frame: 0,
+            link: link.get_ref().clone(),
+            target,
+            weight,
+        })
+    }
+}
