@@ -236,6 +236,10 @@ struct Common {
     /// Print one JSON object on stdout instead of the readable report.
     #[arg(long)]
     json: bool,
+    /// For a URDF scenario: a folder in which `package://NAME/...` meshes are looked up as
+    /// NAME/..., before the scenario's own package_paths; repeatable.
+    #[arg(long = "package-path", value_name = "DIR")]
+    package_paths: Vec<PathBuf>,
 }
 
 #[derive(Args)]
@@ -347,7 +351,7 @@ fn with_threads(threads: Option<usize>, job: impl FnOnce() -> Result<()> + Send)
 
 /// Loads the scenario and applies the command-line overrides.
 fn scenario(common: &Common) -> Result<Scenario> {
-    let mut scenario = Scenario::load(&common.scenario)?;
+    let mut scenario = Scenario::load_with(&common.scenario, &common.package_paths)?;
     for w in &scenario.warnings {
         eprintln!("warning: {w}");
     }

@@ -213,3 +213,41 @@ fn bad_recording_options_are_input_errors() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+#[test]
+fn an_arm_recording_poses_every_link_every_step() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("record");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("arm_reach.rrd");
+    let out = Command::new(env!("CARGO_BIN_EXE_pathint"))
+        .args(["run", "scenarios/arm_reach.toml", "--json", "--record"])
+        .arg(&file)
+        .args(["--record-rollouts", "20"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let steps = report["episodes"][0]["steps"].as_u64().unwrap() as usize;
+    assert_eq!(steps, 50);
+    assert!(rerun(&["rrd", "verify"], &file).contains("verified without error"));
+    let rows = rows(&rerun(&["rrd", "print"], &file));
+    // One collision probe per link of the arm7 (link0 .. link7), each posed every step.
+    for i in 0..8 {
+        assert_eq!(
+            count(&rows, &probe_path(i), "Transform3D"),
+            steps + 1,
+            "probe {i}"
+        );
+    }
+    assert_eq!(count(&rows, entity::ROLLOUTS, "LineStrips3D"), steps);
+    assert_eq!(count(&rows, entity::TRAJECTORY, "LineStrips3D"), steps + 1);
+    for j in 1..=7 {
+        assert_eq!(count(&rows, &format!("control/joint{j}"), "Scalars"), steps);
+    }
+    assert_eq!(count(&rows, entity::COST_TO_GO, "Scalars"), steps);
+}

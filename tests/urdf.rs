@@ -443,3 +443,51 @@ fn velocity_control_integrates_the_commanded_joint_velocity() {
         assert!((q - q0).abs() < 1e-5, "joint {i}: {q}");
     }
 }
+
+#[test]
+fn run_finds_package_meshes_through_package_path() {
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("package_path");
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenario = dir.join("layout_a.toml");
+    let urdf = repo("tests/data/urdf/layout_a/robot/a.urdf");
+    std::fs::write(
+        &scenario,
+        format!(
+            r#"name = "layout_a"
+[plant]
+type = "urdf"
+urdf = "{}"
+control = "velocity"
+[noise]
+nu = 1.0
+lambda = 0.1
+[task]
+duration = 0.1
+dt = 0.02
+[controller]
+samples = 16
+"#,
+            urdf.display()
+        ),
+    )
+    .unwrap();
+    let scenario = scenario.to_str().unwrap();
+    let out = run_cli(&["run", scenario]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("acme_description") && err.contains("looked in"),
+        "{err}"
+    );
+    let out = run_cli(&[
+        "run",
+        scenario,
+        "--package-path",
+        "tests/data/urdf/layout_a/pkgs",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

@@ -36,11 +36,10 @@ impl Context<'_> {
             return Err(self.err(span, "plant.urdf", "is required: the robot's .urdf file"));
         };
         let urdf_path = base.join(urdf.get_ref());
-        let explicit = raw
-            .package_paths
-            .as_ref()
-            .map(|p| p.get_ref().iter().map(|d| base.join(d)).collect())
-            .unwrap_or_default();
+        let mut explicit: Vec<std::path::PathBuf> = self.package_paths.to_vec();
+        if let Some(p) = &raw.package_paths {
+            explicit.extend(p.get_ref().iter().map(|d| base.join(d)));
+        }
         let model = RobotModel::load(&urdf_path, &PackagePaths::with_environment(explicit))
             .map_err(|e| self.err(urdf.span(), "plant.urdf", e))?;
         let warnings = model.warnings.clone();

@@ -10,24 +10,40 @@ mod validate;
 pub use validate::{PlantSpec, Scenario};
 
 use crate::error::{Error, Result};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 impl Scenario {
     /// Reads and validates a scenario file.
     pub fn load(path: impl AsRef<Path>) -> Result<Self> {
+        Self::load_with(path, &[])
+    }
+
+    /// Reads and validates a scenario file; `package_paths` are searched for a URDF's
+    /// `package://` meshes before the scenario's own `plant.package_paths`.
+    pub fn load_with(path: impl AsRef<Path>, package_paths: &[PathBuf]) -> Result<Self> {
         let path = path.as_ref();
         let source = std::fs::read_to_string(path).map_err(|source| Error::Io {
             path: path.to_path_buf(),
             source,
         })?;
-        Self::parse(&source, path)
+        Self::parse_with(&source, path, package_paths)
     }
 
     /// Validates scenario text; `path` names it in errors and anchors relative paths.
     pub fn parse(source: &str, path: &Path) -> Result<Self> {
+        Self::parse_with(source, path, &[])
+    }
+
+    /// [`Scenario::parse`] with extra package folders (see [`Scenario::load_with`]).
+    pub fn parse_with(source: &str, path: &Path, package_paths: &[PathBuf]) -> Result<Self> {
         let raw: schema::RawScenario = toml::from_str(source).map_err(|e| {
             Error::input(format!("{}: {}", path.display(), e.to_string().trim_end()))
         })?;
-        validate::Context { source, path }.scenario(raw)
+        validate::Context {
+            source,
+            path,
+            package_paths,
+        }
+        .scenario(raw)
     }
 }

@@ -128,6 +128,8 @@ impl Scenario {
 pub(super) struct Context<'a> {
     pub source: &'a str,
     pub path: &'a Path,
+    /// Package folders given on the command line, searched before the scenario's own.
+    pub package_paths: &'a [PathBuf],
 }
 
 impl Context<'_> {
