@@ -88,12 +88,17 @@ fn count(rows: &BTreeMap<(String, String), usize>, path: &str, archetype: &str) 
 }
 
 fn record(name: &str, extra: &[&str]) -> (PathBuf, serde_json::Value) {
+    record_scenario("scenarios/double_slit.toml", name, extra)
+}
+
+/// Runs `pathint run SCENARIO --json --record FILE EXTRA..`: the file and the JSON report.
+fn record_scenario(scenario: &str, name: &str, extra: &[&str]) -> (PathBuf, serde_json::Value) {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("record");
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join(name);
     let _ = std::fs::remove_file(&file);
     let out = Command::new(env!("CARGO_BIN_EXE_pathint"))
-        .args(["run", "scenarios/double_slit.toml", "--json", "--record"])
+        .args(["run", scenario, "--json", "--record"])
         .arg(&file)
         .args(extra)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
@@ -216,22 +221,11 @@ fn bad_recording_options_are_input_errors() {
 
 #[test]
 fn an_arm_recording_poses_every_link_every_step() {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("record");
-    std::fs::create_dir_all(&dir).unwrap();
-    let file = dir.join("arm_reach.rrd");
-    let out = Command::new(env!("CARGO_BIN_EXE_pathint"))
-        .args(["run", "scenarios/arm_reach.toml", "--json", "--record"])
-        .arg(&file)
-        .args(["--record-rollouts", "20"])
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let (file, report) = record_scenario(
+        "scenarios/arm_reach.toml",
+        "arm_reach.rrd",
+        &["--record-rollouts", "20"],
     );
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let steps = report["episodes"][0]["steps"].as_u64().unwrap() as usize;
     assert_eq!(steps, 50);
     assert!(rerun(&["rrd", "verify"], &file).contains("verified without error"));

@@ -219,20 +219,7 @@ impl Context<'_> {
             return Err(self.err(c.span(), key, "a reach cost needs `target` [x, y, z]"));
         };
         let target = self.vec3(target, &format!("{key}.target"))?;
-        let weight = match &raw.weight {
-            Some(w) => {
-                let x = *w.get_ref();
-                if !(x.is_finite() && x >= 0.0) {
-                    return Err(self.err(
-                        w.span(),
-                        &format!("{key}.weight"),
-                        format!("must be >= 0, got {x}"),
-                    ));
-                }
-                x
-            }
-            None => 1.0,
-        };
+        let weight = self.cost_weight(raw, key)?;
         Ok(ReachCost {
             frame: 0,
             link: link.get_ref().clone(),

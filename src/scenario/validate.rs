@@ -178,6 +178,22 @@ impl Context<'_> {
         Ok(xs.clone())
     }
 
+    /// A cost's `weight`: >= 0, default 1.
+    pub(super) fn cost_weight(&self, raw: &RawCost, key: &str) -> Result<f64> {
+        let Some(w) = &raw.weight else {
+            return Ok(1.0);
+        };
+        let x = *w.get_ref();
+        if !(x.is_finite() && x >= 0.0) {
+            return Err(self.err(
+                w.span(),
+                &format!("{key}.weight"),
+                format!("must be >= 0, got {x}"),
+            ));
+        }
+        Ok(x)
+    }
+
     pub(super) fn vec3(&self, v: &Spanned<Vec<f64>>, key: &str) -> Result<[f64; 3]> {
         let xs = self.finite_vec(v, key, 3)?;
         Ok([xs[0], xs[1], xs[2]])
@@ -560,20 +576,7 @@ impl Context<'_> {
             Some(t) => self.finite_vec(t, &format!("{key}.target"), indices.len())?,
             None => vec![0.0; indices.len()],
         };
-        let weight = match &raw.weight {
-            Some(w) => {
-                let x = *w.get_ref();
-                if !(x.is_finite() && x >= 0.0) {
-                    return Err(self.err(
-                        w.span(),
-                        &format!("{key}.weight"),
-                        format!("must be >= 0, got {x}"),
-                    ));
-                }
-                x
-            }
-            None => 1.0,
-        };
+        let weight = self.cost_weight(raw, key)?;
         Ok(QuadraticCost {
             indices,
             target,
