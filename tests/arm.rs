@@ -3,8 +3,12 @@
 use std::process::Command;
 
 fn run(args: &[&str]) -> serde_json::Value {
+    run_scenario("scenarios/arm_reach.toml", args)
+}
+
+fn run_scenario(scenario: &str, args: &[&str]) -> serde_json::Value {
     let out = Command::new(env!("CARGO_BIN_EXE_pathint"))
-        .args(["run", "scenarios/arm_reach.toml", "--json"])
+        .args(["run", scenario, "--json"])
         .args(args)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
@@ -48,4 +52,21 @@ fn an_arm_episode_is_the_same_for_any_thread_count() {
         assert_eq!(a["cost"], b["cost"]);
         assert_eq!(a["reach_error"], b["reach_error"]);
     }
+}
+
+#[test]
+fn arm_reach_around_obstacle_gets_past_the_ball_in_at_least_8_of_10_episodes() {
+    let report = run_scenario(
+        "scenarios/arm_reach_around_obstacle.toml",
+        &["--episodes", "10", "--seed", "1"],
+    );
+    let episodes = report["episodes"].as_array().unwrap();
+    // A plant that touched the ball did not survive; survivors never touched it.
+    let reached: Vec<f64> = episodes
+        .iter()
+        .filter(|e| e["survived"] == true)
+        .map(|e| e["reach_error"].as_f64().unwrap())
+        .filter(|d| *d < 0.03)
+        .collect();
+    assert!(reached.len() >= 8, "{episodes:?}");
 }
