@@ -63,8 +63,12 @@ pub struct StepOutcome {
     pub rollouts: Vec<Rollout>,
     /// Steps each rollout ran (to `t_f` or the horizon).
     pub rollout_steps: usize,
-    /// Every rollout died: the control is the warm start's.
+    /// Every rollout died (after the fallback, if one was drawn): the control is the warm
+    /// start's.
     pub all_dead: bool,
+    /// Every rollout of the proposal died, and `rollouts` were drawn again from the
+    /// uncontrolled diffusion (see [`Controller::step`]).
+    pub fallback: bool,
     /// The Laplace approximation and its modes (with the `laplace` sampler).
     pub laplace: Option<Laplace>,
 }
@@ -150,6 +154,12 @@ impl<P: Plant> Controller<P> {
 
     /// One receding-horizon control step: returns the control for `state` at `time` and
     /// shifts the warm start for the next step.
+    ///
+    /// When every rollout following a drifted proposal dies, the warm start is what led them
+    /// all into a killing set (typically a plan that pushes into an obstacle): following it
+    /// open loop would kill the plant too. The step then draws its rollouts again from the
+    /// uncontrolled diffusion, whose estimate is the paper's and needs no warm start, and
+    /// drops the old plan where those rollouts say nothing.
     pub fn step(&mut self, state: &PlantState, time: f64) -> Result<StepOutcome> {
         let (outcome, plan) = self.sample(state, time, true)?;
         let m = self.problem.channels();
@@ -227,6 +237,7 @@ impl<P: Plant> Controller<P> {
             rollouts: Vec::new(),
             rollout_steps: steps,
             all_dead: !alive,
+            fallback: false,
             laplace: Some(l),
         })
     }
@@ -284,19 +295,37 @@ impl<P: Plant> Controller<P> {
             kept_inputs,
             keep_paths: self.settings.keep_paths,
         };
-        let rollouts = rollout::sample(&self.problem, &request);
-        let estimate = estimator::estimate(
-            &rollouts,
-            self.problem.noise.lambda(),
-            &plan[..m],
-            self.settings.window,
-        );
+        let lambda = self.problem.noise.lambda();
+        let window = self.settings.window;
+        let mut rollouts = rollout::sample(&self.problem, &request);
+        let mut estimate = estimator::estimate(&rollouts, lambda, &plan[..m], window);
+        let mut plan = plan;
+        let fallback = !estimate.cost_to_go.is_finite() && !proposal.is_naive();
+        if fallback {
+            let naive = Proposal::naive();
+            let again = RolloutRequest {
+                proposal: &naive,
+                key: StreamKey {
+                    purpose: Purpose::Fallback,
+                    ..key
+                },
+                ..request
+            };
+            let retried = rollout::sample(&self.problem, &again);
+            let retried_estimate = estimator::estimate(&retried, lambda, &plan[..m], window);
+            if retried_estimate.cost_to_go.is_finite() {
+                plan.fill(0.0);
+                rollouts = retried;
+                estimate = retried_estimate;
+            }
+        }
         let all_dead = !estimate.cost_to_go.is_finite();
         let outcome = StepOutcome {
             estimate,
             rollouts,
             rollout_steps: steps,
             all_dead,
+            fallback,
             laplace,
         };
         Ok((outcome, plan))

@@ -282,22 +282,38 @@ pub struct Hazards {
 impl Hazards {
     /// Does the probe touch a killing set between two consecutive poses?
     pub fn kills(&self, probe: &dyn Shape, from: &Pose, to: &Pose) -> bool {
+        self.killer(probe, from, to).is_some()
+    }
+
+    /// The first killing set (index into `killing`) the probe touches between two poses.
+    pub fn killer(&self, probe: &dyn Shape, from: &Pose, to: &Pose) -> Option<usize> {
         if self.killing.is_empty() {
-            return false;
+            return None;
         }
         let swept = probe.compute_aabb(from).merged(&probe.compute_aabb(to));
         self.killing
             .iter()
-            .any(|r| r.swept_hit(probe, from, to, &swept))
+            .position(|r| r.swept_hit(probe, from, to, &swept))
     }
 
     /// Does any of a plant's probes (`shapes`, moving from poses `from` to `to`) touch a
     /// killing set? Equal `from` and `to` test the poses themselves.
     pub fn kills_any(&self, shapes: &[SharedShape], from: &[Pose], to: &[Pose]) -> bool {
+        self.first_kill(shapes, from, to).is_some()
+    }
+
+    /// The first probe that touches a killing set, and that set: `(probe, killing index)`.
+    pub fn first_kill(
+        &self,
+        shapes: &[SharedShape],
+        from: &[Pose],
+        to: &[Pose],
+    ) -> Option<(usize, usize)> {
         shapes
             .iter()
             .zip(from.iter().zip(to))
-            .any(|(shape, (a, b))| self.kills(&**shape, a, b))
+            .enumerate()
+            .find_map(|(i, (shape, (a, b)))| self.killer(&**shape, a, b).map(|k| (i, k)))
     }
 
     /// Smallest clearance between the probes' swept volumes and the killing sets, capped at
@@ -365,7 +381,8 @@ impl QuadraticCost {
 }
 
 /// `weight/2 * |p - target|^2` on the world position `p` of a task frame (a link of an arm,
-/// e.g. its tool): the reach end cost.
+/// e.g. its tool), plus `orientation.weight/2 * theta^2` on the angle `theta` between the
+/// frame's rotation and a target rotation when one is set: the reach end cost.
 #[derive(Clone, Debug, PartialEq)]
 pub struct ReachCost {
     /// Index of the frame among the plant's task frames.
@@ -374,8 +391,34 @@ pub struct ReachCost {
     pub link: String,
     /// Target position, m.
     pub target: [f64; 3],
-    /// Weight.
+    /// Weight of the position term, per m^2.
     pub weight: f64,
+    /// Optional target rotation of the frame.
+    pub orientation: Option<OrientationGoal>,
+}
+
+/// A target rotation of a task frame and the weight of its squared angle.
+#[derive(Clone, Debug, PartialEq)]
+pub struct OrientationGoal {
+    /// Unit quaternion `[x, y, z, w]` of the frame's target rotation in the world.
+    pub target: [f64; 4],
+    /// Weight of `theta^2`, per rad^2.
+    pub weight: f64,
+}
+
+impl OrientationGoal {
+    /// Angle in `[0, pi]` of the rotation taking the target to `rotation` (`[x, y, z, w]`).
+    pub fn angle(&self, rotation: [f64; 4]) -> f64 {
+        let [tx, ty, tz, tw] = self.target;
+        let [x, y, z, w] = rotation;
+        // The relative rotation conj(target) * rotation; its angle is 2 atan2(|v|, |w|),
+        // which stays accurate near zero (unlike acos of the dot product).
+        let rw = tw * w + tx * x + ty * y + tz * z;
+        let rx = tw * x - tx * w - ty * z + tz * y;
+        let ry = tw * y + tx * z - ty * w - tz * x;
+        let rz = tw * z - tx * y + ty * x - tz * w;
+        2.0 * (rx * rx + ry * ry + rz * rz).sqrt().atan2(rw.abs())
+    }
 }
 
 impl ReachCost {
@@ -390,9 +433,20 @@ impl ReachCost {
         (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
     }
 
+    /// Angle from the frame's rotation to the target rotation, rad (`None` without one).
+    pub fn angle(&self, frames: &[Pose]) -> Option<f64> {
+        let r = frames[self.frame].rotation;
+        let rotation = [r.x as f64, r.y as f64, r.z as f64, r.w as f64];
+        self.orientation.as_ref().map(|o| o.angle(rotation))
+    }
+
     /// The cost at the frames' poses.
     pub fn eval(&self, frames: &[Pose]) -> f64 {
-        0.5 * self.weight * self.distance(frames).powi(2)
+        let rotation = match (&self.orientation, self.angle(frames)) {
+            (Some(o), Some(theta)) => 0.5 * o.weight * theta * theta,
+            _ => 0.0,
+        };
+        0.5 * self.weight * self.distance(frames).powi(2) + rotation
     }
 }
 
@@ -418,5 +472,34 @@ impl Costs {
     /// State-dependent running rate (without potentials, which need the geometry).
     pub fn running_rate(&self, state: &PlantState) -> f64 {
         self.running.iter().map(|c| c.eval(state)).sum()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{UnitQuaternion, Vector3};
+
+    fn xyzw(q: &UnitQuaternion<f64>) -> [f64; 4] {
+        [q.i, q.j, q.k, q.w]
+    }
+
+    /// The angle is that of the rotation between target and frame, whatever the target, and
+    /// the same for `q` and `-q`.
+    #[test]
+    fn orientation_angle_is_the_relative_rotation_angle() {
+        let target = UnitQuaternion::from_axis_angle(&Vector3::x_axis(), 0.7)
+            * UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -1.1);
+        let goal = OrientationGoal {
+            target: xyzw(&target),
+            weight: 1.0,
+        };
+        let axis = nalgebra::Unit::new_normalize(Vector3::new(0.3, -0.5, 0.8));
+        for beta in [0.0, 1e-4, 0.3, 2.0, 3.1] {
+            let q = target * UnitQuaternion::from_axis_angle(&axis, beta);
+            assert!((goal.angle(xyzw(&q)) - beta).abs() < 1e-12, "beta {beta}");
+            let [x, y, z, w] = xyzw(&q);
+            assert!((goal.angle([-x, -y, -z, -w]) - beta).abs() < 1e-12);
+        }
     }
 }

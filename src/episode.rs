@@ -29,6 +29,9 @@ pub struct EpisodeReport {
     pub steps: usize,
     /// Control steps in which every rollout died (the warm start was applied).
     pub dead_steps: usize,
+    /// Control steps in which every rollout of the proposal died and the rollouts were drawn
+    /// again from the uncontrolled diffusion (dead steps included if those died too).
+    pub fallback_steps: usize,
     /// Median wall time of a control step, milliseconds.
     pub median_step_ms: f64,
     /// Wall time of each control step, milliseconds.
@@ -46,6 +49,10 @@ pub struct EpisodeReport {
     /// With a reach cost: the distance from its frame to the target at the end, m.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub reach_error: Option<f64>,
+    /// With a reach cost that sets an orientation: the angle from its frame's rotation to the
+    /// target rotation at the end, rad.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub orientation_error: Option<f64>,
 }
 
 /// What an observer sees of one control step of an episode.
@@ -58,6 +65,9 @@ pub struct StepView<'a> {
     pub state: &'a PlantState,
     /// World poses of the plant's probes at that state, read from the true plant's Rapier world.
     pub probe_poses: &'a [Pose],
+    /// World poses of the plant's links at that state (see [`Plant::link_count`]); empty
+    /// for a plant without links.
+    pub link_poses: &'a [Pose],
     /// The point whose path is drawn (an arm's tool, a point mass's centre).
     pub trace: [f32; 3],
     /// What the controller computed.
@@ -70,14 +80,20 @@ pub struct StepView<'a> {
 pub trait EpisodeObserver {
     /// After every control step, before the true plant moves.
     fn step(&mut self, view: &StepView) -> Result<()>;
-    /// Once at the end with the final state, its probe poses, trace point and the report.
-    fn finish(
-        &mut self,
-        state: &PlantState,
-        probe_poses: &[Pose],
-        trace: [f32; 3],
-        report: &EpisodeReport,
-    ) -> Result<()>;
+    /// Once at the end, with the final state and the report.
+    fn finish(&mut self, end: &EpisodeEnd, report: &EpisodeReport) -> Result<()>;
+}
+
+/// What an observer sees of the final state, one step after the last control.
+pub struct EpisodeEnd<'a> {
+    /// The true plant's final state.
+    pub state: &'a PlantState,
+    /// World poses of the plant's probes there.
+    pub probe_poses: &'a [Pose],
+    /// World poses of the plant's links there.
+    pub link_poses: &'a [Pose],
+    /// The point whose path is drawn.
+    pub trace: [f32; 3],
 }
 
 /// Runs one episode from `start` at time 0. The plant noise is drawn from the stream
@@ -99,6 +115,7 @@ pub fn run_episode<P: Plant>(
     plant.restore(0, start);
     let mut poses = vec![Pose::IDENTITY; problem.plant.probes().len()];
     let mut next_poses = poses.clone();
+    let mut links = vec![Pose::IDENTITY; problem.plant.link_count()];
     plant.probe_poses(0, &mut poses);
     let mut rng = StreamKey {
         seed: controller.settings().seed,
@@ -110,20 +127,23 @@ pub fn run_episode<P: Plant>(
     .rng();
 
     let mut state = start.clone();
+    let start_death = problem.death_reason(start, &poses, &poses);
     let mut report = EpisodeReport {
-        survived: !problem.dies(start, &poses, &poses),
+        survived: start_death.is_none(),
         cost: f64::INFINITY,
         control_cost: 0.0,
         running_cost: 0.0,
         terminal_cost: f64::INFINITY,
         steps: 0,
         dead_steps: 0,
+        fallback_steps: 0,
         median_step_ms: 0.0,
         step_ms: Vec::with_capacity(total_steps),
         states: vec![start.clone()],
         controls: Vec::with_capacity(total_steps),
         reach_error: None,
-        death: None,
+        orientation_error: None,
+        death: start_death.map(|why| format!("{why} at the start")),
     };
     let mut eps = vec![0.0; m];
     let mut input = vec![0.0; m];
@@ -139,14 +159,17 @@ pub fn run_episode<P: Plant>(
         let problem = controller.problem();
         let u = outcome.estimate.control.clone();
         report.dead_steps += outcome.all_dead as usize;
+        report.fallback_steps += outcome.fallback as usize;
         report.control_cost += problem.noise.control_cost_rate(&u) * dt;
         report.running_cost += running_rate(problem, &state, &poses) * dt;
         if let Some(obs) = observer.as_deref_mut() {
+            plant.link_poses(0, &mut links);
             obs.step(&StepView {
                 step: k,
                 time,
                 state: &state,
                 probe_poses: &poses,
+                link_poses: &links,
                 trace: plant.trace_point(0, &poses),
                 outcome: &outcome,
                 cost_so_far: report.control_cost + report.running_cost,
@@ -161,19 +184,14 @@ pub fn run_episode<P: Plant>(
         plant.step();
         plant.read(0, &mut state);
         plant.probe_poses(0, &mut next_poses);
-        let killed = problem.dies(&state, &poses, &next_poses);
+        let death = problem.death_reason(&state, &poses, &next_poses);
         poses.copy_from_slice(&next_poses);
         report.states.push(state.clone());
         report.controls.push(u);
         report.steps += 1;
-        if killed {
+        if let Some(why) = death {
             report.survived = false;
-            report.death = Some(
-                problem
-                    .plant
-                    .forbidden_reason(&state, &poses)
-                    .unwrap_or_else(|| format!("touched an obstacle at step {k}")),
-            );
+            report.death = Some(format!("{why} at step {k}"));
         }
     }
     if report.survived {
@@ -185,9 +203,17 @@ pub fn run_episode<P: Plant>(
         let mut frames = vec![Pose::IDENTITY; controller.problem().plant.frame_count()];
         plant.frame_poses(0, &mut frames);
         report.reach_error = Some(reach.distance(&frames));
+        report.orientation_error = reach.angle(&frames);
     }
     if let Some(obs) = observer {
-        obs.finish(&state, &poses, plant.trace_point(0, &poses), &report)?;
+        plant.link_poses(0, &mut links);
+        let end = EpisodeEnd {
+            state: &state,
+            probe_poses: &poses,
+            link_poses: &links,
+            trace: plant.trace_point(0, &poses),
+        };
+        obs.finish(&end, &report)?;
     }
     Ok(report)
 }

@@ -299,20 +299,9 @@ pub fn laplace<P: Plant>(
     let mut refined: Vec<Mode> = clusters
         .par_iter()
         .filter_map(|&c| {
-            // A warm start is already a minimiser of a nearby problem: only the last barrier
-            // stage is needed.
             let x = candidates[alive[c].0].clone();
             if warm_member[c] {
-                refine(
-                    problem,
-                    start,
-                    steps,
-                    x,
-                    lambda,
-                    &[1e-3],
-                    settings.warm_iterations,
-                    settings,
-                )
+                refine_last_stage(problem, start, steps, x, settings)
             } else {
                 let stages = [1e-1, 1e-2, 1e-3];
                 refine(
@@ -477,8 +466,20 @@ pub fn refine_warm<P: Plant>(
     let best = (0..tries.len())
         .filter(|&i| evaluated[i].action.is_finite())
         .min_by(|&a, &b| evaluated[a].action.total_cmp(&evaluated[b].action))?;
-    let lambda = problem.noise.lambda();
     let x = tries.swap_remove(best);
+    refine_last_stage(problem, start, steps, x, settings)
+}
+
+/// Only the last barrier stage, for `warm_iterations`: a warm start is already a minimiser of
+/// a nearby problem.
+fn refine_last_stage<P: Plant>(
+    problem: &Problem<P>,
+    start: &PlantState,
+    steps: usize,
+    x: Vec<f64>,
+    settings: &LaplaceSettings,
+) -> Option<Mode> {
+    let lambda = problem.noise.lambda();
     refine(
         problem,
         start,

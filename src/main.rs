@@ -396,6 +396,9 @@ struct EstimateOutput<'a> {
     laplace_cost_to_go: Option<f64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     modes: Option<ModesOutput>,
+    /// Every rollout of the proposal died and the estimate is from rollouts drawn again from
+    /// the uncontrolled diffusion.
+    fallback: bool,
 }
 
 #[derive(Serialize)]
@@ -440,6 +443,7 @@ fn estimate_with<P: pathint::plant::Plant>(
             count: l.modes.len(),
             actions: l.modes.iter().map(|m| m.action).collect(),
         }),
+        fallback: outcome.fallback,
     };
     if args.common.json {
         println!(
@@ -472,6 +476,12 @@ fn estimate_with<P: pathint::plant::Plant>(
         println!(
             "laplace J       {j:.6} ({} modes, actions {:?})",
             modes.count, modes.actions
+        );
+    }
+    if outcome.fallback {
+        println!(
+            "every rollout of the {} proposal died: rollouts were drawn again from the uncontrolled diffusion",
+            out.sampler
         );
     }
     if outcome.all_dead {
@@ -530,6 +540,7 @@ struct RunSummary {
     std_error_cost: f64,
     median_step_ms: f64,
     dead_steps: usize,
+    fallback_steps: usize,
 }
 
 #[derive(Serialize)]
@@ -586,6 +597,7 @@ fn summarize(episodes: &[EpisodeReport]) -> RunSummary {
         std_error_cost: se,
         median_step_ms: median(&all_steps),
         dead_steps: episodes.iter().map(|e| e.dead_steps).sum(),
+        fallback_steps: episodes.iter().map(|e| e.fallback_steps).sum(),
     }
 }
 
@@ -721,6 +733,7 @@ fn recorder<P: pathint::plant::Plant>(
         name: scenario.name.clone(),
         hazards: problem.costs.hazards.clone(),
         probes: problem.plant.probes().to_vec(),
+        visuals: problem.plant.visuals()?,
         channels: problem.plant.channels().to_vec(),
         dt: problem.dt,
     };
@@ -812,6 +825,19 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
             .collect();
         println!("reach error (m, end of each episode): {}", errors.join(" "));
     }
+    if episodes.iter().any(|e| e.orientation_error.is_some()) {
+        let errors: Vec<String> = episodes
+            .iter()
+            .map(|e| {
+                e.orientation_error
+                    .map_or("-".into(), |a| format!("{a:.4}"))
+            })
+            .collect();
+        println!(
+            "orientation error (rad, end of each episode): {}",
+            errors.join(" ")
+        );
+    }
     for (i, e) in episodes.iter().enumerate() {
         if let Some(d) = &e.death {
             println!("episode {i} died: {d}");
@@ -823,6 +849,10 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
         s.mean_cost_survivors, s.std_error_cost
     );
     println!("median_step_ms       {:.3}", s.median_step_ms);
+    println!(
+        "fallback_steps       {} (control steps where every rollout of the proposal died; redrawn from the uncontrolled diffusion)",
+        s.fallback_steps
+    );
     println!(
         "dead_steps           {} (control steps where every rollout died; the warm start was applied)",
         s.dead_steps

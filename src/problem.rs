@@ -107,6 +107,21 @@ impl<P: Plant> Problem<P> {
             || self.plant.forbidden(state, to)
     }
 
+    /// Why [`Problem::dies`] is true, in words (`None` when it is false): which probe touched
+    /// which obstacle (numbered from 1 in the scenario's order), or what the plant forbids.
+    pub fn death_reason(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> Option<String> {
+        if let Some((probe, obstacle)) =
+            self.costs.hazards.first_kill(self.plant.probes(), from, to)
+        {
+            return Some(format!(
+                "{} touched obstacle {}",
+                self.plant.probe_name(probe),
+                obstacle + 1
+            ));
+        }
+        self.plant.forbidden_reason(state, to)
+    }
+
     /// End cost of replica `slot` of `batch`, at `state`.
     pub fn terminal_cost<B: RolloutBatch>(
         &self,

@@ -10,11 +10,11 @@
 //! SDK batches, encodes and writes on its own threads.
 
 use crate::cost::{Hazards, Region};
-use crate::episode::{EpisodeObserver, EpisodeReport, StepView};
+use crate::episode::{EpisodeEnd, EpisodeObserver, EpisodeReport, StepView};
 use crate::error::{Error, Result};
-use crate::plant::PlantState;
 use crate::rng::{Purpose, StreamKey};
 use crate::rollout::Rollout;
+use crate::urdf::visual::Visual;
 use parry3d::math::Pose;
 use parry3d::shape::{Shape, SharedShape};
 use rand::seq::index::sample;
@@ -56,6 +56,9 @@ pub struct Scene {
     pub hazards: Hazards,
     /// The plant's probe shapes, drawn at their poses every step as `world/plant`.
     pub probes: Vec<SharedShape>,
+    /// What is drawn of the plant's links (an arm's URDF visuals), posed every step; with
+    /// visuals the probes are drawn as wireframes.
+    pub visuals: Vec<Visual>,
     /// Names of the control channels (`control/<name>`).
     pub channels: Vec<String>,
     /// Control time step, seconds.
@@ -74,7 +77,8 @@ pub mod entity {
     pub const LAPLACE: &str = "world/laplace";
     /// The executed path up to the step.
     pub const TRAJECTORY: &str = "world/trajectory";
-    /// The plant: each collision probe `probe_<i>` posed every step from the simulation.
+    /// The plant: each collision probe `probe_<i>` and each link visual `visual_<i>` posed
+    /// every step from the simulation.
     pub const PLANT: &str = "world/plant";
     /// `J = -lambda log psi` at each step's state (a gap where every rollout died).
     pub const COST_TO_GO: &str = "metrics/cost_to_go";
@@ -192,14 +196,21 @@ pub struct Recorder {
 /// A polyline of world positions.
 type Strip = Vec<[f32; 3]>;
 
+/// Where the plant is in one frame.
+struct PlantFrame {
+    probes: Vec<Pose>,
+    links: Vec<Pose>,
+    trace: [f32; 3],
+}
+
 /// What the writer draws for one step.
 struct Frame {
     step: usize,
     time: f64,
     /// Explored region of the first step (the obstacles are drawn then).
     bounds: Option<Bounds>,
-    /// The plant's probe poses and its trace point.
-    plant: Option<(Vec<Pose>, [f32; 3])>,
+    /// The plant's probe and link poses and its trace point.
+    plant: Option<PlantFrame>,
     /// Drawn rollouts and their colours.
     rollouts: Option<(Vec<Strip>, Vec<rerun::Color>)>,
     /// Laplace modes and their labels.
@@ -364,7 +375,11 @@ impl EpisodeObserver for Recorder {
                 step: view.step,
                 time: view.time,
                 bounds,
-                plant: Some((view.probe_poses.to_vec(), view.trace)),
+                plant: Some(PlantFrame {
+                    probes: view.probe_poses.to_vec(),
+                    links: view.link_poses.to_vec(),
+                    trace: view.trace,
+                }),
                 rollouts: Some((strips, colors)),
                 modes,
                 metrics,
@@ -374,20 +389,18 @@ impl EpisodeObserver for Recorder {
         )
     }
 
-    fn finish(
-        &mut self,
-        _state: &PlantState,
-        poses: &[Pose],
-        trace: [f32; 3],
-        report: &EpisodeReport,
-    ) -> Result<()> {
+    fn finish(&mut self, end: &EpisodeEnd, report: &EpisodeReport) -> Result<()> {
         // The final state, one step after the last control.
         self.send(
             Frame {
                 step: report.steps,
                 time: report.steps as f64 * self.dt,
                 bounds: None,
-                plant: Some((poses.to_vec(), trace)),
+                plant: Some(PlantFrame {
+                    probes: end.probe_poses.to_vec(),
+                    links: end.link_poses.to_vec(),
+                    trace: end.trace,
+                }),
                 rollouts: None,
                 modes: None,
                 metrics: None,
@@ -436,9 +449,15 @@ impl Writer {
             series(&control_path(name), &format!("u {name}"), [255, 127, 14])?;
         }
         // Each probe's geometry in its own frame; `world/plant/probe_<i>` is posed every step.
+        let solid_probes = self.scene.visuals.is_empty();
         for (i, shape) in self.scene.probes.iter().enumerate() {
             let path = format!("{}/shape", probe_path(i));
-            log_shape(rec, &path, &**shape, &Pose::IDENTITY, PLANT, true)?;
+            log_shape(rec, &path, &**shape, &Pose::IDENTITY, PLANT, solid_probes)?;
+        }
+        // Each visual in its own frame too; `world/plant/visual_<i>` is posed every step.
+        for (i, v) in self.scene.visuals.iter().enumerate() {
+            let path = format!("{}/shape", visual_path(i));
+            log_shape(rec, &path, &*v.shape, &Pose::IDENTITY, v.color, true)?;
         }
         check(
             rec.log_static(
@@ -488,10 +507,15 @@ impl Writer {
         if let Some(b) = frame.bounds {
             self.log_obstacles(b)?;
         }
-        if let Some((poses, trace)) = frame.plant {
-            self.trajectory.push(trace);
-            for (i, pose) in poses.iter().enumerate() {
+        if let Some(plant) = frame.plant {
+            self.trajectory.push(plant.trace);
+            for (i, pose) in plant.probes.iter().enumerate() {
                 check(rec.log(probe_path(i), &transform(pose)))?;
+            }
+            for (i, v) in self.scene.visuals.iter().enumerate() {
+                if let Some(link) = plant.links.get(v.link) {
+                    check(rec.log(visual_path(i), &transform(&(*link * v.origin))))?;
+                }
             }
             check(
                 rec.log(
@@ -575,6 +599,12 @@ fn layout(channels: &[String]) -> Blueprint {
 /// `world/plant/probe_<i>`: one collision shape of the plant (an arm has one or more per link).
 pub fn probe_path(i: usize) -> String {
     format!("{}/probe_{i}", entity::PLANT)
+}
+
+/// `world/plant/visual_<i>`: one visual element of a link (a URDF `<visual>`; a mesh file with
+/// several sub-meshes gives one per sub-mesh), in file order.
+pub fn visual_path(i: usize) -> String {
+    format!("{}/visual_{i}", entity::PLANT)
 }
 
 fn control_path(channel: &str) -> String {

@@ -19,6 +19,9 @@ pub enum Purpose {
     Proposal = 3,
     /// Choices of a recording (which rollouts are drawn); never feeds back into control.
     Record = 4,
+    /// Noise of the rollouts drawn again from the uncontrolled diffusion after every rollout
+    /// of a step died under its proposal.
+    Fallback = 5,
 }
 
 /// Identifies one stream.

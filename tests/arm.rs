@@ -1,24 +1,14 @@
 //! The bundled 7-dof reaching task in closed loop, and its reproducibility.
 
-use std::process::Command;
+mod common;
+use common::{json, pathint};
 
 fn run(args: &[&str]) -> serde_json::Value {
     run_scenario("scenarios/arm_reach.toml", args)
 }
 
 fn run_scenario(scenario: &str, args: &[&str]) -> serde_json::Value {
-    let out = Command::new(env!("CARGO_BIN_EXE_pathint"))
-        .args(["run", scenario, "--json"])
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).unwrap()
+    json(&pathint(&[&["run", scenario, "--json"], args].concat()))
 }
 
 #[test]
@@ -69,4 +59,26 @@ fn arm_reach_around_obstacle_gets_past_the_ball_in_at_least_8_of_10_episodes() {
         .filter(|d| *d < 0.03)
         .collect();
     assert!(reached.len() >= 8, "{episodes:?}");
+}
+
+/// The planar arm threads its last link through the 14 cm opening: at least 9 of 10 episodes
+/// survive and end within 2 cm of the target with the link within 0.1 rad of level. (Seeds
+/// 1-6, 60 episodes, gave 59 such; orientation errors 0.01-0.05 rad. Without the orientation
+/// term the link ended 0.14-0.23 rad off level in episodes 0-4.)
+#[test]
+fn planar_reach_slit_threads_the_tool_through_the_opening() {
+    let report = run_scenario(
+        "scenarios/planar_reach_slit.toml",
+        &["--episodes", "10", "--seed", "1"],
+    );
+    let episodes = report["episodes"].as_array().unwrap();
+    let threaded = episodes
+        .iter()
+        .filter(|e| {
+            e["survived"] == true
+                && e["reach_error"].as_f64().unwrap() < 0.02
+                && e["orientation_error"].as_f64().unwrap() < 0.1
+        })
+        .count();
+    assert!(threaded >= 9, "{episodes:?}");
 }

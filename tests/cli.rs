@@ -1,25 +1,9 @@
 //! The command line: JSON output, determinism across thread counts, clear errors.
 
 mod common;
+use common::{json, pathint};
 use std::path::Path;
-use std::process::{Command, Output};
-
-fn pathint(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pathint"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .expect("the binary runs")
-}
-
-fn json(out: &Output) -> serde_json::Value {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
-}
+use std::process::Output;
 
 fn write(name: &str, text: &str) -> String {
     let dir = Path::new(env!("CARGO_TARGET_TMPDIR"));

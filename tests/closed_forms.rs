@@ -109,6 +109,31 @@ fn killing_and_end_cost_match_erf() {
     }
 }
 
+/// A warm start that drives every rollout into the wall (y + 20 at the wall, where it has no
+/// opening): the step draws its rollouts again from the uncontrolled diffusion, and J is the
+/// naive estimate's, within 3 reported standard errors and 0.02 of the closed form as in
+/// `killing_and_end_cost_match_erf`.
+#[test]
+fn a_plan_that_kills_every_rollout_falls_back_to_the_uncontrolled_diffusion() {
+    let openings = [(-2.5, -1.0), (1.0, 2.5)];
+    let mut scenario = slit_scenario(1.0, 0.5, 1.0, 2.0, &openings, Some(1.0), 100_000);
+    scenario.settings.sampler = pathint::sampler::SamplerKind::Nominal;
+    let mut c = controller(&scenario);
+    c.set_plan(vec![20.0; 100]);
+    let x = -1.5;
+    let outcome = c.estimate(&state(&scenario, [0.0, x, 0.0]), 0.0).unwrap();
+    assert!(outcome.fallback && !outcome.all_dead);
+    let e = outcome.estimate;
+    let j = -0.5 * slit_log_psi(x, 0.5, 1.0, 1.0, 1.0, &openings, 1.0);
+    let err = (e.cost_to_go - j).abs();
+    assert!(
+        err < 3.0 * e.std_error && err < 0.02,
+        "J {} vs exact {j} (se {})",
+        e.cost_to_go,
+        e.std_error
+    );
+}
+
 /// The closed form itself against the reference table (shared/double_slit_reference.md).
 #[test]
 fn slit_closed_form_reproduces_reference_values() {

@@ -3,7 +3,9 @@
 //! entity with one row per control step.
 #![cfg(feature = "rerun")]
 
-use pathint::record::{entity, probe_path};
+mod common;
+use common::{json, pathint};
+use pathint::record::{entity, probe_path, visual_path};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -97,19 +99,10 @@ fn record_scenario(scenario: &str, name: &str, extra: &[&str]) -> (PathBuf, serd
     std::fs::create_dir_all(&dir).unwrap();
     let file = dir.join(name);
     let _ = std::fs::remove_file(&file);
-    let out = Command::new(env!("CARGO_BIN_EXE_pathint"))
-        .args(["run", scenario, "--json", "--record"])
-        .arg(&file)
-        .args(extra)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "pathint run failed: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report = serde_json::from_slice(&out.stdout).expect("JSON report");
+    let path = file.to_str().expect("a UTF-8 path");
+    let report = json(&pathint(
+        &[&["run", scenario, "--json", "--record", path], extra].concat(),
+    ));
     (file, report)
 }
 
@@ -193,14 +186,7 @@ fn laplace_modes_and_the_rollout_cap_are_recorded() {
 
 #[test]
 fn bad_recording_options_are_input_errors() {
-    let run = |args: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_pathint"))
-            .args(["run", "scenarios/double_slit.toml"])
-            .args(args)
-            .current_dir(env!("CARGO_MANIFEST_DIR"))
-            .output()
-            .unwrap()
-    };
+    let run = |args: &[&str]| pathint(&[&["run", "scenarios/double_slit.toml"], args].concat());
     for (args, needle) in [
         (&["--record", "slit.txt"][..], "must end in .rrd"),
         (
@@ -238,6 +224,17 @@ fn an_arm_recording_poses_every_link_every_step() {
             "probe {i}"
         );
     }
+    // Its eight <visual> STL meshes, each drawn once and posed every step.
+    for i in 0..8 {
+        let shape = format!("{}/shape", visual_path(i));
+        assert_eq!(count(&rows, &shape, "Mesh3D"), 1, "visual {i}: {rows:?}");
+        assert_eq!(
+            count(&rows, &visual_path(i), "Transform3D"),
+            steps + 1,
+            "visual {i}"
+        );
+    }
+    assert_eq!(count(&rows, &visual_path(8), "Transform3D"), 0);
     assert_eq!(count(&rows, entity::ROLLOUTS, "LineStrips3D"), steps);
     assert_eq!(count(&rows, entity::TRAJECTORY, "LineStrips3D"), steps + 1);
     for j in 1..=7 {

@@ -1,13 +1,14 @@
 //! URDF arms: forward kinematics against an independent computation, the loader on files as
 //! found in the field, bad input, and the multibody's dynamics against closed forms.
 
+mod common;
+use common::pathint;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use pathint::plant::Plant;
 use pathint::plant::{ArmControl, ArmOptions, PlantState, RolloutBatch, UrdfArm};
 use pathint::urdf::{PackagePaths, RobotModel};
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
-use std::process::Command;
 
 fn repo(path: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
@@ -199,17 +200,9 @@ fn mimic_joints_follow_their_leader() {
     assert!(((r1 - r0).length() - 0.03).abs() < 1e-6, "{r0:?} {r1:?}");
 }
 
-fn run_cli(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_pathint"))
-        .args(args)
-        .current_dir(env!("CARGO_MANIFEST_DIR"))
-        .output()
-        .unwrap()
-}
-
 #[test]
 fn inspect_reports_the_pose_of_a_merged_frame_and_warns_outside_limits() {
-    let out = run_cli(&[
+    let out = pathint(&[
         "inspect",
         "robots/planar_2link/planar_2link.urdf",
         "--q",
@@ -261,20 +254,20 @@ fn bad_robot_files_are_input_errors() {
         ("tests/data/urdf/bad/missing_mesh.urdf", "looked in"),
         ("tests/data/urdf/no_such_file.urdf", "no_such_file.urdf"),
     ] {
-        let out = run_cli(&["inspect", file]);
+        let out = pathint(&["inspect", file]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert_eq!(out.status.code(), Some(2), "{file}: {err}");
         assert!(err.contains(needle), "{file}: {err}");
         assert!(!err.contains("panicked"), "{file}: {err}");
     }
-    let out = run_cli(&[
+    let out = pathint(&[
         "inspect",
         "robots/planar_2link/planar_2link.urdf",
         "--link",
         "nope",
     ]);
     assert_eq!(out.status.code(), Some(2));
-    let out = run_cli(&[
+    let out = pathint(&[
         "inspect",
         "robots/planar_2link/planar_2link.urdf",
         "--q",
@@ -472,14 +465,14 @@ samples = 16
     )
     .unwrap();
     let scenario = scenario.to_str().unwrap();
-    let out = run_cli(&["run", scenario]);
+    let out = pathint(&["run", scenario]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(out.status.code(), Some(2), "{err}");
     assert!(
         err.contains("acme_description") && err.contains("looked in"),
         "{err}"
     );
-    let out = run_cli(&[
+    let out = pathint(&[
         "run",
         scenario,
         "--package-path",
@@ -490,4 +483,89 @@ samples = 16
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
+}
+
+/// Mistakes in a reach cost name the key and what was expected.
+#[test]
+fn reach_cost_mistakes_are_input_errors() {
+    let urdf = repo("robots/planar_3link/planar_3link.urdf");
+    let path = repo("scenarios/reach_mistake.toml");
+    let scenario = |cost: &str| {
+        format!(
+            "name = \"r\"\n[plant]\ntype = \"urdf\"\nurdf = \"{}\"\ncontrol = \"velocity\"\n\
+             [noise]\nnu = 1.0\nlambda = 0.1\n[task]\nduration = 0.1\ndt = 0.02\n\
+             terminal_cost = {{ type = \"reach\", link = \"tool0\", target = [0.5, 0.0, 0.05]{cost} }}\n",
+            urdf.display()
+        )
+    };
+    let good = ", orientation = [0.0, 0.0, 0.0, 1.0], orientation_weight = 2.0";
+    let s = pathint::scenario::Scenario::parse(&scenario(good), &path).unwrap();
+    let arm = s.arm_problem().unwrap();
+    let goal = arm
+        .costs
+        .reach
+        .as_ref()
+        .unwrap()
+        .orientation
+        .as_ref()
+        .unwrap();
+    assert_eq!(goal.target, [0.0, 0.0, 0.0, 1.0]);
+    assert_eq!(goal.weight, 2.0);
+    for (cost, needle) in [
+        (
+            ", orientation = [0.0, 0.0, 0.0, 1.0]",
+            "needs its `orientation_weight`",
+        ),
+        (", orientation_weight = 1.0", "needs an `orientation`"),
+        (
+            ", orientation = [0.0, 0.0, 0.0, 2.0], orientation_weight = 1.0",
+            "unit quaternion",
+        ),
+        (
+            ", orientation = [0.0, 0.0, 1.0], orientation_weight = 1.0",
+            "needs 4 values",
+        ),
+        (
+            ", orientation = [0.0, 0.0, 0.0, 1.0], orientation_weight = -1.0",
+            "must be >= 0",
+        ),
+    ] {
+        let err = pathint::scenario::Scenario::parse(&scenario(cost), &path)
+            .err()
+            .unwrap_or_else(|| panic!("{cost} was accepted"))
+            .to_string();
+        assert!(err.contains(needle), "{cost}: {err}");
+        assert!(err.contains("task.terminal_cost"), "{cost}: {err}");
+    }
+    let slit = std::fs::read_to_string(repo("scenarios/double_slit.toml"))
+        .unwrap()
+        .replace(
+            "weight = 1.0 }",
+            "weight = 1.0, orientation = [0.0, 0.0, 0.0, 1.0], orientation_weight = 1.0 }",
+        );
+    let err = pathint::scenario::Scenario::parse(&slit, &path)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(err.contains("belongs to a `reach` cost"), "{err}");
+}
+
+/// Visuals keep their geometry, their pose in the link and the colour of their material
+/// (named at the robot level in planar_3link), and mesh visuals load as triangle meshes.
+#[test]
+fn visuals_keep_geometry_pose_and_material_colour() {
+    let model = load(&repo("robots/planar_3link/planar_3link.urdf"));
+    let visuals = pathint::urdf::visual::visuals(&model).unwrap();
+    assert_eq!(visuals.len(), 4);
+    let link1 = &visuals[1];
+    assert_eq!(model.links[link1.link], "link1");
+    let c = link1.shape.as_cuboid().expect("a box");
+    assert!((c.half_extents - parry3d::math::Vector::new(0.2, 0.02, 0.02)).length() < 1e-7);
+    assert!((link1.origin.translation.x - 0.2).abs() < 1e-7);
+    // rgba 0.93 0.45 0.12 1.
+    assert_eq!(link1.color, [237, 115, 31, 255]);
+    let arm = load(&repo("robots/arm7_description/urdf/arm7.urdf"));
+    let visuals = pathint::urdf::visual::visuals(&arm).unwrap();
+    assert_eq!(visuals.len(), 8);
+    assert!(visuals.iter().all(|v| v.shape.as_trimesh().is_some()));
 }

@@ -14,6 +14,7 @@ pub use point_mass::{ControlMode, PointMass};
 pub use urdf_arm::{ArmControl, ArmOptions, LimitHandling, UrdfArm};
 
 use crate::error::Result;
+use crate::urdf::visual::Visual;
 use parry3d::math::Pose;
 use parry3d::shape::SharedShape;
 
@@ -63,6 +64,22 @@ pub trait Plant: Send + Sync {
         None
     }
 
+    /// What probe `i` is, for messages (an arm names the link it belongs to).
+    fn probe_name(&self, i: usize) -> String {
+        format!("probe {i}")
+    }
+
+    /// Number of links whose world poses [`RolloutBatch::link_poses`] gives (for drawing).
+    fn link_count(&self) -> usize {
+        0
+    }
+
+    /// What a recording draws of each link (a URDF's `<visual>` elements), loaded on request;
+    /// none for a plant drawn by its probes alone.
+    fn visuals(&self) -> Result<Vec<Visual>> {
+        Ok(Vec::new())
+    }
+
     /// Running cost rate the plant itself charges (soft joint limits).
     fn penalty_rate(&self, _state: &PlantState) -> f64 {
         0.0
@@ -100,6 +117,8 @@ pub trait RolloutBatch: Send {
     fn probe_poses(&self, slot: usize, out: &mut [Pose]);
     /// World poses of the task frames for replica `slot` (see [`Plant::frame_count`]).
     fn frame_poses(&self, _slot: usize, _out: &mut [Pose]) {}
+    /// World poses of the links of replica `slot` (see [`Plant::link_count`]).
+    fn link_poses(&self, _slot: usize, _out: &mut [Pose]) {}
     /// The point whose path a recording draws for replica `slot` (given its probe poses):
     /// the first task frame if the plant has one (an arm's tool), else the first probe.
     fn trace_point(&self, _slot: usize, probe_poses: &[Pose]) -> [f32; 3] {

@@ -114,6 +114,10 @@ impl Plant for PointMass {
         &self.probes
     }
 
+    fn probe_name(&self, _i: usize) -> String {
+        "the point mass".into()
+    }
+
     fn check_state(&self, state: &PlantState) -> Result<()> {
         if state.q.len() != 3 || state.v.len() != 3 {
             return Err(Error::input(

@@ -12,6 +12,7 @@
 
 use crate::error::{Error, Result};
 use crate::plant::{Plant, PlantState, RolloutBatch};
+use crate::urdf::visual::Visual;
 use crate::urdf::{JointKind, RobotModel};
 use parry3d::math::Pose;
 use parry3d::shape::SharedShape;
@@ -106,9 +107,9 @@ pub struct UrdfArm {
     frames: Vec<usize>,
 }
 
-fn loader_options(colliders: bool) -> UrdfLoaderOptions {
+fn loader_options() -> UrdfLoaderOptions {
     UrdfLoaderOptions {
-        create_colliders_from_collision_shapes: colliders,
+        create_colliders_from_collision_shapes: true,
         create_colliders_from_visual_shapes: false,
         apply_imported_mass_props: true,
         enable_joint_collisions: false,
@@ -132,8 +133,7 @@ impl UrdfArm {
     pub fn new(model: RobotModel, options: ArmOptions) -> Result<Self> {
         let bad = |why: String| Error::input(format!("{}: {why}", model.path.display()));
         let root = Path::new("/");
-        let template = UrdfRobot::from_robot(&model.robot, loader_options(false), root);
-        let with_colliders = UrdfRobot::from_robot(&model.robot, loader_options(true), root);
+        let mut template = UrdfRobot::from_robot(&model.robot, loader_options(), root);
 
         let dofs: Vec<Dof> = model
             .joints
@@ -172,8 +172,9 @@ impl UrdfArm {
 
         let mut probes = Vec::new();
         let mut probe_links = Vec::new();
-        for (link, l) in with_colliders.links.iter().enumerate() {
-            for c in &l.colliders {
+        // The collision shapes become probes; the replicas' bodies carry none (see ArmBatch).
+        for (link, l) in template.links.iter_mut().enumerate() {
+            for c in l.colliders.drain(..) {
                 probes.push(c.collider.shared_shape().clone());
                 probe_links.push((
                     link,
@@ -380,6 +381,18 @@ impl Plant for UrdfArm {
         &self.probes
     }
 
+    fn probe_name(&self, i: usize) -> String {
+        format!("link `{}`", self.model.links[self.probe_links[i].0])
+    }
+
+    fn link_count(&self) -> usize {
+        self.model.links.len()
+    }
+
+    fn visuals(&self) -> Result<Vec<Visual>> {
+        crate::urdf::visual::visuals(&self.model)
+    }
+
     fn frame_count(&self) -> usize {
         self.frames.len()
     }
@@ -467,7 +480,6 @@ struct Replica {
     multibody: Option<rapier3d::dynamics::MultibodyIndex>,
     dofs: Vec<DofSlot>,
     mimics: Vec<MimicSlot>,
-    active: bool,
 }
 
 /// Replicas of an arm in one Rapier world.
@@ -482,7 +494,11 @@ pub struct ArmBatch {
     control: ArmControl,
     probe_links: Vec<(usize, Pose)>,
     frames: Vec<usize>,
+    /// Restore's buffers, one entry per multibody coordinate: the displacement to zero, the
+    /// target coordinates and the velocities.
     disp: Vec<Real>,
+    target: Vec<Real>,
+    velocities: Vec<Real>,
 }
 
 impl ArmBatch {
@@ -535,15 +551,15 @@ impl ArmBatch {
                     world.multibody_joints.insert(b1, b2, data, true);
                 }
             }
+            // A robot without joints is one fixed body and no multibody.
+            let multibody = model.joints.first().and_then(|j| {
+                let link = world.multibody_joints.rigid_body_link(bodies[j.child])?;
+                Some(link.multibody)
+            });
             // A fixed root starts as a free 6-dof root and collapses at the first forward
             // kinematics: resolve it now, so that the coordinate indices below are final.
-            if let Some(j) = model.joints.first()
-                && let Some(link) = world.multibody_joints.rigid_body_link(bodies[j.child])
-            {
-                let index = link.multibody;
-                if let Some(mb) = world.multibody_joints.get_multibody_mut(index) {
-                    mb.forward_kinematics(&world.bodies, true);
-                }
+            if let Some(mb) = multibody.and_then(|m| world.multibody_joints.get_multibody_mut(m)) {
+                mb.forward_kinematics(&world.bodies, true);
             }
             let slot_of = |world: &PhysicsWorld, joint: usize| {
                 let child = bodies[model.joints[joint].child];
@@ -577,11 +593,6 @@ impl ArmBatch {
                     });
                 }
             }
-            // A robot without joints is one fixed body and no multibody.
-            let multibody = model.joints.first().and_then(|j| {
-                let link = world.multibody_joints.rigid_body_link(bodies[j.child])?;
-                Some(link.multibody)
-            });
             if let Some(mb) = multibody.and_then(|m| world.multibody_joints.get_multibody_mut(m)) {
                 // Rapier's default 0.1 per angular dof becomes the URDF's damping (0 when absent).
                 let damping = mb.damping_mut();
@@ -626,7 +637,6 @@ impl ArmBatch {
                 multibody,
                 dofs,
                 mimics,
-                active: true,
             });
         }
         let ndofs = replicas
@@ -643,6 +653,8 @@ impl ArmBatch {
             probe_links: arm.probe_links.clone(),
             frames: arm.frames.clone(),
             disp: vec![0.0; ndofs],
+            target: vec![0.0; ndofs],
+            velocities: vec![0.0; ndofs],
         }
     }
 
@@ -666,18 +678,19 @@ impl RolloutBatch for ArmBatch {
         // Coordinates are set in two displacements, to 0 (x + -x is exactly 0) and then to
         // the target (0 + t is exactly t), so that a restored replica does not depend on
         // what the world simulated before: results are the same whatever the thread count.
-        let mut target = vec![0.0; self.disp.len()];
-        let mut velocities = vec![0.0; self.disp.len()];
         self.disp.fill(0.0);
+        self.target.fill(0.0);
+        self.velocities.fill(0.0);
         for (i, s) in r.dofs.iter().enumerate() {
             self.disp[s.assembly] = -self.coordinate(r, *s, self.prismatic[i]);
-            target[s.assembly] = state.q[i] as Real;
-            velocities[s.assembly] = state.v[i] as Real;
+            self.target[s.assembly] = state.q[i] as Real;
+            self.velocities[s.assembly] = state.v[i] as Real;
         }
         for m in &r.mimics {
             self.disp[m.follower.assembly] = -self.coordinate(r, m.follower, m.prismatic);
-            target[m.follower.assembly] = (m.multiplier * state.q[m.leader_dof] + m.offset) as Real;
-            velocities[m.follower.assembly] = (m.multiplier * state.v[m.leader_dof]) as Real;
+            self.target[m.follower.assembly] =
+                (m.multiplier * state.q[m.leader_dof] + m.offset) as Real;
+            self.velocities[m.follower.assembly] = (m.multiplier * state.v[m.leader_dof]) as Real;
         }
         let world = &mut self.world;
         let mb = world
@@ -685,15 +698,15 @@ impl RolloutBatch for ArmBatch {
             .get_multibody_mut(multibody)
             .expect("multibody");
         mb.apply_displacements(&self.disp);
-        mb.apply_displacements(&target);
-        mb.generalized_velocity_mut().copy_from_slice(&velocities);
+        mb.apply_displacements(&self.target);
+        mb.generalized_velocity_mut()
+            .copy_from_slice(&self.velocities);
         mb.forward_kinematics(&world.bodies, false);
         mb.update_rigid_bodies(&mut world.bodies, true);
         for &b in &r.bodies {
             world.bodies[b].reset_forces(false);
             world.bodies[b].reset_torques(false);
         }
-        self.replicas[slot].active = true;
     }
 
     fn apply(&mut self, slot: usize, input: &[f64]) {
@@ -739,10 +752,9 @@ impl RolloutBatch for ArmBatch {
         self.world.step();
     }
 
-    fn retire(&mut self, slot: usize) {
+    fn retire(&mut self, _slot: usize) {
         // The replica keeps being simulated (a multibody's links cannot be switched off one
         // by one) but is no longer read.
-        self.replicas[slot].active = false;
     }
 
     fn read(&self, slot: usize, out: &mut PlantState) {
@@ -770,6 +782,13 @@ impl RolloutBatch for ArmBatch {
         let r = &self.replicas[slot];
         for (o, link) in out.iter_mut().zip(&self.frames) {
             *o = *self.world.bodies[r.bodies[*link]].position();
+        }
+    }
+
+    fn link_poses(&self, slot: usize, out: &mut [Pose]) {
+        let r = &self.replicas[slot];
+        for (o, b) in out.iter_mut().zip(&r.bodies) {
+            *o = *self.world.bodies[*b].position();
         }
     }
 

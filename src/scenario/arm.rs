@@ -3,7 +3,7 @@
 
 use super::schema::{RawCost, RawPlant};
 use super::validate::Context;
-use crate::cost::ReachCost;
+use crate::cost::{OrientationGoal, ReachCost};
 use crate::error::Result;
 use crate::plant::{ArmControl, ArmOptions, LimitHandling, PlantState, UrdfArm};
 use crate::urdf::{PackagePaths, RobotModel};
@@ -225,6 +225,45 @@ impl Context<'_> {
             link: link.get_ref().clone(),
             target,
             weight,
+            orientation: self.orientation_goal(raw, key)?,
         })
+    }
+
+    /// `orientation = [x, y, z, w]` and `orientation_weight`, both or neither.
+    fn orientation_goal(&self, raw: &RawCost, key: &str) -> Result<Option<OrientationGoal>> {
+        let (q, w) = match (&raw.orientation, &raw.orientation_weight) {
+            (None, None) => return Ok(None),
+            (Some(q), Some(w)) => (q, w),
+            (Some(q), None) => {
+                return Err(self.err(
+                    q.span(),
+                    key,
+                    "an `orientation` needs its `orientation_weight` (per rad^2)",
+                ));
+            }
+            (None, Some(w)) => {
+                return Err(self.err(
+                    w.span(),
+                    key,
+                    "`orientation_weight` needs an `orientation` [x, y, z, w]",
+                ));
+            }
+        };
+        let okey = format!("{key}.orientation");
+        let xs = self.finite_vec(q, &okey, 4)?;
+        let norm = xs.iter().map(|x| x * x).sum::<f64>().sqrt();
+        // Rounded quaternions copied from `pathint inspect` (6 decimals) are unit to ~1e-6;
+        // anything further off is a typo, not a rotation.
+        if (norm - 1.0).abs() > 1e-4 {
+            return Err(self.err(
+                q.span(),
+                &okey,
+                format!("must be a unit quaternion [x, y, z, w], got norm {norm}"),
+            ));
+        }
+        Ok(Some(OrientationGoal {
+            target: [xs[0] / norm, xs[1] / norm, xs[2] / norm, xs[3] / norm],
+            weight: self.non_negative(w, &format!("{key}.orientation_weight"))?,
+        }))
     }
 }

@@ -71,6 +71,8 @@ pub struct RawCost {
     pub target: Option<Spanned<Vec<f64>>>,
     pub weight: Option<Spanned<f64>>,
     pub link: Option<Spanned<String>>,
+    pub orientation: Option<Spanned<Vec<f64>>>,
+    pub orientation_weight: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]

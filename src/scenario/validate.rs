@@ -180,18 +180,19 @@ impl Context<'_> {
 
     /// A cost's `weight`: >= 0, default 1.
     pub(super) fn cost_weight(&self, raw: &RawCost, key: &str) -> Result<f64> {
-        let Some(w) = &raw.weight else {
-            return Ok(1.0);
-        };
-        let x = *w.get_ref();
-        if !(x.is_finite() && x >= 0.0) {
-            return Err(self.err(
-                w.span(),
-                &format!("{key}.weight"),
-                format!("must be >= 0, got {x}"),
-            ));
+        match &raw.weight {
+            Some(w) => self.non_negative(w, &format!("{key}.weight")),
+            None => Ok(1.0),
         }
-        Ok(x)
+    }
+
+    pub(super) fn non_negative(&self, v: &Spanned<f64>, key: &str) -> Result<f64> {
+        let x = *v.get_ref();
+        if x.is_finite() && x >= 0.0 {
+            Ok(x)
+        } else {
+            Err(self.err(v.span(), key, format!("must be >= 0, got {x}")))
+        }
     }
 
     pub(super) fn vec3(&self, v: &Spanned<Vec<f64>>, key: &str) -> Result<[f64; 3]> {
@@ -545,6 +546,16 @@ impl Context<'_> {
         }
         if let Some(link) = &raw.link {
             return Err(self.err(link.span(), key, "`link` belongs to a `reach` cost"));
+        }
+        if let Some(o) = &raw.orientation {
+            return Err(self.err(o.span(), key, "`orientation` belongs to a `reach` cost"));
+        }
+        if let Some(o) = &raw.orientation_weight {
+            return Err(self.err(
+                o.span(),
+                key,
+                "`orientation_weight` belongs to a `reach` cost",
+            ));
         }
         let Some(axes) = &raw.axes else {
             return Err(self.err(c.span(), key, "a quadratic cost needs `axes`"));

@@ -5,6 +5,7 @@
 
 pub mod inspect;
 pub mod mesh;
+pub mod visual;
 pub mod xml;
 
 use crate::error::{Error, Result};

@@ -4,7 +4,28 @@
 use pathint::controller::Controller;
 use pathint::plant::{PlantState, PointMass};
 use pathint::scenario::Scenario;
+use std::ffi::OsStr;
 use std::path::Path;
+use std::process::{Command, Output};
+
+/// Runs the `pathint` binary in the repository root (where scenario paths are relative to).
+pub fn pathint<S: AsRef<OsStr>>(args: &[S]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_pathint"))
+        .args(args)
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .output()
+        .expect("the binary runs")
+}
+
+/// The one JSON object a successful command printed; fails with its stderr otherwise.
+pub fn json(out: &Output) -> serde_json::Value {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
+}
 
 /// Standard normal CDF.
 pub fn phi_cdf(z: f64) -> f64 {
