@@ -569,3 +569,86 @@ fn visuals_keep_geometry_pose_and_material_colour() {
     assert_eq!(visuals.len(), 8);
     assert!(visuals.iter().all(|v| v.shape.as_trimesh().is_some()));
 }
+
+/// Mimic couplings while stepping: in either control mode, with the wrist turning and the
+/// leader finger driven, the follower finger's coordinate (read off its pose in the palm)
+/// stays equal to the leader's (multiplier 1, offset 0). Rapier solves the coupling as a
+/// constraint: 1e-4 m is 1/100 of the travel.
+#[test]
+fn mimic_followers_track_their_leader_while_stepping() {
+    for control in [ArmControl::Velocity, ArmControl::Torque] {
+        let arm = UrdfArm::new(
+            load(&repo("tests/data/urdf/mimic.urdf")),
+            ArmOptions {
+                control,
+                gravity: [0.0; 3],
+                ..ArmOptions::default()
+            },
+        )
+        .unwrap();
+        let model = arm.model();
+        let (palm, left, right) = (
+            model.link_index("palm").unwrap(),
+            model.link_index("left_finger").unwrap(),
+            model.link_index("right_finger").unwrap(),
+        );
+        let dt = 0.01;
+        let mut batch = arm.batch(1, dt);
+        batch.restore(0, &arm.state_at(&[]).unwrap());
+        let mut poses = vec![parry3d::math::Pose::IDENTITY; arm.link_count()];
+        let fingers = |poses: &[parry3d::math::Pose]| {
+            let inv = poses[palm].inverse();
+            let y = |link: usize| (inv * poses[link]).translation.y as f64;
+            (y(left), y(right))
+        };
+        batch.link_poses(0, &mut poses);
+        let (l0, r0) = fingers(&poses);
+        // Velocity: 0.5 rad/s and 0.025 m/s; torque: 0.05 N m and 0.02 N on the leader.
+        let u = match control {
+            ArmControl::Velocity => [0.5, 0.025],
+            ArmControl::Torque => [0.05, 0.02],
+        };
+        let mut state = PlantState {
+            q: vec![],
+            v: vec![],
+        };
+        for _ in 0..40 {
+            batch.apply(0, &u);
+            batch.step();
+        }
+        batch.read(0, &mut state);
+        batch.link_poses(0, &mut poses);
+        let (l1, r1) = fingers(&poses);
+        let leader = state.q[1];
+        assert!(leader > 0.01, "{control:?}: the leader moved {leader}");
+        assert!(
+            ((l1 - l0) - leader).abs() < 1e-4,
+            "{control:?}: left {l0} -> {l1}, q {leader}"
+        );
+        assert!(
+            ((r0 - r1) - leader).abs() < 1e-4,
+            "{control:?}: right {r0} -> {r1}, q {leader}"
+        );
+    }
+}
+
+/// In velocity control a mimic joint follows its leader's commanded velocity: a passive
+/// leader is a clear error, not a Rapier panic.
+#[test]
+fn velocity_control_needs_mimic_leaders_actuated() {
+    let err = UrdfArm::new(
+        load(&repo("tests/data/urdf/mimic.urdf")),
+        ArmOptions {
+            control: ArmControl::Velocity,
+            actuated: Some(vec!["wrist_joint".into()]),
+            ..ArmOptions::default()
+        },
+    )
+    .err()
+    .expect("a passive leader in velocity control is refused")
+    .to_string();
+    assert!(
+        err.contains("finger_joint2") && err.contains("not actuated"),
+        "{err}"
+    );
+}

@@ -5,7 +5,9 @@
 //! joint torques (forces on prismatic joints) applied as equal and opposite torques on the two
 //! links, which the multibody maps to exactly that generalised force; or, in velocity mode,
 //! the joint velocity itself (`qd = u + eps`) on a kinematic joint. Passive joints follow the
-//! dynamics, mimic joints their leader (a Rapier DoF coupling).
+//! dynamics, mimic joints their leader: through a Rapier DoF coupling in torque mode, and in
+//! velocity mode as kinematic joints driven at `multiplier` times their leader's velocity
+//! (Rapier's couplings cannot be solved in a multibody with kinematic joints).
 //!
 //! Replicas carry no Rapier colliders: the links' collision shapes are the probes, queried
 //! against the task's hazards (and against each other for self-collision) by parry.
@@ -169,6 +171,20 @@ impl UrdfArm {
                 .collect::<Result<_>>()?,
         };
         let channels = actuated.iter().map(|&i| dof_names[i].clone()).collect();
+        if options.control == ArmControl::Velocity {
+            for j in &model.joints {
+                let Some(m) = &j.mimic else { continue };
+                let leader = dofs.iter().position(|d| d.joint == m.leader);
+                if !leader.is_some_and(|d| actuated.contains(&d)) {
+                    return Err(bad(format!(
+                        "joint `{}` mimics `{}`, which is not actuated: in velocity control a \
+                         mimic joint follows its leader's commanded velocity, so the leader \
+                         must be actuated (or use torque control)",
+                        j.name, model.joints[m.leader].name
+                    )));
+                }
+            }
+        }
 
         let mut probes = Vec::new();
         let mut probe_links = Vec::new();
@@ -525,6 +541,10 @@ impl ArmBatch {
                 for &a in &arm.actuated {
                     k[arm.dofs[a].joint] = true;
                 }
+                // Their leaders are actuated (checked in UrdfArm::new).
+                for (i, j) in model.joints.iter().enumerate() {
+                    k[i] |= j.mimic.is_some();
+                }
             }
             k
         };
@@ -600,7 +620,7 @@ impl ArmBatch {
                 for (d, s) in arm.dofs.iter().zip(&dofs) {
                     damping[s.assembly] = model.joints[d.joint].damping as Real;
                 }
-                for m in &mimics {
+                for m in mimics.iter().filter(|_| !velocity) {
                     mb.damping_mut()[m.follower.assembly] = model.joints[m.joint].damping as Real;
                     // Spatial axis of the coordinate: LinX for sliders, AngX for hinges.
                     let axis = |p: bool| if p { 0 } else { 3 };
@@ -722,6 +742,9 @@ impl RolloutBatch for ArmBatch {
                 let mut v = mb.generalized_velocity_mut();
                 for (&a, u) in self.actuated.iter().zip(input) {
                     v[r.dofs[a].assembly] = *u as Real;
+                }
+                for m in &r.mimics {
+                    v[m.follower.assembly] = m.multiplier as Real * v[m.leader.assembly];
                 }
             }
             ArmControl::Torque => {
