@@ -2,7 +2,7 @@
 
 use clap::{Args, Parser, Subcommand};
 use pathint::controller::Controller;
-use pathint::episode::{EpisodeReport, median, run_episode};
+use pathint::episode::{EpisodeEnd, EpisodeObserver, EpisodeReport, StepView, median, run_episode};
 use pathint::error::{Error, Result};
 use pathint::estimator::Estimate;
 use pathint::sampler::SamplerKind;
@@ -778,25 +778,82 @@ fn episodes_with<P: pathint::plant::Plant>(
     } else {
         "episode"
     };
+    let steps = controller.problem().total_steps();
     let mut episodes = Vec::with_capacity(count);
     for e in 0..count {
-        let report = match recording {
-            #[cfg(feature = "rerun")]
-            Some(r) if r.episode == e => {
-                let mut recorder = recorder(scenario, &controller, r)?;
-                run_episode(&mut controller, start, e as u64, Some(&mut recorder))?
-            }
-            _ => run_episode(&mut controller, start, e as u64, None)?,
+        #[cfg(feature = "rerun")]
+        let mut recorder = match recording {
+            Some(r) if r.episode == e => Some(recorder(scenario, &controller, r)?),
+            _ => None,
+        };
+        #[cfg(feature = "rerun")]
+        let inner = recorder.as_mut().map(|r| r as &mut dyn EpisodeObserver);
+        #[cfg(not(feature = "rerun"))]
+        let inner: Option<&mut dyn EpisodeObserver> = recording.map(|r| match *r {});
+        let report = if progress {
+            let mut shown = Progress {
+                label,
+                episode: e,
+                count,
+                steps,
+                last: None,
+                inner,
+            };
+            run_episode(&mut controller, start, e as u64, Some(&mut shown))?
+        } else {
+            run_episode(&mut controller, start, e as u64, inner)?
         };
         episodes.push(report);
         if progress {
-            eprint!("\r{label} {}/{count}", e + 1);
+            eprint!("\r{label} {}/{count}{:30}", e + 1, "");
         }
     }
     if progress {
         eprintln!();
     }
     Ok(episodes)
+}
+
+/// On a terminal: which episode and step a run is at, a few times a second (a control step
+/// with the Laplace sampler on an arm takes seconds); every step is passed on to the
+/// recorder, if one watches the episode.
+struct Progress<'a> {
+    label: &'a str,
+    episode: usize,
+    count: usize,
+    steps: usize,
+    last: Option<std::time::Instant>,
+    inner: Option<&'a mut dyn EpisodeObserver>,
+}
+
+impl EpisodeObserver for Progress<'_> {
+    fn step(&mut self, view: &StepView) -> Result<()> {
+        if self
+            .last
+            .is_none_or(|t| t.elapsed() >= std::time::Duration::from_millis(250))
+        {
+            eprint!(
+                "\r{} {}/{}, step {}/{}",
+                self.label,
+                self.episode + 1,
+                self.count,
+                view.step + 1,
+                self.steps
+            );
+            self.last = Some(std::time::Instant::now());
+        }
+        match self.inner.as_deref_mut() {
+            Some(o) => o.step(view),
+            None => Ok(()),
+        }
+    }
+
+    fn finish(&mut self, end: &EpisodeEnd, report: &EpisodeReport) -> Result<()> {
+        match self.inner.as_deref_mut() {
+            Some(o) => o.finish(end, report),
+            None => Ok(()),
+        }
+    }
 }
 
 fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
