@@ -856,6 +856,24 @@ impl EpisodeObserver for Progress<'_> {
     }
 }
 
+/// One line `NAME (UNIT, end of each episode): v0 v1 ..` when some episode has the value
+/// (`-` where one has not).
+fn print_per_episode(
+    name: &str,
+    unit: &str,
+    episodes: &[EpisodeReport],
+    value: impl Fn(&EpisodeReport) -> Option<f64>,
+) {
+    if episodes.iter().all(|e| value(e).is_none()) {
+        return;
+    }
+    let values: Vec<String> = episodes
+        .iter()
+        .map(|e| value(e).map_or("-".into(), |v| format!("{v:.4}")))
+        .collect();
+    println!("{name} ({unit}, end of each episode): {}", values.join(" "));
+}
+
 fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
     println!("{title}:");
     println!(
@@ -875,26 +893,10 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
             e.median_step_ms
         );
     }
-    if episodes.iter().any(|e| e.reach_error.is_some()) {
-        let errors: Vec<String> = episodes
-            .iter()
-            .map(|e| e.reach_error.map_or("-".into(), |d| format!("{:.4}", d)))
-            .collect();
-        println!("reach error (m, end of each episode): {}", errors.join(" "));
-    }
-    if episodes.iter().any(|e| e.orientation_error.is_some()) {
-        let errors: Vec<String> = episodes
-            .iter()
-            .map(|e| {
-                e.orientation_error
-                    .map_or("-".into(), |a| format!("{a:.4}"))
-            })
-            .collect();
-        println!(
-            "orientation error (rad, end of each episode): {}",
-            errors.join(" ")
-        );
-    }
+    print_per_episode("reach error", "m", episodes, |e| e.reach_error);
+    print_per_episode("orientation error", "rad", episodes, |e| {
+        e.orientation_error
+    });
     for (i, e) in episodes.iter().enumerate() {
         if let Some(d) = &e.death {
             println!("episode {i} died: {d}");

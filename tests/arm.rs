@@ -11,22 +11,27 @@ fn run_scenario(scenario: &str, args: &[&str]) -> serde_json::Value {
     json(&pathint(&[&["run", scenario, "--json"], args].concat()))
 }
 
+/// Episodes of a `run --json` report that survived and ended within `metres` of the target
+/// (and, with `radians`, within that angle of the target rotation).
+fn reached(report: &serde_json::Value, metres: f64, radians: Option<f64>) -> usize {
+    report["episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|e| {
+            e["survived"] == true
+                && e["reach_error"].as_f64().expect("a reach error") < metres
+                && radians.is_none_or(|r| e["orientation_error"].as_f64().unwrap() < r)
+        })
+        .count()
+}
+
 #[test]
 fn arm_reach_ends_within_2_cm_in_at_least_9_of_10_episodes() {
     // The acceptance command: `run scenarios/arm_reach.toml --episodes 10 --seed 1`.
     let report = run(&["--episodes", "10", "--seed", "1"]);
-    let episodes = report["episodes"].as_array().unwrap();
-    assert_eq!(episodes.len(), 10);
-    let errors: Vec<f64> = episodes
-        .iter()
-        .map(|e| e["reach_error"].as_f64().expect("a reach error"))
-        .collect();
-    let reached = episodes
-        .iter()
-        .zip(&errors)
-        .filter(|(e, d)| e["survived"] == true && **d < 0.02)
-        .count();
-    assert!(reached >= 9, "reach errors {errors:?}");
+    assert_eq!(report["episodes"].as_array().unwrap().len(), 10);
+    assert!(reached(&report, 0.02, None) >= 9, "{report}");
 }
 
 #[test]
@@ -50,35 +55,19 @@ fn arm_reach_around_obstacle_gets_past_the_ball_in_at_least_8_of_10_episodes() {
         "scenarios/arm_reach_around_obstacle.toml",
         &["--episodes", "10", "--seed", "1"],
     );
-    let episodes = report["episodes"].as_array().unwrap();
     // A plant that touched the ball did not survive; survivors never touched it.
-    let reached: Vec<f64> = episodes
-        .iter()
-        .filter(|e| e["survived"] == true)
-        .map(|e| e["reach_error"].as_f64().unwrap())
-        .filter(|d| *d < 0.03)
-        .collect();
-    assert!(reached.len() >= 8, "{episodes:?}");
+    assert!(reached(&report, 0.03, None) >= 8, "{report}");
 }
 
 /// The planar arm threads its last link through the 14 cm opening: at least 9 of 10 episodes
 /// survive and end within 2 cm of the target with the link within 0.1 rad of level. (Seeds
-/// 1-6, 60 episodes, gave 59 such; orientation errors 0.01-0.05 rad. Without the orientation
-/// term the link ended 0.14-0.23 rad off level in episodes 0-4.)
+/// 1-6, 60 episodes: 59 survived, all within 2 cm; orientation errors 0.01-0.05 rad in seeds
+/// 1-2. Without the orientation term the link ended 0.14-0.23 rad off level in episodes 0-4.)
 #[test]
 fn planar_reach_slit_threads_the_tool_through_the_opening() {
     let report = run_scenario(
         "scenarios/planar_reach_slit.toml",
         &["--episodes", "10", "--seed", "1"],
     );
-    let episodes = report["episodes"].as_array().unwrap();
-    let threaded = episodes
-        .iter()
-        .filter(|e| {
-            e["survived"] == true
-                && e["reach_error"].as_f64().unwrap() < 0.02
-                && e["orientation_error"].as_f64().unwrap() < 0.1
-        })
-        .count();
-    assert!(threaded >= 9, "{episodes:?}");
+    assert!(reached(&report, 0.02, Some(0.1)) >= 9, "{report}");
 }

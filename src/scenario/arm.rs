@@ -44,18 +44,16 @@ impl Context<'_> {
             .map_err(|e| self.err(urdf.span(), "plant.urdf", e))?;
         let warnings = model.warnings.clone();
 
-        let control = match raw.control.as_ref().map(|c| c.get_ref().as_str()) {
-            None | Some("torque") => ArmControl::Torque,
-            Some("velocity") => ArmControl::Velocity,
-            Some(other) => {
-                let c = raw.control.as_ref().expect("present");
-                return Err(self.err(
-                    c.span(),
-                    "plant.control",
-                    format!("unknown control \"{other}\": expected \"torque\" or \"velocity\""),
-                ));
-            }
-        };
+        let control = self.one_of(
+            raw.control.as_ref(),
+            "plant.control",
+            "control",
+            &[
+                ("torque", ArmControl::Torque),
+                ("velocity", ArmControl::Velocity),
+            ],
+            ArmControl::Torque,
+        )?;
         if let Some(f) = &raw.fixed_base
             && !*f.get_ref()
         {
@@ -69,18 +67,13 @@ impl Context<'_> {
             Some(g) => self.vec3(g, "plant.gravity")?,
             None => [0.0, 0.0, -9.81],
         };
-        let self_collision = match raw.self_collision.as_ref().map(|s| s.get_ref().as_str()) {
-            None | Some("kill") => true,
-            Some("ignore") => false,
-            Some(other) => {
-                let s = raw.self_collision.as_ref().expect("present");
-                return Err(self.err(
-                    s.span(),
-                    "plant.self_collision",
-                    format!("unknown value \"{other}\": expected \"kill\" or \"ignore\""),
-                ));
-            }
-        };
+        let self_collision = self.one_of(
+            raw.self_collision.as_ref(),
+            "plant.self_collision",
+            "value",
+            &[("kill", true), ("ignore", false)],
+            true,
+        )?;
         let limits = match &raw.joint_limits {
             None => LimitHandling::Kill,
             Some(v) => match v.get_ref() {

@@ -178,6 +178,33 @@ impl Context<'_> {
         Ok(xs.clone())
     }
 
+    /// One of a fixed set of names (`default` when the key is absent); anything else is an
+    /// error naming `what` and the names accepted.
+    pub(super) fn one_of<T: Copy>(
+        &self,
+        v: Option<&Spanned<String>>,
+        key: &str,
+        what: &str,
+        choices: &[(&str, T)],
+        default: T,
+    ) -> Result<T> {
+        let Some(v) = v else { return Ok(default) };
+        if let Some((_, t)) = choices.iter().find(|(name, _)| name == v.get_ref()) {
+            return Ok(*t);
+        }
+        let names: Vec<String> = choices.iter().map(|(n, _)| format!("\"{n}\"")).collect();
+        let expected = match names.split_last() {
+            Some((last, [])) => last.clone(),
+            Some((last, rest)) => format!("{} or {last}", rest.join(", ")),
+            None => String::new(),
+        };
+        Err(self.err(
+            v.span(),
+            key,
+            format!("unknown {what} \"{}\": expected {expected}", v.get_ref()),
+        ))
+    }
+
     /// A cost's `weight`: >= 0, default 1.
     pub(super) fn cost_weight(&self, raw: &RawCost, key: &str) -> Result<f64> {
         match &raw.weight {
@@ -360,20 +387,16 @@ impl Context<'_> {
             Some(m) => self.positive(m, "plant.mass")?,
             None => 1.0,
         };
-        let control = match &raw.control {
-            None => ControlMode::Velocity,
-            Some(c) => match c.get_ref().as_str() {
-                "velocity" => ControlMode::Velocity,
-                "force" => ControlMode::Force,
-                other => {
-                    return Err(self.err(
-                        c.span(),
-                        "plant.control",
-                        format!("unknown control \"{other}\": expected \"velocity\" or \"force\""),
-                    ));
-                }
-            },
-        };
+        let control = self.one_of(
+            raw.control.as_ref(),
+            "plant.control",
+            "control",
+            &[
+                ("velocity", ControlMode::Velocity),
+                ("force", ControlMode::Force),
+            ],
+            ControlMode::Velocity,
+        )?;
         let actuated = match &raw.actuated {
             None => vec![0, 1, 2],
             Some(a) => {
