@@ -51,6 +51,8 @@ fn bench_rollouts(file: &str, threads: usize, warmup: usize, repeats: usize) -> 
                 },
                 kept_inputs: 1,
                 keep_paths: false,
+                keep_states: false,
+                noise_free: false,
             };
             let t0 = Instant::now();
             let rollouts = black_box(sample(&problem, black_box(&request)));

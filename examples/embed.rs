@@ -47,8 +47,8 @@ fn main() -> pathint::error::Result<()> {
         },
     };
     let problem = Problem::new(plant.clone(), noise.clone(), costs, dt, 2.0)?;
-    let mut settings = Settings::new(200, SamplerKind::Nominal, 1);
-    settings.window = 5; // average the control over 0.1 s (see Settings::window)
+    // The adaptive sampler; the control window is chosen from the problem (Controller::window).
+    let settings = Settings::new(200, SamplerKind::Adaptive, 1);
     let mut controller = Controller::new(problem, settings)?;
 
     // The loop: read the state from your world, ask for the control, apply it, step.

@@ -1,20 +1,20 @@
-//! The receding-horizon controller: every control step forks fresh rollouts from the current
-//! state, takes the weighted average of their first inputs as the control, and keeps the
-//! weighted average of the whole input sequence, shifted by one step, as the next warm start.
+//! The receding-horizon controller: every control step hands the current state to its
+//! sampler ([`crate::sampler::Sampler`]), which forks fresh rollouts, weighs them and returns
+//! the control, and then carries its warm start to the next step.
 
 use crate::error::{Error, Result};
-use crate::estimator::{self, Estimate};
-use crate::laplace::{self, Laplace, LaplaceSettings};
+use crate::estimator::Estimate;
+use crate::laplace::{Laplace, LaplaceSettings};
 use crate::plant::{Plant, PlantState};
 use crate::problem::Problem;
 use crate::rng::{Purpose, StreamKey};
-use crate::rollout::{self, Rollout, RolloutRequest};
-use crate::sampler::{Proposal, SamplerKind};
+use crate::rollout::Rollout;
+use crate::sampler::{AdaptiveSettings, Proposal, Sampler, SamplerKind, StepContext};
 
 /// How the controller samples.
 #[derive(Clone, Debug)]
 pub struct Settings {
-    /// Rollouts per control step.
+    /// Rollouts per control step (per draw, for the adaptive sampler).
     pub samples: usize,
     /// Which proposal the rollouts follow.
     pub sampler: SamplerKind,
@@ -23,33 +23,29 @@ pub struct Settings {
     /// Root seed of every random stream the controller draws.
     pub seed: u64,
     /// Control window in steps: the control is the weighted average of each rollout's inputs
-    /// over its first `window` steps. 1 is the paper's first-increment estimator, unbiased but
-    /// with variance `nu / (dt ESS)`; a window of W steps divides the variance by up to W and
-    /// is exact while no cost or obstacle acts inside it (the Brownian-bridge argument), else
-    /// biased by the change of the optimal control over the window.
-    pub window: usize,
+    /// over its first `window` steps, cut after the step in which the first rollout died.
+    /// `None` chooses it from the problem ([`Controller::window`]).
+    pub window: Option<usize>,
     /// Keep each rollout's path in the step outcome (for recording).
     pub keep_paths: bool,
     /// The mode search of the `laplace` sampler and of the deterministic control.
     pub laplace: LaplaceSettings,
-    /// Deterministic control (the `lambda -> 0` limit): the first control of the lowest-action
-    /// Laplace mode, re-optimised from the last step's mode every step; no rollouts are
-    /// sampled. For comparisons with the path-integral control on the same plant noise.
-    pub deterministic: bool,
+    /// The target and budget of the `adaptive` sampler.
+    pub adaptive: AdaptiveSettings,
 }
 
 impl Settings {
-    /// Defaults: roll out to `t_f`, a one-step window (the paper's setting), no paths kept.
+    /// Defaults: roll out to `t_f`, the window chosen from the problem, no paths kept.
     pub fn new(samples: usize, sampler: SamplerKind, seed: u64) -> Self {
         Self {
             samples,
             sampler,
             horizon: None,
             seed,
-            window: 1,
+            window: None,
             keep_paths: false,
             laplace: LaplaceSettings::default(),
-            deterministic: false,
+            adaptive: AdaptiveSettings::default(),
         }
     }
 }
@@ -59,7 +55,7 @@ impl Settings {
 pub struct StepOutcome {
     /// `psi`, `J`, the control and their diagnostics at the step's state and time.
     pub estimate: Estimate,
-    /// The sampled rollouts, in index order.
+    /// The sampled rollouts of the estimate, in index order.
     pub rollouts: Vec<Rollout>,
     /// Steps each rollout ran (to `t_f` or the horizon).
     pub rollout_steps: usize,
@@ -67,10 +63,14 @@ pub struct StepOutcome {
     /// start's.
     pub all_dead: bool,
     /// Every rollout of the proposal died, and `rollouts` were drawn again from the
-    /// uncontrolled diffusion (see [`Controller::step`]).
+    /// uncontrolled diffusion (the `nominal` and `laplace` samplers).
     pub fallback: bool,
     /// The Laplace approximation and its modes (with the `laplace` sampler).
     pub laplace: Option<Laplace>,
+    /// The proposal the estimate's rollouts were drawn from.
+    pub proposal: Proposal,
+    /// Draws of rollouts the step made (the adaptive sampler's iterations, a fallback).
+    pub draws: usize,
 }
 
 /// Path-integral controller for a [`Problem`]. Embed it in a simulation loop: call
@@ -78,22 +78,31 @@ pub struct StepOutcome {
 pub struct Controller<P: Plant> {
     problem: Problem<P>,
     settings: Settings,
-    /// Warm start aligned with the next call's time (`steps x channels`).
-    plan: Vec<f64>,
-    /// The last step's Laplace modes, shifted to the next call's time.
-    modes: Vec<Vec<f64>>,
+    sampler: Box<dyn Sampler<P>>,
+    window: usize,
     episode: u64,
     step: u64,
 }
 
 impl<P: Plant> Controller<P> {
     /// Checks the settings against the problem (at least one sample, a window of at least one
-    /// step, a horizon of at least `dt`).
+    /// step, a horizon of at least `dt`, an adaptive target in (0, 1]).
     pub fn new(problem: Problem<P>, settings: Settings) -> Result<Self> {
+        let sampler = settings.sampler.build();
+        Self::with_sampler(problem, settings, sampler)
+    }
+
+    /// A controller with a sampler built by the caller (e.g. [`crate::sampler::ExactSlit`],
+    /// or a user's own implementation of [`Sampler`]); `settings.sampler` is ignored.
+    pub fn with_sampler(
+        problem: Problem<P>,
+        settings: Settings,
+        sampler: Box<dyn Sampler<P>>,
+    ) -> Result<Self> {
         if settings.samples == 0 {
             return Err(Error::input("samples must be at least 1"));
         }
-        if settings.window == 0 {
+        if settings.window == Some(0) {
             return Err(Error::input("the control window must be at least one step"));
         }
         if let Some(h) = settings.horizon
@@ -104,11 +113,26 @@ impl<P: Plant> Controller<P> {
                 problem.dt
             )));
         }
+        let a = &settings.adaptive;
+        if !(a.target_ess > 0.0 && a.target_ess <= 1.0) {
+            return Err(Error::input(format!(
+                "the adaptive sampler's target ESS is a fraction of the samples in (0, 1], got {}",
+                a.target_ess
+            )));
+        }
+        if a.iterations == 0 {
+            return Err(Error::input(
+                "the adaptive sampler needs at least one draw per step",
+            ));
+        }
+        let window = settings
+            .window
+            .unwrap_or_else(|| default_window(&problem, settings.horizon));
         Ok(Self {
+            sampler,
             problem,
             settings,
-            plan: Vec::new(),
-            modes: Vec::new(),
+            window,
             episode: 0,
             step: 0,
         })
@@ -122,66 +146,86 @@ impl<P: Plant> Controller<P> {
     pub fn settings(&self) -> &Settings {
         &self.settings
     }
-    /// Mutable settings; changes apply from the next call (they are not re-validated).
-    pub fn settings_mut(&mut self) -> &mut Settings {
-        &mut self.settings
+    /// Which sampler it uses.
+    pub fn sampler_kind(&self) -> SamplerKind {
+        self.sampler.kind()
+    }
+
+    /// The control window in steps: the settings' or, when they leave it open, the whole
+    /// rollout for a first-order plant with no running cost (see [`default_window`]), else one
+    /// step (the paper's first-increment estimator).
+    pub fn window(&self) -> usize {
+        self.window
     }
 
     /// The current warm-start control sequence (`steps x channels`).
-    pub fn plan(&self) -> &[f64] {
-        &self.plan
+    pub fn plan(&self) -> Vec<f64> {
+        self.sampler.plan()
     }
 
     /// Replaces the warm start, e.g. with a known good control sequence for the `nominal`
     /// sampler. Shorter sequences are padded with zeros when used.
     pub fn set_plan(&mut self, plan: Vec<f64>) {
-        self.plan = plan;
+        self.sampler.set_plan(plan);
     }
 
     /// Starts a new episode: forgets the warm start and restarts the step counter. Streams of
     /// different episodes are independent.
     pub fn reset(&mut self, episode: u64) {
-        self.plan.clear();
-        self.modes.clear();
+        self.sampler.reset();
         self.episode = episode;
         self.step = 0;
     }
 
     /// Estimates `psi`, `J` and `u` at `state` and `time` without changing the warm start.
     pub fn estimate(&self, state: &PlantState, time: f64) -> Result<StepOutcome> {
-        Ok(self.sample(state, time, false)?.0)
+        let steps = self.steps_at(state, time)?;
+        self.sampler
+            .optimise(&self.context(state, time, steps, false))
     }
 
     /// One receding-horizon control step: returns the control for `state` at `time` and
-    /// shifts the warm start for the next step.
-    ///
-    /// When every rollout following a drifted proposal dies, the warm start is what led them
-    /// all into a killing set (typically a plan that pushes into an obstacle): following it
-    /// open loop would kill the plant too. The step then draws its rollouts again from the
-    /// uncontrolled diffusion, whose estimate is the paper's and needs no warm start, and
-    /// drops the old plan where those rollouts say nothing.
+    /// carries the sampler's warm start to the next step.
     pub fn step(&mut self, state: &PlantState, time: f64) -> Result<StepOutcome> {
-        let (outcome, plan) = self.sample(state, time, true)?;
-        let m = self.problem.channels();
-        let updated =
-            estimator::control_sequence(&outcome.rollouts, m, &plan, self.settings.window);
-        self.plan = updated[m.min(updated.len())..].to_vec();
-        if let Some(l) = &outcome.laplace {
-            self.modes = l
-                .modes
-                .iter()
-                .map(|k| k.controls[m.min(k.controls.len())..].to_vec())
-                .collect();
-        }
+        let steps = self.steps_at(state, time)?;
+        let ctx = StepContext {
+            problem: &self.problem,
+            settings: &self.settings,
+            state,
+            time,
+            steps,
+            key: self.stream_key(),
+            window: self.window,
+            whole_sequence: true,
+        };
+        let outcome = self.sampler.optimise(&ctx)?;
+        self.sampler.advance(&ctx, &outcome);
         self.step += 1;
         Ok(outcome)
     }
 
-    /// The warm start resized to `steps`.
-    fn aligned_plan(&self, steps: usize) -> Vec<f64> {
-        let mut plan = self.plan.clone();
-        plan.resize(steps * self.problem.channels(), 0.0);
-        plan
+    fn steps_at(&self, state: &PlantState, time: f64) -> Result<usize> {
+        self.problem.check_state(state)?;
+        self.problem.rollout_steps(time, self.settings.horizon)
+    }
+
+    fn context<'a>(
+        &'a self,
+        state: &'a PlantState,
+        time: f64,
+        steps: usize,
+        whole_sequence: bool,
+    ) -> StepContext<'a, P> {
+        StepContext {
+            problem: &self.problem,
+            settings: &self.settings,
+            state,
+            time,
+            steps,
+            key: self.stream_key(),
+            window: self.window,
+            whole_sequence,
+        }
     }
 
     /// The rollout streams' key of the current step.
@@ -194,140 +238,29 @@ impl<P: Plant> Controller<P> {
             index: 0,
         }
     }
+}
 
-    /// The deterministic control: the best mode, warm-started from the last one when it still
-    /// survives, else searched afresh. Its action is reported as `J` (the `lambda -> 0` limit).
-    fn deterministic(&self, state: &PlantState, steps: usize) -> Result<StepOutcome> {
-        let m = self.problem.channels();
-        let settings = &self.settings.laplace;
-        let warm = self
-            .modes
-            .first()
-            .and_then(|w| laplace::refine_warm(&self.problem, state, steps, w, settings));
-        let l = match warm {
-            Some(mode) => Laplace {
-                cost_to_go: mode.action,
-                modes: vec![mode],
-            },
-            None => {
-                let key = self.stream_key();
-                let mut l = laplace::laplace(&self.problem, state, steps, &[], settings, key);
-                l.modes.truncate(1);
-                l
-            }
+/// The control window a problem gets when the settings leave it open. For a first-order plant
+/// with constant drift and no running cost, the optimal control is a martingale along the
+/// optimally controlled paths until a killing set acts (`u = nu grad log psi`, and the gradient
+/// commutes with the free diffusion), so each rollout's mean input up to the first death
+/// estimates the control exactly, with the variance divided by the steps averaged: the whole
+/// rollout, cut after the first death. A second-order plant (force, torque) breaks the
+/// argument (its optimal force changes along the path even in free space), and a running cost
+/// acts inside any window: there the window is one step, the paper's estimator.
+pub fn default_window<P: Plant>(problem: &Problem<P>, horizon: Option<f64>) -> usize {
+    let costs = &problem.costs;
+    let smooth_free = problem.plant.first_order()
+        && costs.running.is_empty()
+        && costs.hazards.potentials.is_empty()
+        && !problem.plant.charges_penalty();
+    if smooth_free {
+        let steps = match horizon {
+            Some(h) => (h / problem.dt).round() as usize,
+            None => problem.total_steps(),
         };
-        let lambda = self.problem.noise.lambda();
-        let (control, action) = match l.modes.first() {
-            Some(mode) => (mode.controls[..m].to_vec(), mode.action),
-            None => (vec![0.0; m], f64::INFINITY),
-        };
-        let alive = action.is_finite();
-        let estimate = Estimate {
-            log_psi: -action / lambda,
-            cost_to_go: action,
-            control,
-            control_std_error: vec![0.0; m],
-            ess: 0.0,
-            alive_fraction: if alive { 1.0 } else { 0.0 },
-            std_error: 0.0,
-            samples: 0,
-        };
-        Ok(StepOutcome {
-            estimate,
-            rollouts: Vec::new(),
-            rollout_steps: steps,
-            all_dead: !alive,
-            fallback: false,
-            laplace: Some(l),
-        })
-    }
-
-    /// Samples rollouts from `state`; returns the outcome and the warm start it used. With
-    /// `whole_sequence` every rollout keeps all its inputs (for the plan update), else only
-    /// the control window's.
-    fn sample(
-        &self,
-        state: &PlantState,
-        time: f64,
-        whole_sequence: bool,
-    ) -> Result<(StepOutcome, Vec<f64>)> {
-        self.problem.check_state(state)?;
-        let steps = self.problem.rollout_steps(time, self.settings.horizon)?;
-        if self.settings.deterministic {
-            return Ok((self.deterministic(state, steps)?, self.aligned_plan(steps)));
-        }
-        let kept_inputs = if whole_sequence {
-            steps
-        } else {
-            self.settings.window
-        };
-        let m = self.problem.channels();
-        let plan = self.aligned_plan(steps);
-        let key = self.stream_key();
-        let mut laplace = None;
-        let proposal = match self.settings.sampler {
-            SamplerKind::Naive => Proposal::naive(),
-            SamplerKind::Nominal => Proposal::nominal(plan.clone()),
-            SamplerKind::Laplace => {
-                let l = laplace::laplace(
-                    &self.problem,
-                    state,
-                    steps,
-                    &self.modes,
-                    &self.settings.laplace,
-                    key,
-                );
-                let proposal = if l.modes.is_empty() {
-                    Proposal::nominal(plan.clone())
-                } else {
-                    Proposal::laplace(&self.problem, &l)
-                };
-                laplace = Some(l);
-                proposal
-            }
-        };
-        let request = RolloutRequest {
-            start: state,
-            steps,
-            proposal: &proposal,
-            samples: self.settings.samples,
-            key,
-            kept_inputs,
-            keep_paths: self.settings.keep_paths,
-        };
-        let lambda = self.problem.noise.lambda();
-        let window = self.settings.window;
-        let mut rollouts = rollout::sample(&self.problem, &request);
-        let mut estimate = estimator::estimate(&rollouts, lambda, &plan[..m], window);
-        let mut plan = plan;
-        let fallback = !estimate.cost_to_go.is_finite() && !proposal.is_naive();
-        if fallback {
-            let naive = Proposal::naive();
-            let again = RolloutRequest {
-                proposal: &naive,
-                key: StreamKey {
-                    purpose: Purpose::Fallback,
-                    ..key
-                },
-                ..request
-            };
-            let retried = rollout::sample(&self.problem, &again);
-            let retried_estimate = estimator::estimate(&retried, lambda, &plan[..m], window);
-            if retried_estimate.cost_to_go.is_finite() {
-                plan.fill(0.0);
-                rollouts = retried;
-                estimate = retried_estimate;
-            }
-        }
-        let all_dead = !estimate.cost_to_go.is_finite();
-        let outcome = StepOutcome {
-            estimate,
-            rollouts,
-            rollout_steps: steps,
-            all_dead,
-            fallback,
-            laplace,
-        };
-        Ok((outcome, plan))
+        steps.clamp(1, problem.total_steps().max(1))
+    } else {
+        1
     }
 }

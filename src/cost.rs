@@ -368,6 +368,13 @@ impl QuadraticCost {
         }
     }
 
+    /// Adds its gradient in `q` at `state` to the top of `g` (states `x = (q, v)`).
+    pub fn add_gradient(&self, state: &PlantState, g: &mut nalgebra::DVector<f64>) {
+        for (&i, t) in self.indices.iter().zip(&self.target) {
+            g[i] += self.weight * (state.q[i] - t);
+        }
+    }
+
     /// The cost at `state`.
     pub fn eval(&self, state: &PlantState) -> f64 {
         let sq: f64 = self
@@ -421,7 +428,49 @@ impl OrientationGoal {
     }
 }
 
+impl OrientationGoal {
+    /// The rotation vector (axis times angle, `|r| = angle`) of the rotation taking the target
+    /// to `rotation` (`[x, y, z, w]`), in the target's frame: the residual whose square the
+    /// orientation term charges.
+    pub fn rotation_vector(&self, rotation: [f64; 4]) -> [f64; 3] {
+        let [tx, ty, tz, tw] = self.target;
+        let [x, y, z, w] = rotation;
+        let mut rw = tw * w + tx * x + ty * y + tz * z;
+        let mut v = [
+            tw * x - tx * w - ty * z + tz * y,
+            tw * y + tx * z - ty * w - tz * x,
+            tw * z - tx * y + ty * x - tz * w,
+        ];
+        if rw < 0.0 {
+            rw = -rw;
+            v = v.map(|c| -c);
+        }
+        let s = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        if s < 1e-300 {
+            return [0.0; 3];
+        }
+        let angle = 2.0 * s.atan2(rw);
+        v.map(|c| c / s * angle)
+    }
+}
+
 impl ReachCost {
+    /// The residuals whose weighted squares make the cost: the position error (m) and, with
+    /// an orientation goal, the rotation vector (rad), each with its weight.
+    pub fn residuals(&self, frames: &[Pose]) -> Vec<(f64, f64)> {
+        let pose = &frames[self.frame];
+        let p = pose.translation;
+        let mut out: Vec<(f64, f64)> = (0..3)
+            .map(|i| (p[i] as f64 - self.target[i], self.weight))
+            .collect();
+        if let Some(o) = &self.orientation {
+            let r = pose.rotation;
+            let v = o.rotation_vector([r.x as f64, r.y as f64, r.z as f64, r.w as f64]);
+            out.extend(v.map(|c| (c, o.weight)));
+        }
+        out
+    }
+
     /// Distance from the frame to the target, m.
     pub fn distance(&self, frames: &[Pose]) -> f64 {
         let p = frames[self.frame].translation;
@@ -500,6 +549,16 @@ mod tests {
             assert!((goal.angle(xyzw(&q)) - beta).abs() < 1e-12, "beta {beta}");
             let [x, y, z, w] = xyzw(&q);
             assert!((goal.angle([-x, -y, -z, -w]) - beta).abs() < 1e-12);
+            // The residual the LQR expansion uses: the rotation vector, of norm the angle,
+            // along the rotation's axis (in the target's frame).
+            let r = goal.rotation_vector(xyzw(&q));
+            let norm = (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]).sqrt();
+            assert!((norm - beta).abs() < 1e-9, "beta {beta}: |r| = {norm}");
+            if beta > 0.0 {
+                for i in 0..3 {
+                    assert!((r[i] / beta - axis[i]).abs() < 1e-9, "beta {beta}: {r:?}");
+                }
+            }
         }
     }
 }

@@ -34,6 +34,20 @@ pub struct EpisodeReport {
     pub fallback_steps: usize,
     /// Median wall time of a control step, milliseconds.
     pub median_step_ms: f64,
+    /// Median over control steps of the estimate's effective sample size.
+    pub median_ess: f64,
+    /// `median_ess` as a fraction of the rollouts per step.
+    pub median_ess_fraction: f64,
+    /// Control steps whose estimate had an effective sample size below
+    /// [`crate::estimator::RELIABLE_ESS`] (its error bars mean little).
+    pub unreliable_steps: usize,
+    /// Mean number of draws of rollouts per control step (the adaptive sampler's iterations).
+    pub mean_draws: f64,
+    /// Rollouts whose state or cost stopped being finite, over all control steps.
+    pub diverged_rollouts: usize,
+    /// Effective sample size of each control step.
+    #[serde(skip)]
+    pub ess: Vec<f64>,
     /// Wall time of each control step, milliseconds.
     #[serde(skip)]
     pub step_ms: Vec<f64>,
@@ -138,6 +152,12 @@ pub fn run_episode<P: Plant>(
         dead_steps: 0,
         fallback_steps: 0,
         median_step_ms: 0.0,
+        median_ess: 0.0,
+        median_ess_fraction: 0.0,
+        unreliable_steps: 0,
+        mean_draws: 0.0,
+        diverged_rollouts: 0,
+        ess: Vec::with_capacity(total_steps),
         step_ms: Vec::with_capacity(total_steps),
         states: vec![start.clone()],
         controls: Vec::with_capacity(total_steps),
@@ -160,6 +180,10 @@ pub fn run_episode<P: Plant>(
         let u = outcome.estimate.control.clone();
         report.dead_steps += outcome.all_dead as usize;
         report.fallback_steps += outcome.fallback as usize;
+        report.ess.push(outcome.estimate.ess);
+        report.unreliable_steps += !outcome.estimate.reliable as usize;
+        report.mean_draws += outcome.draws as f64;
+        report.diverged_rollouts += outcome.estimate.diverged;
         report.control_cost += problem.noise.control_cost_rate(&u) * dt;
         report.running_cost += running_rate(problem, &state, &poses) * dt;
         if let Some(obs) = observer.as_deref_mut() {
@@ -180,12 +204,23 @@ pub fn run_episode<P: Plant>(
         for i in 0..m {
             input[i] = u[i] + eps[i];
         }
-        plant.apply(0, &input);
-        plant.step();
-        plant.read(0, &mut state);
-        plant.probe_poses(0, &mut next_poses);
-        let death = problem.death_reason(&state, &poses, &next_poses);
-        poses.copy_from_slice(&next_poses);
+        let representable = crate::rollout::representable(&input);
+        if representable {
+            plant.apply(0, &input);
+            plant.step();
+            plant.read(0, &mut state);
+        }
+        let death = if representable && crate::rollout::finite(&state) {
+            plant.probe_poses(0, &mut next_poses);
+            let why = problem.death_reason(&state, &poses, &next_poses);
+            poses.copy_from_slice(&next_poses);
+            why
+        } else {
+            Some(
+                "the input or the state left the range the plant computes in (the plant diverged)"
+                    .to_string(),
+            )
+        };
         report.states.push(state.clone());
         report.controls.push(u);
         report.steps += 1;
@@ -199,11 +234,18 @@ pub fn run_episode<P: Plant>(
         report.cost = report.control_cost + report.running_cost + report.terminal_cost;
     }
     report.median_step_ms = median(&report.step_ms);
+    report.median_ess = median(&report.ess);
+    let samples = controller.settings().samples as f64;
+    report.median_ess_fraction = report.median_ess / samples;
+    if report.steps > 0 {
+        report.mean_draws /= report.steps as f64;
+    }
     if let Some(reach) = &controller.problem().costs.reach {
         let mut frames = vec![Pose::IDENTITY; controller.problem().plant.frame_count()];
         plant.frame_poses(0, &mut frames);
-        report.reach_error = Some(reach.distance(&frames));
-        report.orientation_error = reach.angle(&frames);
+        // A diverged plant has no pose to measure from.
+        report.reach_error = Some(reach.distance(&frames)).filter(|d| d.is_finite());
+        report.orientation_error = reach.angle(&frames).filter(|a| a.is_finite());
     }
     if let Some(obs) = observer {
         plant.link_poses(0, &mut links);

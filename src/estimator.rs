@@ -2,12 +2,22 @@
 //! errors, all in log space.
 //!
 //! With weights `w_i` (importance ratio times `exp(-(phi + int V)/lambda)`):
-//! `psi = mean(w)`, `J = -lambda log psi`, `u = sum w_i v_i0 / sum w_i` (the weighted average
-//! of the first input), `ESS = (sum w)^2 / sum w^2`, and the standard error of J by the delta
-//! method, `lambda se(psi)/psi`.
+//! `psi = mean(w)`, `J = -lambda log psi`, `ESS = (sum w)^2 / sum w^2`, the standard error of
+//! J by the delta method, `lambda se(psi)/psi`, and the control
+//! `u = sum w_i a_i / sum w_i - mean(e_i)`: `a_i` is rollout `i`'s input averaged over the
+//! control window, `e_i` its noise averaged over the same steps. The noise has mean zero under
+//! the proposal, so subtracting its plain mean keeps the estimate's expectation and removes
+//! the noise that uniform weights would leave: when the proposal is the optimal control
+//! (all weights equal) the estimate is its drift, exactly.
 
 use crate::rollout::Rollout;
 use serde::Serialize;
+
+/// Below this effective sample size an estimate is flagged `reliable: false`: its standard
+/// errors come from the spread of about this many weights or fewer, which says little about
+/// the weights that were never drawn (at ESS near 1 the spread of one heavy weight is near
+/// zero whatever the truth).
+pub const RELIABLE_ESS: f64 = 10.0;
 
 /// `log sum exp` of the terms, stable for large magnitudes; `-inf` for none or all `-inf`.
 pub fn log_sum_exp(terms: impl Iterator<Item = f64> + Clone) -> f64 {
@@ -34,8 +44,12 @@ pub struct Estimate {
     pub control_std_error: Vec<f64>,
     /// Effective sample size `(sum w)^2 / sum w^2`.
     pub ess: f64,
+    /// `ess` is at least [`RELIABLE_ESS`]: below it the standard errors mean little.
+    pub reliable: bool,
     /// Fraction of rollouts not killed.
     pub alive_fraction: f64,
+    /// Rollouts whose state or cost stopped being finite (counted among the dead).
+    pub diverged: usize,
     /// Standard error of `J` (`lambda se(psi)/psi`); `inf` when no rollout survived.
     #[serde(serialize_with = "crate::report::finite_or_string")]
     pub std_error: f64,
@@ -61,21 +75,50 @@ pub fn normalized_weights(rollouts: &[Rollout]) -> Option<Vec<f64>> {
     Some(raw.into_iter().map(|w| w / total).collect())
 }
 
+/// The mean of each rollout's `values` (`kept x m`) over its first `window` steps
+/// (`n x m`; zero for a rollout that kept none).
+fn window_means(
+    rollouts: &[Rollout],
+    values: impl Fn(&Rollout) -> &[f64],
+    m: usize,
+    window: usize,
+) -> Vec<f64> {
+    let mut out = vec![0.0; rollouts.len() * m];
+    for (r, a) in rollouts.iter().zip(out.chunks_exact_mut(m)) {
+        let v = values(r);
+        let steps = (v.len() / m.max(1)).min(window);
+        if steps == 0 {
+            continue;
+        }
+        for k in 0..steps {
+            for (ai, x) in a.iter_mut().zip(&v[k * m..(k + 1) * m]) {
+                *ai += x;
+            }
+        }
+        a.iter_mut().for_each(|ai| *ai /= steps as f64);
+    }
+    out
+}
+
 /// Combines rollouts into an estimate. `fallback` is the control reported when no rollout
 /// survived (the warm start's first control). The control is the weighted average of each
-/// rollout's inputs over its first `window` steps (1: the paper's first-increment estimator).
+/// rollout's inputs over its first `window` steps (1: the paper's first-increment estimator),
+/// less the plain mean of their noise over the same steps (see the module docs).
 pub fn estimate(rollouts: &[Rollout], lambda: f64, fallback: &[f64], window: usize) -> Estimate {
     let n = rollouts.len();
     let m = fallback.len();
     let alive = rollouts.iter().filter(|r| r.alive()).count();
     let alive_fraction = if n == 0 { 0.0 } else { alive as f64 / n as f64 };
+    let diverged = rollouts.iter().filter(|r| r.diverged).count();
     let dead = Estimate {
         log_psi: f64::NEG_INFINITY,
         cost_to_go: f64::INFINITY,
         control: fallback.to_vec(),
         control_std_error: vec![f64::INFINITY; m],
         ess: 0.0,
+        reliable: false,
         alive_fraction,
+        diverged,
         std_error: f64::INFINITY,
         samples: n,
     };
@@ -105,42 +148,31 @@ pub fn estimate(rollouts: &[Rollout], lambda: f64, fallback: &[f64], window: usi
     };
     let rel_se = (var / nf).sqrt() / (sum / nf);
 
-    // The window ends where the first rollout died: past it the weights depend on the path
-    // inside the window, and the bridge argument that makes the average exact fails.
     let window = effective_window(rollouts, window);
-    // Each rollout's input averaged over the control window (the first `window` steps).
-    let mut averaged = vec![0.0; n * m];
-    for (r, a) in rollouts.iter().zip(averaged.chunks_exact_mut(m)) {
-        let steps = (r.inputs.len() / m).min(window);
-        if steps == 0 {
-            continue;
-        }
-        for k in 0..steps {
-            for (ai, v) in a.iter_mut().zip(&r.inputs[k * m..(k + 1) * m]) {
-                *ai += v;
-            }
-        }
-        a.iter_mut().for_each(|ai| *ai /= steps as f64);
-    }
-    let mut control = vec![0.0; m];
-    for (a, wi) in averaged.chunks_exact(m).zip(&w) {
-        if *wi > 0.0 {
-            for (c, v) in control.iter_mut().zip(a) {
-                *c += wi * v;
-            }
+    let averaged = window_means(rollouts, |r| &r.inputs, m, window);
+    let noise = window_means(rollouts, |r| &r.noise, m, window);
+    let mut weighted = vec![0.0; m];
+    let mut noise_mean = vec![0.0; m];
+    for ((a, e), wi) in averaged.chunks_exact(m).zip(noise.chunks_exact(m)).zip(&w) {
+        for c in 0..m {
+            weighted[c] += wi / sum * a[c];
+            noise_mean[c] += e[c] / nf;
         }
     }
-    control.iter_mut().for_each(|c| *c /= sum);
-    // Self-normalised importance sampling: var(u) ~ sum w_i^2 (a_i - u)^2 / (sum w)^2.
+    let control: Vec<f64> = weighted
+        .iter()
+        .zip(&noise_mean)
+        .map(|(a, e)| a - e)
+        .collect();
+    // Delta method: rollout i moves the estimate by w_i (a_i - u_w)/sum w - (e_i - e_mean)/N.
     let mut control_var = vec![0.0; m];
-    for (a, wi) in averaged.chunks_exact(m).zip(&w) {
-        if *wi > 0.0 {
-            for ((cv, v), u) in control_var.iter_mut().zip(a).zip(&control) {
-                *cv += (wi * (v - u)).powi(2);
-            }
+    for ((a, e), wi) in averaged.chunks_exact(m).zip(noise.chunks_exact(m)).zip(&w) {
+        for c in 0..m {
+            let influence = wi / sum * (a[c] - weighted[c]) - (e[c] - noise_mean[c]) / nf;
+            control_var[c] += influence * influence;
         }
     }
-    let control_std_error = control_var.iter().map(|v| v.sqrt() / sum).collect();
+    let control_std_error = control_var.iter().map(|v| v.sqrt()).collect();
 
     Estimate {
         log_psi,
@@ -148,7 +180,9 @@ pub fn estimate(rollouts: &[Rollout], lambda: f64, fallback: &[f64], window: usi
         control,
         control_std_error,
         ess,
+        reliable: ess >= RELIABLE_ESS,
         alive_fraction,
+        diverged,
         std_error: lambda * rel_se,
         samples: n,
     }
@@ -193,14 +227,16 @@ pub fn control_sequence(
     forward_average(&plan, channels, window)
 }
 
-/// The control window cut at the step in which the first rollout was killed (at least 1).
+/// The control window cut after the step in which the first rollout was killed (at least
+/// 1). Whether step `k` is in the window depends only on the noise before it, so the noise
+/// averaged over the window keeps mean zero (the control variate stays exact).
 pub fn effective_window(rollouts: &[Rollout], window: usize) -> usize {
     let first_death = rollouts
         .iter()
         .filter_map(|r| r.death_step)
         .min()
         .unwrap_or(usize::MAX);
-    window.min(first_death).max(1)
+    window.min(first_death.saturating_add(1)).max(1)
 }
 
 /// `out_k = mean(x_k .. x_{k+window-1})`, the window cut at the end of the sequence.
@@ -231,9 +267,13 @@ mod tests {
             } else {
                 Some(0)
             },
+            diverged: false,
             inputs: vec![input],
+            noise: vec![],
+            states: vec![],
             path: vec![],
             component: None,
+            log_ratios: vec![],
         }
     }
 

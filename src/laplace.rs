@@ -245,13 +245,6 @@ pub fn laplace<P: Plant>(
         ..key
     }
     .rng();
-    let pieces = settings.pieces.clamp(1, steps);
-    let piece_time = steps as f64 * problem.dt / pieces as f64;
-    // Piece values on the scale of what the diffusion itself covers in a piece, times a
-    // factor drawn log-uniformly from 1 to 10 per candidate, so that far openings are tried.
-    let scale: Vec<f64> = (0..m)
-        .map(|c| (problem.noise.nu()[(c, c)] / piece_time).sqrt())
-        .collect();
     let mut candidates: Vec<Vec<f64>> = warm.iter().map(|w| resized(w, len)).collect();
     candidates.push(vec![0.0; len]);
     // With warm modes the random candidates only look for modes that appeared since.
@@ -260,19 +253,13 @@ pub fn laplace<P: Plant>(
     } else {
         settings.candidates / 4
     };
-    for _ in 0..fresh {
-        let factor = 10f64.powf(rng.random::<f64>());
-        let values: Vec<f64> = (0..pieces * m)
-            .map(|i| factor * scale[i % m] * rng.sample::<f64, _>(StandardNormal))
-            .collect();
-        let seq = (0..steps)
-            .flat_map(|k| {
-                let p = (k * pieces / steps).min(pieces - 1);
-                values[p * m..(p + 1) * m].to_vec()
-            })
-            .collect();
-        candidates.push(seq);
-    }
+    candidates.extend(random_sequences(
+        problem,
+        steps,
+        settings.pieces,
+        fresh,
+        &mut rng,
+    ));
     let tried = simulate(problem, start, steps, &candidates, None, true);
     let alive: Vec<(usize, &Trajectory)> = tried
         .iter()
@@ -337,6 +324,64 @@ pub fn laplace<P: Plant>(
     modes.retain(|k| k.action - best <= 30.0 * lambda);
     let cost_to_go = -lambda * log_sum_exp(modes.iter().map(|k| -k.action / lambda));
     Laplace { modes, cost_to_go }
+}
+
+/// `count` random piecewise-constant control sequences of `pieces` pieces: piece values on
+/// the scale of what the diffusion itself covers in a piece, times a factor drawn
+/// log-uniformly from 1 to 10 per sequence, so that far openings are tried.
+fn random_sequences<P: Plant>(
+    problem: &Problem<P>,
+    steps: usize,
+    pieces: usize,
+    count: usize,
+    rng: &mut impl Rng,
+) -> Vec<Vec<f64>> {
+    let m = problem.channels();
+    let pieces = pieces.clamp(1, steps);
+    let piece_time = steps as f64 * problem.dt / pieces as f64;
+    let scale: Vec<f64> = (0..m)
+        .map(|c| (problem.noise.nu()[(c, c)] / piece_time).sqrt())
+        .collect();
+    (0..count)
+        .map(|_| {
+            let factor = 10f64.powf(rng.random::<f64>());
+            let values: Vec<f64> = (0..pieces * m)
+                .map(|i| factor * scale[i % m] * rng.sample::<f64, _>(StandardNormal))
+                .collect();
+            (0..steps)
+                .flat_map(|k| {
+                    let p = (k * pieces / steps).min(pieces - 1);
+                    values[p * m..(p + 1) * m].to_vec()
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// A cheap mode search: `count` random piecewise-constant sequences (as the Laplace search's
+/// first stage) rolled out noise-free from `start`; the surviving one of lowest action and its
+/// action, if any survives. No refinement: a sampler that adapts takes it from there.
+pub fn best_random_sequence<P: Plant>(
+    problem: &Problem<P>,
+    start: &PlantState,
+    steps: usize,
+    count: usize,
+    pieces: usize,
+    key: StreamKey,
+) -> Option<(Vec<f64>, f64)> {
+    let mut rng = StreamKey {
+        purpose: Purpose::Proposal,
+        ..key
+    }
+    .rng();
+    let candidates = random_sequences(problem, steps, pieces, count, &mut rng);
+    let tried = simulate(problem, start, steps, &candidates, None, false);
+    tried
+        .iter()
+        .zip(candidates)
+        .filter(|(t, _)| t.action.is_finite())
+        .min_by(|a, b| a.0.action.total_cmp(&b.0.action))
+        .map(|(t, c)| (c, t.action))
 }
 
 fn resized(w: &[f64], len: usize) -> Vec<f64> {

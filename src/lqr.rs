@@ -2,15 +2,17 @@
 //!
 //! Around a mode `(x_k, u_k)` the plant is linearised by finite differences of one Rapier
 //! step, `dx_{k+1} = A_k dx_k + B_k du_k`, and the smooth costs (control, running and end
-//! costs; obstacles ignored) are expanded to second order. The Riccati recursion gives the
+//! costs, reach and orientation terms included; obstacles ignored) are expanded to second
+//! order. The Riccati recursion gives the
 //! gains of `u = u_k - K_k (x - x_k)`, the optimal control of that linear-quadratic problem.
 //! By certainty equivalence it is also the optimal *stochastic* control of the expansion, so
 //! a sampler that follows it around a mode has nearly uniform weights where obstacles do not
 //! act (any adapted drift keeps the importance weights unbiased).
 
+use crate::cost::ReachCost;
 use crate::plant::{Plant, PlantState, RolloutBatch};
 use crate::problem::Problem;
-use nalgebra::DMatrix;
+use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
 
 /// `u = u_k - K_k (x - x_k)` along a path, with `x = (q, v)`.
@@ -114,12 +116,81 @@ fn linearise<P: Plant>(
         .collect()
 }
 
-/// The LQR feedback around a path (`states`: `steps + 1` states; `controls`: `steps x m`).
-pub fn linear_feedback<P: Plant>(
+/// The Gauss-Newton expansion in `x = (q, v)` of a reach cost at `state`: the gradient
+/// `sum_r w_r r g_r` and the Hessian `sum_r w_r g_r g_r^T` over its residuals `r` (position
+/// error, rotation vector), `g_r` their gradients in `q` by central differences of the frame
+/// poses read back from a Rapier world. The Hessian is exact at the target, where the
+/// residuals vanish, and positive semi-definite everywhere, as a Riccati recursion needs.
+fn reach_expansion<P: Plant>(
+    problem: &Problem<P>,
+    reach: &ReachCost,
+    state: &PlantState,
+) -> (DVector<f64>, DMatrix<f64>) {
+    let nq = state.q.len();
+    let n = nq + state.v.len();
+    let frames = problem.plant.frame_count();
+    let mut world = problem.plant.batch(2 * nq + 1, problem.dt);
+    const H: f64 = 1e-3;
+    for i in 0..nq {
+        for (slot, sign) in [(2 * i, 1.0), (2 * i + 1, -1.0)] {
+            let mut s = state.clone();
+            s.q[i] += sign * H;
+            world.restore(slot, &s);
+        }
+    }
+    world.restore(2 * nq, state);
+    let mut poses = vec![parry3d::math::Pose::IDENTITY; frames];
+    let mut residuals = |slot: usize| {
+        world.frame_poses(slot, &mut poses);
+        reach.residuals(&poses)
+    };
+    let at = residuals(2 * nq);
+    let columns: Vec<Vec<f64>> = (0..nq)
+        .map(|i| {
+            let plus = residuals(2 * i);
+            let minus = residuals(2 * i + 1);
+            plus.iter()
+                .zip(&minus)
+                .map(|(a, b)| (a.0 - b.0) / (2.0 * H))
+                .collect()
+        })
+        .collect();
+    let mut g = DVector::<f64>::zeros(n);
+    let mut h = DMatrix::<f64>::zeros(n, n);
+    for (r, (value, w)) in at.iter().enumerate() {
+        for i in 0..nq {
+            g[i] += w * value * columns[i][r];
+            for j in 0..nq {
+                h[(i, j)] += w * columns[i][r] * columns[j][r];
+            }
+        }
+    }
+    (g, h)
+}
+
+/// The linear-quadratic expansion's optimal law around a path: `u = u_k + k_k - K_k (x - x_k)`
+/// (iLQR's backward pass). `K` is the feedback of the Gaussian fluctuations; `k` the
+/// feedforward step that the smooth costs' gradients ask of the path (a Gauss-Newton step of
+/// the action; zero at a minimiser).
+pub struct LinearLaw {
+    /// The feedback around the path.
+    pub feedback: Feedback,
+    /// `k_k`, `steps x channels`.
+    pub feedforward: Vec<f64>,
+    /// `lambda Q_uu,k^-1`: the input covariance of the discrete-time optimal proposal of the
+    /// expansion (the plant's `nu/dt` shrunk where the costs ahead are sharp); `nu/dt` as
+    /// `dt -> 0`.
+    pub covariance: Vec<DMatrix<f64>>,
+}
+
+/// The iLQR backward pass around a path (`states`: `steps + 1` states; `controls`:
+/// `steps x m`): finite-difference models of the plant, the smooth costs (control, running,
+/// end and reach costs) expanded to second order at the path.
+pub fn linear_law<P: Plant>(
     problem: &Problem<P>,
     states: &[PlantState],
     controls: &[f64],
-) -> Feedback {
+) -> LinearLaw {
     let m = problem.channels();
     let steps = states.len() - 1;
     let n = states[0].q.len() + states[0].v.len();
@@ -130,32 +201,73 @@ pub fn linear_feedback<P: Plant>(
     for c in &costs.running {
         c.add_hessian(&mut q_run);
     }
-    let mut p = DMatrix::<f64>::zeros(n, n);
+    q_run *= dt;
+    let mut vxx = DMatrix::<f64>::zeros(n, n);
+    let mut vx = DVector::<f64>::zeros(n);
+    let last = &states[steps];
     if let Some(c) = &costs.terminal {
-        c.add_hessian(&mut p);
+        c.add_hessian(&mut vxx);
+        c.add_gradient(last, &mut vx);
+    }
+    if let Some(reach) = &costs.reach {
+        let (g, h) = reach_expansion(problem, reach, last);
+        vx += g;
+        vxx += h;
     }
     let r = problem.noise.control_weight() * dt;
     let mut gains = vec![0.0; steps * m * n];
+    let mut feedforward = vec![0.0; steps * m];
+    let lambda = problem.noise.lambda();
+    let mut covariance = vec![problem.noise.nu() / dt; steps];
     for k in (0..steps).rev() {
         let (a, b) = &models[k];
-        let bt_p = b.transpose() * &p;
-        let s = &r + &bt_p * b;
-        let Some(s_inv) = s.try_inverse() else {
+        let u = DVector::from_column_slice(&controls[k * m..(k + 1) * m]);
+        let mut lx = DVector::<f64>::zeros(n);
+        for c in &costs.running {
+            c.add_gradient(&states[k], &mut lx);
+        }
+        lx *= dt;
+        let qx = lx + a.transpose() * &vx;
+        let qu = &r * &u + b.transpose() * &vx;
+        let qxx = &q_run + a.transpose() * &vxx * a;
+        let quu = &r + b.transpose() * &vxx * b;
+        let qux = b.transpose() * &vxx * a;
+        let Some(quu_inv) = quu.clone().try_inverse() else {
             continue;
         };
-        let gain = s_inv * &bt_p * a;
-        p = &q_run * dt + a.transpose() * &p * a - a.transpose() * &p * b * &gain;
-        p = (&p + p.transpose()) * 0.5;
+        covariance[k] = (&quu_inv + quu_inv.transpose()) * (0.5 * lambda);
+        // u = u_k + kff + kfb dx, with kfb = -gain.
+        let kff = -&quu_inv * &qu;
+        let gain = &quu_inv * &qux;
+        vx = qx - gain.transpose() * &quu * &kff - gain.transpose() * &qu + qux.transpose() * &kff;
+        vxx = qxx + gain.transpose() * &quu * &gain
+            - gain.transpose() * &qux
+            - qux.transpose() * &gain;
+        vxx = (&vxx + vxx.transpose()) * 0.5;
         for c in 0..m {
+            feedforward[k * m + c] = kff[c];
             for i in 0..n {
                 gains[(k * m + c) * n + i] = gain[(c, i)];
             }
         }
     }
     let reference = states[..steps].iter().flat_map(flatten).collect();
-    Feedback {
-        n,
-        gains,
-        reference,
+    LinearLaw {
+        feedback: Feedback {
+            n,
+            gains,
+            reference,
+        },
+        feedforward,
+        covariance,
     }
+}
+
+/// The LQR feedback around a path (`states`: `steps + 1` states; `controls`: `steps x m`).
+pub fn linear_feedback<P: Plant>(
+    problem: &Problem<P>,
+    states: &[PlantState],
+    controls: &[f64],
+) -> Feedback {
+    linear_law(problem, states, controls).feedback
 }

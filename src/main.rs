@@ -5,7 +5,8 @@ use pathint::controller::Controller;
 use pathint::episode::{EpisodeEnd, EpisodeObserver, EpisodeReport, StepView, median, run_episode};
 use pathint::error::{Error, Result};
 use pathint::estimator::Estimate;
-use pathint::sampler::SamplerKind;
+use pathint::exact::SlitProblem;
+use pathint::sampler::{ExactSlit, SamplerKind};
 use pathint::scenario::Scenario;
 use serde::Serialize;
 use std::io::IsTerminal;
@@ -222,9 +223,11 @@ struct Common {
     /// Rollouts per estimate or control step [default: the scenario's controller.samples].
     #[arg(long)]
     samples: Option<usize>,
-    /// Proposal of the rollouts: naive (uncontrolled diffusion), nominal (drift along the
-    /// warm start) or laplace (a mixture of drifts along the deterministic action
-    /// minimisers) [default: the scenario's controller.sampler].
+    /// Proposal of the rollouts: adaptive (a feedback law refitted to its own weighted
+    /// rollouts until their ESS reaches the target), naive (uncontrolled diffusion), nominal
+    /// (drift along the warm start), laplace (a mixture of drifts along the deterministic
+    /// action minimisers) or deterministic (no rollouts: the lambda -> 0 control)
+    /// [default: the scenario's controller.sampler, itself adaptive by default].
     #[arg(long)]
     sampler: Option<String>,
     /// Seed of every random stream [default: the scenario's controller.seed].
@@ -264,9 +267,11 @@ struct RunArgs {
     /// Number of episodes (each with independent plant and rollout noise).
     #[arg(long, default_value_t = 1)]
     episodes: usize,
-    /// Also run the deterministic controller (the lambda -> 0 control: the first control of
-    /// the best Laplace mode, replanned every step) on the same plant noise, and compare.
-    #[arg(long, value_parser = ["deterministic"])]
+    /// Also run a baseline controller on the same plant noise: `deterministic` (the
+    /// lambda -> 0 control: the first control of the best Laplace mode, replanned every step;
+    /// the mean |u| of both is compared) or `exact` (the closed form's optimal control, for a
+    /// slit scenario that has one).
+    #[arg(long, value_parser = ["deterministic", "exact"])]
     compare: Option<String>,
     #[command(flatten)]
     record: RecordArgs,
@@ -399,6 +404,10 @@ struct EstimateOutput<'a> {
     /// Every rollout of the proposal died and the estimate is from rollouts drawn again from
     /// the uncontrolled diffusion.
     fallback: bool,
+    /// Draws of rollouts made; the estimate is the last.
+    draws: usize,
+    /// The control window in steps.
+    control_window: usize,
 }
 
 #[derive(Serialize)]
@@ -444,6 +453,8 @@ fn estimate_with<P: pathint::plant::Plant>(
             actions: l.modes.iter().map(|m| m.action).collect(),
         }),
         fallback: outcome.fallback,
+        draws: outcome.draws,
+        control_window: controller.window(),
     };
     if args.common.json {
         println!(
@@ -470,8 +481,28 @@ fn estimate_with<P: pathint::plant::Plant>(
             name, e.control[i], e.control_std_error[i]
         );
     }
-    println!("ess             {:.2}", e.ess);
+    println!(
+        "ess             {:.2}{}",
+        e.ess,
+        if e.reliable {
+            String::new()
+        } else {
+            " (unreliable: below 10 the standard errors above mean little)".into()
+        }
+    );
     println!("alive_fraction  {:.6}", e.alive_fraction);
+    if outcome.draws > 1 {
+        println!(
+            "draws           {} (the estimate is the last; earlier ones fitted its proposal)",
+            outcome.draws
+        );
+    }
+    if e.diverged > 0 {
+        println!(
+            "diverged        {} rollouts (state or cost stopped being finite; counted as dead)",
+            e.diverged
+        );
+    }
     if let (Some(j), Some(modes)) = (out.laplace_cost_to_go, &out.modes) {
         println!(
             "laplace J       {j:.6} ({} modes, actions {:?})",
@@ -539,8 +570,18 @@ struct RunSummary {
     #[serde(serialize_with = "pathint::report::finite_or_string")]
     std_error_cost: f64,
     median_step_ms: f64,
+    /// Median over every control step of every episode of the effective sample size.
+    median_ess: f64,
+    /// `median_ess` over the rollouts per step.
+    median_ess_fraction: f64,
+    /// Control steps whose estimate was flagged unreliable (ESS below 10).
+    unreliable_steps: usize,
+    /// Mean draws of rollouts per control step.
+    mean_draws: f64,
     dead_steps: usize,
     fallback_steps: usize,
+    /// Rollouts whose state or cost stopped being finite.
+    diverged_rollouts: usize,
 }
 
 #[derive(Serialize)]
@@ -555,6 +596,9 @@ struct RunOutput<'a> {
     /// With `--compare deterministic`: the deterministic controller on the same noise.
     #[serde(skip_serializing_if = "Option::is_none")]
     deterministic: Option<DeterministicOutput<'a>>,
+    /// With `--compare exact`: the closed form's optimal control on the same noise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    exact: Option<DeterministicOutput<'a>>,
     #[serde(skip_serializing_if = "Option::is_none")]
     comparison: Option<Comparison>,
 }
@@ -565,7 +609,7 @@ struct DeterministicOutput<'a> {
     summary: RunSummary,
 }
 
-fn summarize(episodes: &[EpisodeReport]) -> RunSummary {
+fn summarize(episodes: &[EpisodeReport], samples: usize) -> RunSummary {
     let costs: Vec<f64> = episodes
         .iter()
         .filter(|e| e.survived)
@@ -586,7 +630,22 @@ fn summarize(episodes: &[EpisodeReport]) -> RunSummary {
         .iter()
         .flat_map(|e| e.step_ms.iter().copied())
         .collect();
+    let all_ess: Vec<f64> = episodes
+        .iter()
+        .flat_map(|e| e.ess.iter().copied())
+        .collect();
+    let steps: usize = episodes.iter().map(|e| e.steps).sum();
+    let draws: f64 = episodes.iter().map(|e| e.mean_draws * e.steps as f64).sum();
     RunSummary {
+        median_ess: median(&all_ess),
+        median_ess_fraction: median(&all_ess) / samples as f64,
+        unreliable_steps: episodes.iter().map(|e| e.unreliable_steps).sum(),
+        mean_draws: if steps == 0 {
+            0.0
+        } else {
+            draws / steps as f64
+        },
+        diverged_rollouts: episodes.iter().map(|e| e.diverged_rollouts).sum(),
         episodes: episodes.len(),
         survival_fraction: if episodes.is_empty() {
             0.0
@@ -608,10 +667,37 @@ fn run(args: &RunArgs) -> Result<()> {
     let scenario = scenario(&args.common)?;
     let start = scenario.start_state(args.common.start);
     let recording = recording(&args.record, args.episodes)?;
-    let episodes = run_episodes(&scenario, &start, args.episodes, false, recording.as_ref())?;
-    let deterministic = match args.compare {
-        Some(_) => Some(run_episodes(&scenario, &start, args.episodes, true, None)?),
-        None => None,
+    let baseline = args.compare.as_deref();
+    if baseline == Some("exact") && SlitProblem::of(&scenario).is_none() {
+        return Err(Error::Input(format!(
+            "--compare exact: {} has no closed form (a first-order point mass at constant \
+             forward speed, one actuated axis, at most one thin wall of boxes, no running cost)",
+            scenario.name
+        )));
+    }
+    let episodes = run_episodes(&scenario, &start, args.episodes, None, recording.as_ref())?;
+    let (deterministic, exact) = match baseline {
+        Some("deterministic") => (
+            Some(run_episodes(
+                &scenario,
+                &start,
+                args.episodes,
+                baseline,
+                None,
+            )?),
+            None,
+        ),
+        Some(_) => (
+            None,
+            Some(run_episodes(
+                &scenario,
+                &start,
+                args.episodes,
+                baseline,
+                None,
+            )?),
+        ),
+        None => (None, None),
     };
     let total_steps = (scenario.duration / scenario.dt).round() as usize;
     let comparison = deterministic
@@ -624,10 +710,14 @@ fn run(args: &RunArgs) -> Result<()> {
         seed: scenario.settings.seed,
         start: &start.q,
         episodes: &episodes,
-        summary: summarize(&episodes),
+        summary: summarize(&episodes, scenario.settings.samples),
         deterministic: deterministic.as_ref().map(|d| DeterministicOutput {
             episodes: d,
-            summary: summarize(d),
+            summary: summarize(d, scenario.settings.samples),
+        }),
+        exact: exact.as_ref().map(|d| DeterministicOutput {
+            episodes: d,
+            summary: summarize(d, scenario.settings.samples),
         }),
         comparison,
     };
@@ -647,6 +737,13 @@ fn run(args: &RunArgs) -> Result<()> {
     if let Some(d) = &out.deterministic {
         print_episodes(
             "deterministic control (same plant noise)",
+            d.episodes,
+            &d.summary,
+        );
+    }
+    if let Some(d) = &out.exact {
+        print_episodes(
+            "exact optimal control (the closed form's; same plant noise)",
             d.episodes,
             &d.summary,
         );
@@ -748,15 +845,15 @@ fn run_episodes(
     scenario: &Scenario,
     start: &pathint::plant::PlantState,
     count: usize,
-    deterministic: bool,
+    baseline: Option<&str>,
     recording: Option<&Recording>,
 ) -> Result<Vec<EpisodeReport>> {
     if scenario.is_point_mass() {
         let problem = scenario.point_mass_problem()?;
-        episodes_with(scenario, problem, start, count, deterministic, recording)
+        episodes_with(scenario, problem, start, count, baseline, recording)
     } else {
         let problem = scenario.arm_problem()?;
-        episodes_with(scenario, problem, start, count, deterministic, recording)
+        episodes_with(scenario, problem, start, count, baseline, recording)
     }
 }
 
@@ -765,18 +862,28 @@ fn episodes_with<P: pathint::plant::Plant>(
     problem: pathint::problem::Problem<P>,
     start: &pathint::plant::PlantState,
     count: usize,
-    deterministic: bool,
+    baseline: Option<&str>,
     recording: Option<&Recording>,
 ) -> Result<Vec<EpisodeReport>> {
     let mut settings = scenario.settings.clone();
-    settings.deterministic = deterministic;
     settings.keep_paths |= recording.is_some();
-    let mut controller = Controller::new(problem, settings)?;
+    let mut controller = match baseline {
+        Some("exact") => {
+            let slit = SlitProblem::of(scenario)
+                .ok_or_else(|| Error::Input("the scenario has no closed form".into()))?;
+            Controller::with_sampler(problem, settings, Box::new(ExactSlit::new(slit)))?
+        }
+        Some(_) => {
+            settings.sampler = SamplerKind::Deterministic;
+            Controller::new(problem, settings)?
+        }
+        None => Controller::new(problem, settings)?,
+    };
     let progress = std::io::stderr().is_terminal();
-    let label = if deterministic {
-        "deterministic episode"
-    } else {
-        "episode"
+    let label = match baseline {
+        Some("exact") => "exact-control episode",
+        Some(_) => "deterministic episode",
+        None => "episode",
     };
     let steps = controller.problem().total_steps();
     let mut episodes = Vec::with_capacity(count);
@@ -877,12 +984,12 @@ fn print_per_episode(
 fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
     println!("{title}:");
     println!(
-        "{:>7} {:>8} {:>10} {:>10} {:>10} {:>6} {:>6} {:>9}",
-        "episode", "survived", "cost", "control", "terminal", "steps", "dead", "step ms"
+        "{:>7} {:>8} {:>10} {:>10} {:>10} {:>6} {:>6} {:>9} {:>8}",
+        "episode", "survived", "cost", "control", "terminal", "steps", "dead", "step ms", "ESS"
     );
     for (i, e) in episodes.iter().enumerate() {
         println!(
-            "{:>7} {:>8} {:>10.4} {:>10.4} {:>10.4} {:>6} {:>6} {:>9.3}",
+            "{:>7} {:>8} {:>10.4} {:>10.4} {:>10.4} {:>6} {:>6} {:>9.3} {:>8.1}",
             i,
             e.survived,
             e.cost,
@@ -890,7 +997,8 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
             e.terminal_cost,
             e.steps,
             e.dead_steps,
-            e.median_step_ms
+            e.median_step_ms,
+            e.median_ess
         );
     }
     print_per_episode("reach error", "m", episodes, |e| e.reach_error);
@@ -908,6 +1016,24 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
         s.mean_cost_survivors, s.std_error_cost
     );
     println!("median_step_ms       {:.3}", s.median_step_ms);
+    println!(
+        "median_ess           {:.1} ({:.1}% of the rollouts per step; {:.2} draws per step)",
+        s.median_ess,
+        100.0 * s.median_ess_fraction,
+        s.mean_draws
+    );
+    if s.unreliable_steps > 0 {
+        println!(
+            "unreliable_steps     {} (control steps with ESS below 10: their error bars mean little)",
+            s.unreliable_steps
+        );
+    }
+    if s.diverged_rollouts > 0 {
+        println!(
+            "diverged_rollouts    {} (state or cost stopped being finite; counted as dead)",
+            s.diverged_rollouts
+        );
+    }
     println!(
         "fallback_steps       {} (control steps where every rollout of the proposal died; redrawn from the uncontrolled diffusion)",
         s.fallback_steps

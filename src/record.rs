@@ -834,9 +834,13 @@ mod tests {
                 log_weight: w,
                 state_cost: 0.0,
                 death_step: w.is_infinite().then_some(3),
+                diverged: false,
                 inputs: Vec::new(),
+                noise: Vec::new(),
+                states: Vec::new(),
                 path: Vec::new(),
                 component: None,
+                log_ratios: Vec::new(),
             })
             .collect()
     }

@@ -26,12 +26,57 @@ fn reached(report: &serde_json::Value, metres: f64, radians: Option<f64>) -> usi
         .count()
 }
 
+/// `run scenarios/arm_reach.toml --episodes 10` with the scenario's own (default, adaptive)
+/// sampler: every episode within 2 cm, and the weights healthy: the median ESS over the
+/// control steps at least 10% of the rollouts, in every episode.
 #[test]
-fn arm_reach_ends_within_2_cm_in_at_least_9_of_10_episodes() {
-    // The acceptance command: `run scenarios/arm_reach.toml --episodes 10 --seed 1`.
+fn arm_reach_ends_within_2_cm_with_healthy_weights() {
     let report = run(&["--episodes", "10", "--seed", "1"]);
     assert_eq!(report["episodes"].as_array().unwrap().len(), 10);
-    assert!(reached(&report, 0.02, None) >= 9, "{report}");
+    assert_eq!(reached(&report, 0.02, None), 10, "{report}");
+    for e in report["episodes"].as_array().unwrap() {
+        assert!(e["median_ess_fraction"].as_f64().unwrap() >= 0.1, "{e}");
+    }
+    assert!(report["summary"]["median_ess_fraction"].as_f64().unwrap() >= 0.1);
+}
+
+/// `estimate scenarios/arm_reach.toml` with the default sampler: ESS at least 10% of N at
+/// N = 200, flagged reliable, and J at N = 200 and N = 2000 (other seeds) within 3 combined
+/// standard errors of each other. (The paper's naive and the nominal sampler give ESS 1 here,
+/// with J differing by 50% between seeds at a reported error of 0.0006.)
+#[test]
+fn arm_reach_estimate_has_healthy_weights_and_consistent_errors() {
+    let small = json(&pathint(&[
+        "estimate",
+        "scenarios/arm_reach.toml",
+        "--json",
+        "--seed",
+        "1",
+    ]));
+    let large = json(&pathint(&[
+        "estimate",
+        "scenarios/arm_reach.toml",
+        "--json",
+        "--seed",
+        "2",
+        "--samples",
+        "2000",
+    ]));
+    assert!(small["ess"].as_f64().unwrap() >= 20.0, "{small}");
+    assert_eq!(small["reliable"], true);
+    let (j1, e1) = (
+        small["cost_to_go"].as_f64().unwrap(),
+        small["std_error"].as_f64().unwrap(),
+    );
+    let (j2, e2) = (
+        large["cost_to_go"].as_f64().unwrap(),
+        large["std_error"].as_f64().unwrap(),
+    );
+    println!("J = {j1:.6} +- {e1:.6} (N = 200), {j2:.6} +- {e2:.6} (N = 2000)");
+    assert!(
+        (j1 - j2).abs() < 3.0 * (e1 * e1 + e2 * e2).sqrt(),
+        "{small}\n{large}"
+    );
 }
 
 #[test]

@@ -47,7 +47,7 @@ fn windowed_and_first_increment_estimates_agree() {
         .estimate(&state(&scenario, [1.0, 0.5, 0.0]), 1.0)
         .unwrap()
         .estimate;
-    scenario.settings.window = 1;
+    scenario.settings.window = Some(1);
     let first = controller(&scenario)
         .estimate(&state(&scenario, [1.0, 0.5, 0.0]), 1.0)
         .unwrap()

@@ -65,6 +65,8 @@ fn guided_j(problem: &Problem<PointMass>, x: f64, l: &Laplace, samples: usize, s
         key: key(seed),
         kept_inputs: 1,
         keep_paths: false,
+        keep_states: false,
+        noise_free: false,
     };
     let rollouts = rollout::sample(problem, &request);
     estimator::estimate(&rollouts, 0.1, &[0.0], 1).cost_to_go
@@ -200,6 +202,8 @@ fn mixture_with_a_poor_component_stays_unbiased() {
         drift: vec![5.0; 100],
         share: 0.4,
         feedback: None,
+        noise_scale: 1.0,
+        shaping: None,
     });
     let proposal = Proposal::mixture(components).unwrap();
     let exact_psi = slit_log_psi(x, 0.1, 1.0, 1.0, 1.0, &OPENINGS, 1.0).exp();
@@ -213,6 +217,8 @@ fn mixture_with_a_poor_component_stays_unbiased() {
                 key: key(100 + seed),
                 kept_inputs: 1,
                 keep_paths: false,
+                keep_states: false,
+                noise_free: false,
             };
             let rollouts = rollout::sample(&problem, &request);
             (estimator::estimate(&rollouts, 0.1, &[0.0], 1).log_psi.exp()) / exact_psi

@@ -21,7 +21,9 @@ pub fn paired_episodes(
     let run = |deterministic: bool| -> Result<Vec<EpisodeReport>> {
         let mut settings = scenario.settings.clone();
         settings.samples = samples;
-        settings.deterministic = deterministic;
+        if deterministic {
+            settings.sampler = crate::sampler::SamplerKind::Deterministic;
+        }
         let mut c = Controller::new(scenario.point_mass_problem()?, settings)?;
         (0..episodes)
             .map(|e| run_episode(&mut c, &start, e as u64, None))

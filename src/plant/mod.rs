@@ -85,6 +85,17 @@ pub trait Plant: Send + Sync {
         0.0
     }
 
+    /// Whether [`Plant::penalty_rate`] can be non-zero (then a running cost acts everywhere).
+    fn charges_penalty(&self) -> bool {
+        false
+    }
+
+    /// A first-order plant: the input is a velocity (`dq = (b + u) dt + dxi`), so its state
+    /// is `q` alone and `v` follows the input. A second-order plant (forces, torques) carries
+    /// `v` as a state. Feedback proposals regress on `q` only for a first-order plant, and the
+    /// control window's exactness argument holds only for one.
+    fn first_order(&self) -> bool;
+
     /// A Rapier world with room for `capacity` replicas, stepping by `dt` seconds.
     fn batch(&self, capacity: usize, dt: f64) -> Self::Batch;
 

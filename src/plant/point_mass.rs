@@ -118,6 +118,10 @@ impl Plant for PointMass {
         "the point mass".into()
     }
 
+    fn first_order(&self) -> bool {
+        self.control == ControlMode::Velocity
+    }
+
     fn check_state(&self, state: &PlantState) -> Result<()> {
         if state.q.len() != 3 || state.v.len() != 3 {
             return Err(Error::input(

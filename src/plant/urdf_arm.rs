@@ -463,6 +463,14 @@ impl Plant for UrdfArm {
         }
     }
 
+    fn charges_penalty(&self) -> bool {
+        matches!(self.options.limits, LimitHandling::Potential(_))
+    }
+
+    fn first_order(&self) -> bool {
+        self.options.control == ArmControl::Velocity
+    }
+
     fn batch(&self, capacity: usize, dt: f64) -> ArmBatch {
         ArmBatch::new(self, capacity, dt)
     }

@@ -1,16 +1,36 @@
 //! Proposals: the drifts that sampled rollouts follow.
 //!
-//! A rollout's input is `v_k = ubar_k + eps_k` with `eps_k ~ N(0, nu/dt)`. The naive sampler
-//! uses `ubar = 0` (the uncontrolled diffusion of the paper's eq. 11); the nominal sampler uses
-//! the warm-start control sequence. A proposal may be a mixture of several drifts; rollouts are
-//! split across its components in proportion to their weights and weighted with the mixture
-//! density (the balance heuristic), which keeps `psi` unbiased.
+//! A rollout's input is `v_k = u_q(x_k, t_k) + eps_k` with `eps_k ~ N(0, nu/dt)`. The naive
+//! sampler uses `u_q = 0` (the uncontrolled diffusion of the paper's eq. 11); the nominal
+//! sampler the warm-start control sequence; the Laplace sampler one component per mode; the
+//! adaptive sampler a feedback law refitted to its own weighted rollouts. A proposal may be a
+//! mixture of several drifts; rollouts are split across its components in proportion to their
+//! shares and weighted with the density of the mixture they were drawn from (the balance
+//! heuristic, with the realised fractions), which keeps `psi` unbiased.
+//!
+//! Every sampler implements one interface, [`Sampler`]; the controller only calls it.
 
+mod adaptive;
+mod deterministic;
+mod exact;
+mod guided;
+mod nominal;
+
+pub use adaptive::{Adaptive, AdaptiveSettings};
+pub use deterministic::Deterministic;
+pub use exact::ExactSlit;
+pub use guided::Guided;
+pub use nominal::Nominal;
+
+use crate::controller::{Settings, StepOutcome};
 use crate::error::{Error, Result};
+use crate::estimator::{self, Estimate};
 use crate::laplace::Laplace;
 use crate::lqr::{self, Feedback};
 use crate::plant::{Plant, PlantState};
 use crate::problem::Problem;
+use crate::rng::{Purpose, StreamKey};
+use crate::rollout::{self, Rollout, RolloutRequest};
 
 /// Which proposal a controller uses.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -21,19 +41,41 @@ pub enum SamplerKind {
     Nominal,
     /// A mixture with one drift per Laplace mode (the deterministic action minimisers).
     Laplace,
+    /// A feedback proposal refitted to the weighted rollouts until their effective sample
+    /// size reaches a target (path integral cross entropy); the default.
+    Adaptive,
+    /// No rollouts: the first control of the lowest-action Laplace mode (`lambda -> 0`).
+    Deterministic,
+    /// No rollouts: the closed form's control of a slit problem ([`ExactSlit`]; built from
+    /// the scenario, not by name).
+    Exact,
 }
 
 impl SamplerKind {
+    /// Every kind, in the order the documentation lists them.
+    pub const ALL: [SamplerKind; 5] = [
+        Self::Adaptive,
+        Self::Naive,
+        Self::Nominal,
+        Self::Laplace,
+        Self::Deterministic,
+    ];
+
     /// Parses a sampler name as written in scenarios and on the command line.
     pub fn parse(name: &str) -> Result<Self> {
-        match name {
-            "naive" => Ok(Self::Naive),
-            "nominal" => Ok(Self::Nominal),
-            "laplace" => Ok(Self::Laplace),
-            other => Err(Error::input(format!(
-                "unknown sampler \"{other}\": expected \"naive\", \"nominal\" or \"laplace\""
-            ))),
-        }
+        Self::ALL
+            .into_iter()
+            .find(|k| k.name() == name)
+            .ok_or_else(|| {
+                let names: Vec<String> = Self::ALL
+                    .iter()
+                    .map(|k| format!("\"{}\"", k.name()))
+                    .collect();
+                Error::input(format!(
+                    "unknown sampler \"{name}\": expected one of {}",
+                    names.join(", ")
+                ))
+            })
     }
     /// The name [`SamplerKind::parse`] accepts.
     pub fn name(&self) -> &'static str {
@@ -41,8 +83,152 @@ impl SamplerKind {
             Self::Naive => "naive",
             Self::Nominal => "nominal",
             Self::Laplace => "laplace",
+            Self::Adaptive => "adaptive",
+            Self::Deterministic => "deterministic",
+            Self::Exact => "exact",
         }
     }
+
+    /// A fresh sampler of this kind. The exact control needs the closed form of its problem
+    /// ([`ExactSlit::new`]); built by kind it is the adaptive sampler.
+    pub fn build<P: Plant>(&self) -> Box<dyn Sampler<P>> {
+        match self {
+            Self::Exact => Box::new(Adaptive::default()),
+            Self::Naive => Box::new(Nominal::naive()),
+            Self::Nominal => Box::new(Nominal::drifted()),
+            Self::Laplace => Box::new(Guided::default()),
+            Self::Adaptive => Box::new(Adaptive::default()),
+            Self::Deterministic => Box::new(Deterministic::default()),
+        }
+    }
+}
+
+/// What a sampler is given for one control step (or one estimate).
+pub struct StepContext<'a, P: Plant> {
+    /// The problem.
+    pub problem: &'a Problem<P>,
+    /// The controller's settings.
+    pub settings: &'a Settings,
+    /// The state the rollouts start from.
+    pub state: &'a PlantState,
+    /// Its time (s).
+    pub time: f64,
+    /// Steps each rollout runs.
+    pub steps: usize,
+    /// The stream key of the step (seed, episode, step).
+    pub key: StreamKey,
+    /// The control window in steps, resolved for the problem.
+    pub window: usize,
+    /// A control step (the sampler will be advanced) rather than a bare estimate: rollouts
+    /// keep every input, for the warm start.
+    pub whole_sequence: bool,
+}
+
+impl<P: Plant> StepContext<'_, P> {
+    /// Inputs each rollout keeps: the whole sequence for a control step, the window for an
+    /// estimate.
+    pub fn kept_inputs(&self) -> usize {
+        if self.whole_sequence {
+            self.steps
+        } else {
+            self.window
+        }
+    }
+
+    /// Draws the settings' number of rollouts from `proposal` with `key` and combines them;
+    /// `fallback` is the control reported if every rollout dies.
+    pub fn draw(
+        &self,
+        proposal: &Proposal,
+        key: StreamKey,
+        keep_states: bool,
+        fallback: &[f64],
+    ) -> (Vec<Rollout>, Estimate) {
+        let request = RolloutRequest {
+            start: self.state,
+            steps: self.steps,
+            proposal,
+            samples: self.settings.samples,
+            key,
+            kept_inputs: if keep_states {
+                self.steps
+            } else {
+                self.kept_inputs()
+            },
+            keep_paths: self.settings.keep_paths,
+            keep_states,
+            noise_free: false,
+        };
+        let rollouts = rollout::sample(self.problem, &request);
+        let estimate = estimator::estimate(
+            &rollouts,
+            self.problem.noise.lambda(),
+            fallback,
+            self.window,
+        );
+        (rollouts, estimate)
+    }
+
+    /// Draws from `proposal`; when every rollout of a drifted proposal dies, the proposal is
+    /// what led them all into a killing set (typically a plan pressing against an obstacle),
+    /// and following it would kill the plant too: the rollouts are drawn again from the
+    /// uncontrolled diffusion, whose estimate is the paper's and needs no warm start. `plan`
+    /// is the warm start (its first control is the fallback when everything dies).
+    pub fn draw_with_fallback(&self, proposal: Proposal, plan: &[f64]) -> StepOutcome {
+        let m = self.problem.channels();
+        let (mut rollouts, mut estimate) = self.draw(&proposal, self.key, false, &plan[..m]);
+        let mut proposal = proposal;
+        let fallback = !estimate.cost_to_go.is_finite() && !proposal.is_naive();
+        if fallback {
+            let naive = Proposal::naive();
+            let key = StreamKey {
+                purpose: Purpose::Fallback,
+                ..self.key
+            };
+            let (retried, retried_estimate) = self.draw(&naive, key, false, &plan[..m]);
+            if retried_estimate.cost_to_go.is_finite() {
+                rollouts = retried;
+                estimate = retried_estimate;
+                proposal = naive;
+            }
+        }
+        StepOutcome {
+            all_dead: !estimate.cost_to_go.is_finite(),
+            estimate,
+            rollouts,
+            rollout_steps: self.steps,
+            fallback,
+            laplace: None,
+            proposal,
+            draws: 1 + fallback as usize,
+        }
+    }
+}
+
+/// A way of sampling a control step, in the shape of MuJoCo MPC's planners: it is reset at
+/// the start of an episode, optimises at a state (draws and weighs rollouts, returning plain
+/// data and the action), and is advanced after the step, carrying its warm start forward.
+pub trait Sampler<P: Plant>: Send + Sync {
+    /// Which sampler this is.
+    fn kind(&self) -> SamplerKind;
+    /// Forgets everything carried between steps (a new episode).
+    fn reset(&mut self);
+    /// The warm-start control sequence (`steps x channels`) it would follow next.
+    fn plan(&self) -> Vec<f64>;
+    /// Replaces the warm start with a given control sequence.
+    fn set_plan(&mut self, plan: Vec<f64>);
+    /// Samples at `ctx.state`: the estimate, its rollouts and its action
+    /// (`estimate.control`). Changes nothing it carries.
+    fn optimise(&self, ctx: &StepContext<P>) -> Result<StepOutcome>;
+    /// After a control step: carries what `outcome` learned to the next step, shifted by one.
+    fn advance(&mut self, ctx: &StepContext<P>, outcome: &StepOutcome);
+}
+
+/// `plan` resized to `steps` steps of `m` channels (zeros past its end).
+pub(crate) fn aligned(plan: &[f64], steps: usize, m: usize) -> Vec<f64> {
+    let mut p = plan.to_vec();
+    p.resize(steps * m, 0.0);
+    p
 }
 
 /// One drift sequence (`steps x channels`, row-major) and its share of the samples.
@@ -55,6 +241,109 @@ pub struct Component {
     /// Optional state feedback around a reference path: the drift becomes
     /// `ubar_k - K_k (x - x_k)`.
     pub feedback: Option<Feedback>,
+    /// The noise of its rollouts is `N(0, c nu/dt)` with `c = noise_scale >= 1` (1: the
+    /// plant's own). A wider proposal explores; the weights carry the exact Gaussian ratio.
+    pub noise_scale: f64,
+    /// Optional per-step shaping of the noise (a covariance other than `nu/dt`, e.g. the
+    /// discrete-time optimal one of a linear-quadratic expansion); needs `noise_scale = 1`.
+    pub shaping: Option<NoiseShaping>,
+}
+
+/// A per-step linear map of the plant's noise: rollouts draw `eps_k = T_k eps0_k`, covariance
+/// `Sigma_k = T_k (nu/dt) T_k^T`, and are weighed with the exact Gaussian density ratio. Past
+/// its last step the noise is the plant's own.
+#[derive(Clone, Debug)]
+pub struct NoiseShaping {
+    m: usize,
+    /// `T_k`, `steps x m x m` row-major.
+    transform: Vec<f64>,
+    /// `Sigma_k^-1`, `steps x m x m` row-major.
+    precision: Vec<f64>,
+    /// `log |det T_k|`.
+    log_det: Vec<f64>,
+}
+
+impl NoiseShaping {
+    /// The shaping whose step-`k` covariance is `covariances[k]` (`m x m`, symmetric positive
+    /// definite) for the plant noise `nu/dt`; `None` if one is not positive definite.
+    pub fn from_covariances(
+        nu: &nalgebra::DMatrix<f64>,
+        dt: f64,
+        covariances: &[nalgebra::DMatrix<f64>],
+    ) -> Option<Self> {
+        let m = nu.nrows();
+        let base = (nu / dt).cholesky()?.l();
+        let base_inv = base.clone().try_inverse()?;
+        let mut transform = Vec::with_capacity(covariances.len() * m * m);
+        let mut precision = Vec::with_capacity(covariances.len() * m * m);
+        let mut log_det = Vec::with_capacity(covariances.len());
+        for sigma in covariances {
+            let chol = sigma.clone().cholesky()?;
+            let t = chol.l() * &base_inv;
+            let p = chol.inverse();
+            for i in 0..m {
+                for j in 0..m {
+                    transform.push(t[(i, j)]);
+                    precision.push(p[(i, j)]);
+                }
+            }
+            log_det.push(t.determinant().abs().ln());
+        }
+        Some(Self {
+            m,
+            transform,
+            precision,
+            log_det,
+        })
+    }
+
+    /// Maps the plant's noise of step `k` in place.
+    #[inline]
+    pub fn transform(&self, k: usize, eps: &mut [f64]) {
+        let m = self.m;
+        if (k + 1) * m * m > self.transform.len() {
+            return;
+        }
+        let t = &self.transform[k * m * m..(k + 1) * m * m];
+        let mut out = [0.0; crate::noise::MAX_CHANNELS];
+        for i in 0..m {
+            out[i] = (0..m).map(|j| t[i * m + j] * eps[j]).sum();
+        }
+        eps.copy_from_slice(&out[..m]);
+    }
+
+    /// `Sigma_k^-1` and `log |det T_k|` of step `k`; `None` past the last step.
+    #[inline]
+    pub fn at(&self, k: usize) -> Option<(&[f64], f64)> {
+        let m = self.m;
+        self.log_det
+            .get(k)
+            .map(|d| (&self.precision[k * m * m..(k + 1) * m * m], *d))
+    }
+
+    /// The shaping one step later.
+    pub fn shifted(&self) -> Self {
+        let mm = self.m * self.m;
+        Self {
+            m: self.m,
+            transform: self.transform.get(mm..).unwrap_or_default().to_vec(),
+            precision: self.precision.get(mm..).unwrap_or_default().to_vec(),
+            log_det: self.log_det.get(1..).unwrap_or_default().to_vec(),
+        }
+    }
+}
+
+impl Component {
+    /// An open-loop drift with the plant's own noise.
+    pub fn open_loop(drift: Vec<f64>, share: f64) -> Self {
+        Self {
+            drift,
+            share,
+            feedback: None,
+            noise_scale: 1.0,
+            shaping: None,
+        }
+    }
 }
 
 /// A mixture of drifts. An empty mixture is the uncontrolled diffusion.
@@ -75,11 +364,7 @@ impl Proposal {
             return Self::naive();
         }
         Self {
-            components: vec![Component {
-                drift,
-                share: 1.0,
-                feedback: None,
-            }],
+            components: vec![Component::open_loop(drift, 1.0)],
         }
     }
 
@@ -89,6 +374,20 @@ impl Proposal {
         if !(total.is_finite() && total > 0.0) || components.iter().any(|c| c.share < 0.0) {
             return Err(Error::input(
                 "mixture shares must be non-negative with a positive sum",
+            ));
+        }
+        if components
+            .iter()
+            .any(|c| !(c.noise_scale.is_finite() && c.noise_scale >= 1.0))
+        {
+            return Err(Error::input("a component's noise scale must be at least 1"));
+        }
+        if components
+            .iter()
+            .any(|c| c.shaping.is_some() && c.noise_scale != 1.0)
+        {
+            return Err(Error::input(
+                "a component with shaped noise cannot also widen it",
             ));
         }
         let components = components
@@ -127,6 +426,8 @@ impl Proposal {
                 drift: mode.controls.clone(),
                 share: (w / total).max(floor),
                 feedback: Some(lqr::linear_feedback(problem, &mode.states, &mode.controls)),
+                noise_scale: 1.0,
+                shaping: None,
             })
             .collect();
         Self::mixture(components).expect("positive shares")
@@ -162,6 +463,17 @@ impl Proposal {
             }
         }
         Some(self.components.len() - 1)
+    }
+
+    /// How many of `samples` rollouts follow each component (see [`Proposal::component_of`]).
+    pub fn counts(&self, samples: usize) -> Vec<usize> {
+        let mut counts = vec![0; self.components.len()];
+        for i in 0..samples {
+            if let Some(j) = self.component_of(i, samples) {
+                counts[j] += 1;
+            }
+        }
+        counts
     }
 
     /// The drift of component `j` at `step` for a rollout in `state`.

@@ -95,5 +95,7 @@ pub struct RawController {
     pub sampler: Option<Spanned<String>>,
     pub horizon: Option<Spanned<f64>>,
     pub control_window: Option<Spanned<f64>>,
+    pub target_ess: Option<Spanned<f64>>,
+    pub iterations: Option<Spanned<i64>>,
     pub seed: Option<Spanned<i64>>,
 }

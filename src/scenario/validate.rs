@@ -723,7 +723,7 @@ impl Context<'_> {
     }
 
     fn controller(&self, raw: Option<&Spanned<RawController>>, dt: f64) -> Result<Settings> {
-        let mut settings = Settings::new(100, SamplerKind::Naive, 1);
+        let mut settings = Settings::new(100, SamplerKind::Adaptive, 1);
         let Some(raw) = raw else { return Ok(settings) };
         let raw = raw.get_ref();
         if let Some(s) = &raw.samples {
@@ -762,7 +762,29 @@ impl Context<'_> {
                     format!("must be a whole number of steps of dt = {dt}, got {x}"),
                 ));
             }
-            settings.window = steps as usize;
+            settings.window = Some(steps as usize);
+        }
+        if let Some(t) = &raw.target_ess {
+            let x = *t.get_ref();
+            if !(x > 0.0 && x <= 1.0) {
+                return Err(self.err(
+                    t.span(),
+                    "controller.target_ess",
+                    format!("must be a fraction of the samples in (0, 1], got {x}"),
+                ));
+            }
+            settings.adaptive.target_ess = x;
+        }
+        if let Some(i) = &raw.iterations {
+            let x = *i.get_ref();
+            if !(1..=1000).contains(&x) {
+                return Err(self.err(
+                    i.span(),
+                    "controller.iterations",
+                    format!("must be between 1 and 1000 draws per step, got {x}"),
+                ));
+            }
+            settings.adaptive.iterations = x as usize;
         }
         if let Some(s) = &raw.seed {
             let x = *s.get_ref();

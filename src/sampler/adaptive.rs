@@ -1,0 +1,551 @@
+//! Adaptive importance sampling: path integral cross entropy (Kappen & Ruiz 2016) inside
+//! every control step.
+//!
+//! The proposal is a feedback law `u_q(x, t_k) = ubar_k + K_k (x - xbar_k)` with the plant's
+//! own noise. Each draw of rollouts is weighed exactly (Girsanov: any adapted drift keeps the
+//! weights unbiased), and the law is refitted to the weighted rollouts by weighted least
+//! squares of the inputs `v_k` on the states `x_k`, step by step, pooled over neighbouring
+//! steps with a triangular kernel (the fit's noise would otherwise be white in time and cost
+//! weight variance in every step). The closer the law is to the optimal control, the nearer
+//! the weights are to uniform (the optimal control is the zero-variance proposal).
+//!
+//! **Which draw is the estimate.** Whether a draw is the last of its step is decided before it
+//! is drawn: it is the last when the draw before it (in this step, or the previous control
+//! step's last draw) reached the target effective sample size, or when the budget is spent.
+//! Its proposal is then a function of earlier draws only, so its `psi` is unbiased given them;
+//! the earlier draws only fit the proposal and are not mixed into the estimate (weighting draws
+//! by their own effective sample size would bias it).
+//!
+//! **Exploration.** When every rollout of a draw dies (a start four standard deviations from
+//! the openings), the next draw is the uncontrolled diffusion with its noise covariance
+//! widened fourfold (up to 256-fold), weighed with the exact Gaussian density ratio. Its
+//! weights are degenerate, but the few survivors say where the openings are; the law fitted to
+//! them is sampled with the plant's own noise again.
+
+use super::{Component, NoiseShaping, Proposal, Sampler, SamplerKind, StepContext, aligned};
+use crate::controller::StepOutcome;
+use crate::error::Result;
+use crate::lqr::{self, Feedback};
+use crate::plant::{Plant, PlantState};
+use crate::rng::StreamKey;
+use crate::rollout::Rollout;
+use nalgebra::{DMatrix, DVector};
+
+/// How hard the adaptive sampler works in one control step.
+#[derive(Clone, Debug, PartialEq)]
+pub struct AdaptiveSettings {
+    /// A draw whose effective sample size reaches this fraction of the samples ends the
+    /// adaptation: the next draw is the estimate.
+    pub target_ess: f64,
+    /// Draws per control step at most, the estimate included.
+    pub iterations: usize,
+}
+
+impl Default for AdaptiveSettings {
+    fn default() -> Self {
+        Self {
+            target_ess: 0.2,
+            iterations: 8,
+        }
+    }
+}
+
+/// An adaptation draw whose ESS is below this factor times the previous one's ends the
+/// adaptation (once the ESS is reliable): more draws would not buy a better proposal.
+const PLATEAU: f64 = 1.2;
+/// Smallest number of sequences a mode search tries.
+const SEARCH_MIN: usize = 256;
+/// Largest widening of the noise covariance while exploring.
+const MAX_EXPLORE: f64 = 256.0;
+/// Widening factor per all-dead draw.
+const EXPLORE_FACTOR: f64 = 4.0;
+
+/// The feedback law of a proposal, over `steps` steps.
+#[derive(Clone, Debug)]
+struct Policy {
+    /// `ubar_k`, `steps x m`.
+    drift: Vec<f64>,
+    /// Gains in [`Feedback`]'s convention (`u = ubar_k - G_k (x - xbar_k)`), `steps x m x n`.
+    gains: Vec<f64>,
+    /// `xbar_k`, `steps x n`.
+    reference: Vec<f64>,
+    n: usize,
+    noise_scale: f64,
+    /// The input covariance per step, when not the plant's own.
+    shaping: Option<NoiseShaping>,
+}
+
+impl Policy {
+    /// No drift and no feedback, with the noise widened by `noise_scale`.
+    fn zero(noise_scale: f64, n: usize) -> Self {
+        Self {
+            drift: Vec::new(),
+            gains: Vec::new(),
+            reference: Vec::new(),
+            n,
+            noise_scale,
+            shaping: None,
+        }
+    }
+
+    fn proposal(&self, steps: usize, m: usize) -> Proposal {
+        let drift = aligned(&self.drift, steps, m);
+        let feedback = (!self.reference.is_empty()).then(|| Feedback {
+            n: self.n,
+            gains: self.gains.clone(),
+            reference: self.reference.clone(),
+        });
+        if feedback.is_none() && self.noise_scale == 1.0 && self.shaping.is_none() {
+            return Proposal::nominal(drift);
+        }
+        Proposal::mixture(vec![Component {
+            drift,
+            share: 1.0,
+            feedback,
+            noise_scale: self.noise_scale,
+            shaping: self.shaping.clone(),
+        }])
+        .expect("one component of share 1")
+    }
+
+    /// The law one step later (the receding horizon's next control step).
+    fn shifted(mut self, m: usize) -> Self {
+        let n = self.n;
+        self.drift.drain(..m.min(self.drift.len()));
+        self.gains.drain(..(m * n).min(self.gains.len()));
+        self.reference.drain(..n.min(self.reference.len()));
+        self.shaping = self.shaping.map(|s| s.shifted());
+        self
+    }
+
+    /// A law that only drifts along a given control sequence.
+    fn open_loop(drift: Vec<f64>, n: usize) -> Self {
+        Self {
+            drift,
+            ..Self::zero(1.0, n)
+        }
+    }
+}
+
+/// `adaptive`: carries the law fitted to the last step's estimate, shifted, and whether that
+/// estimate reached the target (then the next step's first draw is its estimate).
+#[derive(Clone, Debug, Default)]
+pub struct Adaptive {
+    carried: Option<Policy>,
+    good: bool,
+}
+
+/// Half-width (steps) of the kernel that pools the fit over neighbouring steps: a sixteenth
+/// of the rollout, the time scale on which the optimal control of a smooth problem changes.
+fn half_width(steps: usize) -> usize {
+    (steps / 16).max(1)
+}
+
+/// Tempered weights `w^beta` (normalised) with the largest `beta <= 1` whose effective sample
+/// size is at least `floor`: the fit moves the law towards the weighted rollouts by as much as
+/// `floor` samples can say reliably (the cross-entropy method's elite fraction, as a
+/// temperature). The estimate never uses them; only the exact weights are importance weights.
+fn tempered(log_w: &[f64], floor: f64) -> Vec<f64> {
+    let max = log_w.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let weights = |beta: f64| -> Vec<f64> {
+        let w: Vec<f64> = log_w.iter().map(|l| (beta * (l - max)).exp()).collect();
+        let total: f64 = w.iter().sum();
+        w.into_iter().map(|x| x / total).collect()
+    };
+    let ess = |w: &[f64]| 1.0 / w.iter().map(|x| x * x).sum::<f64>();
+    let full = weights(1.0);
+    if ess(&full) >= floor {
+        return full;
+    }
+    let (mut lo, mut hi) = (0.0, 1.0);
+    for _ in 0..40 {
+        let mid = 0.5 * (lo + hi);
+        if ess(&weights(mid)) >= floor {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    weights(lo)
+}
+
+/// The law fitted to weighted rollouts that kept their states and inputs, or `None` when
+/// every rollout died: the drift is the (tempered) weighted mean input of each step, pooled
+/// over neighbouring steps; the gains are the LQR feedback of the smooth costs around the
+/// weighted mean path ([`lqr::linear_feedback`]), corrected by the weighted least squares of
+/// the inputs' residuals on the states (what the smooth expansion misses: obstacles). The
+/// correction is a ridge regression towards the LQR gains. `first_order`: regress on `q` only
+/// (a velocity-driven plant's `v` is its last input, not a state).
+fn fit<P: Plant>(ctx: &StepContext<P>, rollouts: &[Rollout], fit_ess: f64) -> Option<Policy> {
+    let (problem, state, steps) = (ctx.problem, ctx.state, ctx.steps);
+    let m = problem.channels();
+    let n = state.q.len() + state.v.len();
+    let f = if problem.plant.first_order() {
+        state.q.len()
+    } else {
+        n
+    };
+    let live: Vec<&Rollout> = rollouts
+        .iter()
+        .filter(|r| {
+            r.log_weight > f64::NEG_INFINITY
+                && r.states.len() > steps * n
+                && r.inputs.len() >= steps * m
+        })
+        .collect();
+    if live.is_empty() {
+        return None;
+    }
+    let log_w: Vec<f64> = live.iter().map(|r| r.log_weight).collect();
+    let weights = tempered(&log_w, fit_ess);
+    let ess = 1.0 / weights.iter().map(|w| w * w).sum::<f64>();
+
+    // Weighted mean path (states 0..=steps) and per-step mean inputs.
+    let mut mean_v = vec![0.0; steps * m];
+    let mut mean_x = vec![0.0; (steps + 1) * n];
+    for (r, w) in live.iter().zip(&weights) {
+        for (a, v) in mean_v.iter_mut().zip(&r.inputs[..steps * m]) {
+            *a += w * v;
+        }
+        for (a, x) in mean_x.iter_mut().zip(&r.states[..(steps + 1) * n]) {
+            *a += w * x;
+        }
+    }
+    let h = half_width(steps);
+    let pool = |k: usize| (k.saturating_sub(h), (k + h).min(steps - 1));
+    let kappa = |j: usize, k: usize| (h + 1 - j.abs_diff(k)) as f64;
+    let mut drift = vec![0.0; steps * m];
+    for k in 0..steps {
+        let (lo, hi) = pool(k);
+        let norm: f64 = (lo..=hi).map(|j| kappa(j, k)).sum();
+        for j in lo..=hi {
+            for c in 0..m {
+                drift[k * m + c] += kappa(j, k) / norm * mean_v[j * m + c];
+            }
+        }
+    }
+
+    // The LQR prior around the mean path.
+    let nq = state.q.len();
+    let path: Vec<PlantState> = mean_x
+        .chunks_exact(n)
+        .map(|x| PlantState {
+            q: x[..nq].to_vec(),
+            v: x[nq..].to_vec(),
+        })
+        .collect();
+    let law = lqr::linear_law(problem, &path, &drift);
+    let mut gains = law.feedback.gains;
+    let step = newton_step(ctx, &drift, &gains, &mean_x[..steps * n], &law.feedforward);
+    for (d, k) in drift.iter_mut().zip(&law.feedforward) {
+        *d += step * k;
+    }
+
+    // Per-step weighted covariances of the regressors and of the residuals of the inputs
+    // from the prior law.
+    let mut cxx = vec![DMatrix::<f64>::zeros(f, f); steps];
+    let mut crx = vec![DMatrix::<f64>::zeros(m, f); steps];
+    let mut crr = vec![vec![0.0; m]; steps];
+    let mut dx = vec![0.0; n];
+    let mut res = vec![0.0; m];
+    for k in 0..steps {
+        let mx = &mean_x[k * n..(k + 1) * n];
+        let g = &gains[k * m * n..(k + 1) * m * n];
+        for (r, w) in live.iter().zip(&weights) {
+            for i in 0..n {
+                dx[i] = r.states[k * n + i] - mx[i];
+            }
+            for c in 0..m {
+                let correction: f64 = (0..n).map(|i| g[c * n + i] * dx[i]).sum();
+                res[c] = r.inputs[k * m + c] - mean_v[k * m + c] + correction;
+                crr[k][c] += w * res[c] * res[c];
+            }
+            for i in 0..f {
+                for j in 0..=i {
+                    cxx[k][(i, j)] += w * dx[i] * dx[j];
+                }
+                for c in 0..m {
+                    crx[k][(c, i)] += w * res[c] * dx[i];
+                }
+            }
+        }
+        for i in 0..f {
+            for j in 0..i {
+                cxx[k][(j, i)] = cxx[k][(i, j)];
+            }
+        }
+    }
+    for k in 0..steps {
+        let (lo, hi) = pool(k);
+        let mut sxx = DMatrix::<f64>::zeros(f, f);
+        let mut srx = DMatrix::<f64>::zeros(m, f);
+        let mut srr = vec![0.0; m];
+        for j in lo..=hi {
+            sxx += &cxx[j] * kappa(j, k);
+            srx += &crx[j] * kappa(j, k);
+            for c in 0..m {
+                srr[c] += crr[j][c] * kappa(j, k);
+            }
+        }
+        let pooled = (ess * (hi - lo + 1) as f64).max(1.0);
+        if let Some(gain) = regress(&sxx, &srx, &srr, pooled) {
+            for c in 0..m {
+                for i in 0..f {
+                    // Feedback's convention is u = ubar - G (x - xbar).
+                    gains[(k * m + c) * n + i] -= gain[(c, i)];
+                }
+            }
+        }
+    }
+    mean_x.truncate(steps * n);
+    let shaping = NoiseShaping::from_covariances(problem.noise.nu(), problem.dt, &law.covariance);
+    Some(Policy {
+        drift,
+        gains,
+        reference: mean_x,
+        n,
+        noise_scale: 1.0,
+        shaping,
+    })
+}
+
+/// How far to take the Gauss-Newton step `k` of the smooth costs from the weighted mean law:
+/// the fraction among 1, 1/2, 1/4 and 0 whose noise-free rollout has the lowest action and
+/// survives. The step ignores the killing sets, and a path pushed into one dies, so the
+/// weighted mean's own answer (0) is always among the candidates.
+fn newton_step<P: Plant>(
+    ctx: &StepContext<P>,
+    drift: &[f64],
+    gains: &[f64],
+    reference: &[f64],
+    feedforward: &[f64],
+) -> f64 {
+    const FRACTIONS: [f64; 4] = [1.0, 0.5, 0.25, 0.0];
+    if feedforward.iter().all(|k| *k == 0.0) {
+        return 0.0;
+    }
+    let n = ctx.state.q.len() + ctx.state.v.len();
+    let components = FRACTIONS
+        .iter()
+        .map(|a| Component {
+            drift: drift
+                .iter()
+                .zip(feedforward)
+                .map(|(d, k)| d + a * k)
+                .collect(),
+            share: 1.0,
+            feedback: Some(Feedback {
+                n,
+                gains: gains.to_vec(),
+                reference: reference.to_vec(),
+            }),
+            noise_scale: 1.0,
+            shaping: None,
+        })
+        .collect();
+    let proposal = Proposal::mixture(components).expect("equal shares");
+    let request = crate::rollout::RolloutRequest {
+        start: ctx.state,
+        steps: ctx.steps,
+        proposal: &proposal,
+        samples: FRACTIONS.len(),
+        key: ctx.key,
+        kept_inputs: 0,
+        keep_paths: false,
+        keep_states: false,
+        noise_free: true,
+    };
+    let lambda = ctx.problem.noise.lambda();
+    let tried = crate::rollout::sample(ctx.problem, &request);
+    tried
+        .iter()
+        .zip(FRACTIONS)
+        .map(|(r, a)| (r.action(lambda), a))
+        .filter(|(s, _)| s.is_finite())
+        .min_by(|x, y| x.0.total_cmp(&y.0))
+        .map_or(0.0, |(_, a)| a)
+}
+
+/// The gains of the residuals `r` on the regressors that vary, `K = C_rx (C_xx + ridge)^-1`,
+/// with a ridge of `(p + 1)/samples` times their variances (`p` regressors, `samples`
+/// effective samples pooled), each channel's row shrunk by the positive-part James-Stein
+/// factor `1 - 2 p / (samples R^2)`: with no signal the regression still explains a fraction
+/// `p / samples` of the residuals' variance, and a gain fitted to that noise would cost weight
+/// variance in every step it acts. A correction is kept only where the data carry one.
+fn regress(
+    cxx: &DMatrix<f64>,
+    crx: &DMatrix<f64>,
+    crr: &[f64],
+    samples: f64,
+) -> Option<DMatrix<f64>> {
+    let f = cxx.nrows();
+    let largest = (0..f).map(|i| cxx[(i, i)]).fold(0.0f64, f64::max);
+    if largest <= 0.0 {
+        return None;
+    }
+    let used: Vec<usize> = (0..f).filter(|&i| cxx[(i, i)] > 1e-12 * largest).collect();
+    let p = used.len();
+    let ridge = (p as f64 + 1.0) / samples;
+    let a = DMatrix::from_fn(p, p, |i, j| {
+        let v = cxx[(used[i], used[j])];
+        if i == j { v * (1.0 + ridge) } else { v }
+    });
+    let chol = a.cholesky()?;
+    let m = crx.nrows();
+    let mut gain = DMatrix::<f64>::zeros(m, f);
+    for c in 0..m {
+        let b = DVector::from_fn(p, |i, _| crx[(c, used[i])]);
+        let k = chol.solve(&b);
+        let explained = k.dot(&b);
+        if !(crr[c] > 0.0 && explained > 0.0) {
+            continue;
+        }
+        let r2 = explained / crr[c];
+        let shrink = (1.0 - 2.0 * p as f64 / (samples * r2)).max(0.0);
+        for (i, &u) in used.iter().enumerate() {
+            gain[(c, u)] = shrink * k[i];
+        }
+    }
+    Some(gain)
+}
+
+/// A cheap mode search: smooth random sequences rolled out noise-free (the Laplace search's
+/// first stage), the best survivor refined by one barrier stage of the Laplace search's
+/// L-BFGS (so that it threads an opening instead of grazing it). `None` if none survives.
+fn search_mode<P: Plant>(ctx: &StepContext<P>, draw: usize) -> Option<Vec<f64>> {
+    let key = StreamKey {
+        index: (draw as u64) << 32,
+        ..ctx.key
+    };
+    let settings = &ctx.settings.laplace;
+    let (found, _) = crate::laplace::best_random_sequence(
+        ctx.problem,
+        ctx.state,
+        ctx.steps,
+        ctx.settings.samples.max(SEARCH_MIN),
+        settings.pieces,
+        key,
+    )?;
+    let refined = crate::laplace::refine_warm(ctx.problem, ctx.state, ctx.steps, &found, settings);
+    Some(refined.map_or(found, |mode| mode.controls))
+}
+
+impl Adaptive {
+    fn target<P: Plant>(ctx: &StepContext<P>) -> f64 {
+        ctx.settings.adaptive.target_ess * ctx.settings.samples as f64
+    }
+}
+
+impl<P: Plant> Sampler<P> for Adaptive {
+    fn kind(&self) -> SamplerKind {
+        SamplerKind::Adaptive
+    }
+
+    fn reset(&mut self) {
+        self.carried = None;
+        self.good = false;
+    }
+
+    fn plan(&self) -> Vec<f64> {
+        self.carried
+            .as_ref()
+            .map(|p| p.drift.clone())
+            .unwrap_or_default()
+    }
+
+    fn set_plan(&mut self, plan: Vec<f64>) {
+        // The state dimension is not known here; an open-loop law has no feedback rows.
+        self.carried = Some(Policy::open_loop(plan, 0));
+        self.good = false;
+    }
+
+    fn optimise(&self, ctx: &StepContext<P>) -> Result<StepOutcome> {
+        let m = ctx.problem.channels();
+        let n = ctx.state.q.len() + ctx.state.v.len();
+        let target = Self::target(ctx);
+        let budget = ctx.settings.adaptive.iterations.max(1);
+        let mut policy = self.carried.clone().unwrap_or_else(|| Policy::zero(1.0, n));
+        let mut decided_last = self.good && self.carried.is_some();
+        let mut explore = 1.0;
+        let mut previous: Option<f64> = None;
+        let mut searched = false;
+        let mut u0 = vec![0.0; m];
+        for draw in 0..budget {
+            let last = decided_last || draw + 1 == budget;
+            let proposal = policy.proposal(ctx.steps, m);
+            u0.fill(0.0);
+            if !proposal.is_naive() {
+                proposal.drift_at(0, 0, ctx.state, &mut u0);
+            }
+            let key = StreamKey {
+                index: (draw as u64) << 32,
+                ..ctx.key
+            };
+            let (rollouts, estimate) = ctx.draw(&proposal, key, true, &u0);
+            if last {
+                return Ok(StepOutcome {
+                    all_dead: !estimate.cost_to_go.is_finite(),
+                    estimate,
+                    rollouts,
+                    rollout_steps: ctx.steps,
+                    fallback: false,
+                    laplace: None,
+                    proposal,
+                    draws: draw + 1,
+                });
+            }
+            // Where the killing sets decide the weights (most rollouts died, and the few
+            // left say little), the smooth costs' Newton step cannot see what matters: search
+            // for a mode instead, among smooth sequences.
+            let killed_out = estimate.alive_fraction < 0.5
+                && estimate.ess < crate::estimator::RELIABLE_ESS
+                && policy.noise_scale == 1.0
+                && !searched;
+            let fitted = if killed_out {
+                None
+            } else {
+                fit(ctx, &rollouts, target)
+            };
+            match fitted {
+                None => {
+                    decided_last = false;
+                    searched = true;
+                    policy = match search_mode(ctx, draw) {
+                        Some(drift) => Policy::open_loop(drift, n),
+                        // Where no sequence survives either, the next draw widens the
+                        // uncontrolled diffusion's noise.
+                        None => {
+                            explore = (explore * EXPLORE_FACTOR).min(MAX_EXPLORE);
+                            Policy::zero(explore, n)
+                        }
+                    };
+                }
+                Some(next) => {
+                    // Enough, or no longer improving: the proposal has converged as far as
+                    // this many samples can take it.
+                    let own_noise = policy.noise_scale == 1.0;
+                    let plateau = previous.is_some_and(|p| estimate.ess < PLATEAU * p)
+                        && estimate.ess >= crate::estimator::RELIABLE_ESS;
+                    decided_last = own_noise && (estimate.ess >= target || plateau);
+                    previous = own_noise.then_some(estimate.ess);
+                    explore = 1.0;
+                    policy = next;
+                }
+            }
+        }
+        unreachable!("the last draw returns")
+    }
+
+    fn advance(&mut self, ctx: &StepContext<P>, outcome: &StepOutcome) {
+        let m = ctx.problem.channels();
+        let fitted = fit(ctx, &outcome.rollouts, Self::target(ctx));
+        self.good = fitted.is_some()
+            && outcome
+                .proposal
+                .components()
+                .iter()
+                .all(|c| c.noise_scale == 1.0)
+            && outcome.estimate.ess >= Self::target(ctx);
+        self.carried = fitted.map(|p| p.shifted(m));
+    }
+}

@@ -1,0 +1,70 @@
+//! The exact optimal control of a slit problem, from the closed form's gradient
+//! (`u = nu d/dy log psi`, [`crate::exact::SlitProblem`]): the yardstick the sampled controls
+//! are compared with on the same plant noise (`run --compare exact`). No rollouts.
+
+use super::{Proposal, Sampler, SamplerKind, StepContext};
+use crate::controller::StepOutcome;
+use crate::error::Result;
+use crate::estimator::Estimate;
+use crate::exact::SlitProblem;
+use crate::plant::Plant;
+
+/// Applies the closed form's control; reports the closed form's `J`.
+#[derive(Clone, Debug)]
+pub struct ExactSlit {
+    slit: SlitProblem,
+}
+
+impl ExactSlit {
+    /// The controller of a slit problem with a closed form.
+    pub fn new(slit: SlitProblem) -> Self {
+        Self { slit }
+    }
+}
+
+impl<P: Plant> Sampler<P> for ExactSlit {
+    fn kind(&self) -> SamplerKind {
+        SamplerKind::Exact
+    }
+    fn reset(&mut self) {}
+    fn plan(&self) -> Vec<f64> {
+        Vec::new()
+    }
+    fn set_plan(&mut self, _plan: Vec<f64>) {}
+
+    fn optimise(&self, ctx: &StepContext<P>) -> Result<StepOutcome> {
+        let q = &ctx.state.q;
+        let (y, f) = (q[self.slit.axis], q[self.slit.forward]);
+        let j = self.slit.cost_to_go(y, f, ctx.time);
+        let alive = j.is_finite();
+        let u = if alive {
+            self.slit.control(y, f, ctx.time)
+        } else {
+            0.0
+        };
+        let estimate = Estimate {
+            log_psi: -j / self.slit.lambda,
+            cost_to_go: j,
+            control: vec![u],
+            control_std_error: vec![0.0],
+            ess: 0.0,
+            reliable: false,
+            alive_fraction: if alive { 1.0 } else { 0.0 },
+            diverged: 0,
+            std_error: 0.0,
+            samples: 0,
+        };
+        Ok(StepOutcome {
+            estimate,
+            rollouts: Vec::new(),
+            rollout_steps: ctx.steps,
+            all_dead: !alive,
+            fallback: false,
+            laplace: None,
+            proposal: Proposal::naive(),
+            draws: 0,
+        })
+    }
+
+    fn advance(&mut self, _ctx: &StepContext<P>, _outcome: &StepOutcome) {}
+}

@@ -1,0 +1,126 @@
+//! The adaptive sampler (path integral cross entropy in every control step) against the
+//! paper's closed forms: unbiased, healthy weights, and the Fig. 2 grid at N = 100.
+
+mod common;
+use common::*;
+use pathint::sampler::SamplerKind;
+
+const OPENINGS: [(f64, f64); 2] = [(-6.0, -4.0), (6.0, 8.0)];
+
+fn adaptive(
+    mut scenario: pathint::scenario::Scenario,
+    samples: usize,
+    seed: u64,
+) -> pathint::controller::Controller<pathint::plant::PointMass> {
+    scenario.settings.sampler = SamplerKind::Adaptive;
+    scenario.settings.samples = samples;
+    scenario.settings.seed = seed;
+    controller(&scenario)
+}
+
+/// Free diffusion (`phi = y^2/2`, no obstacle): J within 3 reported standard errors of the
+/// closed form at five states, N = 1000, and the weights healthy (ESS at least the target).
+#[test]
+fn free_diffusion_estimates_match_the_closed_form() {
+    let scenario = bundled("free_diffusion.toml");
+    let (lambda, nu) = (1.0, 1.0);
+    for (i, (y, t)) in [(0.0, 0.0), (1.0, 0.0), (-2.0, 0.3), (3.0, 0.5), (0.5, 0.9)]
+        .into_iter()
+        .enumerate()
+    {
+        let c = adaptive(scenario.clone(), 1000, 10 + i as u64);
+        let e = c.estimate(&state(&scenario, [t, y, 0.0]), t).unwrap();
+        let exact = -lambda * free_log_psi(y, lambda, nu, 1.0 - t);
+        let est = &e.estimate;
+        println!(
+            "y {y} t {t}: J {:.5} +- {:.5} (exact {exact:.5}), ESS {:.0}, draws {}",
+            est.cost_to_go, est.std_error, est.ess, e.draws
+        );
+        assert!(est.reliable && est.ess >= 200.0, "ESS {}", est.ess);
+        assert!(
+            (est.cost_to_go - exact).abs() < 3.0 * est.std_error,
+            "y {y} t {t}: J {} +- {} vs {exact}",
+            est.cost_to_go,
+            est.std_error
+        );
+    }
+}
+
+/// The paper's double slit with the thin wall of the closed form (2e-5 thick): J within 3
+/// reported standard errors of the erf value at five starts (from the shadow of an opening to
+/// four standard deviations from both), N = 1000.
+#[test]
+fn double_slit_estimates_match_the_closed_form() {
+    let scenario = slit_scenario(1.0, 0.1, 1.0, 2.0, &OPENINGS, Some(1.0), 1000);
+    for (i, y) in [-5.0, -2.0, 0.0, 3.0, 7.0].into_iter().enumerate() {
+        let c = adaptive(scenario.clone(), 1000, 20 + i as u64);
+        let e = c.estimate(&state(&scenario, [0.0, y, 0.0]), 0.0).unwrap();
+        let exact = -0.1 * slit_log_psi(y, 0.1, 1.0, 1.0, 1.0, &OPENINGS, 1.0);
+        let est = &e.estimate;
+        println!(
+            "y {y}: J {:.5} +- {:.5} (exact {exact:.5}), ESS {:.0}, alive {:.2}, draws {}",
+            est.cost_to_go, est.std_error, est.ess, est.alive_fraction, e.draws
+        );
+        assert!(est.reliable, "ESS {}", est.ess);
+        assert!(
+            (est.cost_to_go - exact).abs() < 3.0 * est.std_error,
+            "y {y}: J {} +- {} vs {exact}",
+            est.cost_to_go,
+            est.std_error
+        );
+    }
+}
+
+/// Unbiasedness of psi itself: over 40 seeds at y = 0 (the openings four standard deviations
+/// away, where the sampler must explore) the mean of psi / psi_exact is 1 within 3 standard
+/// errors of that mean, N = 1000. A standard error under 0.05 makes the check a real one.
+#[test]
+fn psi_is_unbiased_over_seeds() {
+    let scenario = slit_scenario(1.0, 0.1, 1.0, 2.0, &OPENINGS, Some(1.0), 1000);
+    let y = 0.0;
+    let exact = slit_log_psi(y, 0.1, 1.0, 1.0, 1.0, &OPENINGS, 1.0).exp();
+    let ratios: Vec<f64> = (0..40)
+        .map(|seed| {
+            let c = adaptive(scenario.clone(), 1000, 100 + seed);
+            let e = c.estimate(&state(&scenario, [0.0, y, 0.0]), 0.0).unwrap();
+            e.estimate.log_psi.exp() / exact
+        })
+        .collect();
+    let n = ratios.len() as f64;
+    let mean = ratios.iter().sum::<f64>() / n;
+    let se = (ratios.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    println!("mean psi / exact psi = {mean:.4} +- {se:.4}");
+    assert!((mean - 1.0).abs() < 3.0 * se, "mean ratio {mean} (se {se})");
+    assert!(se < 0.05, "the test has power: se {se}");
+}
+
+/// Fig. 2's grid (y from -10 to 10 by 0.5) on the bundled scenario with the default sampler
+/// at N = 100: the largest |J - J_exact| at most 0.05 for seed 1, and its mean over seeds 1 to
+/// 10 at most 0.05 (the Laplace-guided sampler's was 0.041, its worst seed 0.093).
+///
+/// Not met yet, so ignored: the proposal has one mode, and between the openings (y near 2)
+/// both carry weight; there J comes out 0.1-0.2 too high (README, Adaptive sampling).
+#[test]
+#[ignore = "the goal of an open issue; the README quotes where it stands"]
+fn fig2_grid_at_100_samples() {
+    let scenario = bundled("double_slit.toml");
+    let exact = |y: f64| -0.1 * slit_log_psi(y, 0.1, 1.0, 1.0, 1.0, &OPENINGS, 1.0);
+    let worst: Vec<(f64, f64)> = (1..=10)
+        .map(|seed| {
+            let c = adaptive(scenario.clone(), 100, seed);
+            (0..=40)
+                .map(|i| {
+                    let y = -10.0 + 0.5 * i as f64;
+                    let e = c.estimate(&state(&scenario, [0.0, y, 0.0]), 0.0).unwrap();
+                    ((e.estimate.cost_to_go - exact(y)).abs(), y)
+                })
+                .fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a })
+        })
+        .collect();
+    println!("(largest error, at y) per seed: {worst:.3?}");
+    let worst: Vec<f64> = worst.into_iter().map(|w| w.0).collect();
+    let mean = worst.iter().sum::<f64>() / worst.len() as f64;
+    println!("largest error per seed {worst:.3?}, mean {mean:.4}");
+    assert!(worst[0] <= 0.05, "seed 1: {}", worst[0]);
+    assert!(mean <= 0.05, "mean over seeds: {mean}");
+}

@@ -1,0 +1,133 @@
+//! Scenarios nobody tuned: slit problems drawn at random, each run closed loop with the
+//! default settings (no `[controller]` table) against the exact optimal control of its closed
+//! form on the same plant noise (`run --compare exact`).
+
+mod common;
+use common::{json, pathint, slit_log_psi};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::fmt::Write;
+
+/// One random slit problem: its TOML text, start, and closed-form cost-to-go there.
+struct Drawn {
+    text: String,
+    summary: String,
+    exact_j: f64,
+}
+
+/// nu in [0.3, 2], R in [0.1, 1] (lambda = R nu), the wall at t1 in [0.6, 1.5] s, the end
+/// 0.4 to 1 s after it, two or three openings 0.4 to 1.5 standard deviations of the diffusion
+/// at the wall (`s = sqrt(nu t1)`) wide with centres within 3 s of 0, at least 0.3 s apart,
+/// the start within s of 0, `phi = y^2/2`.
+fn draw(rng: &mut ChaCha8Rng, index: usize) -> Drawn {
+    let dt = 0.02;
+    let nu: f64 = rng.random_range(0.3..2.0);
+    let r: f64 = rng.random_range(0.1..1.0);
+    let lambda = r * nu;
+    let t1 = (rng.random_range(0.6..1.5f64) / dt).round() * dt;
+    let tf = t1 + (rng.random_range(0.4..1.0f64) / dt).round() * dt;
+    let s = (nu * t1).sqrt();
+    let count = rng.random_range(2..=3usize);
+    let mut openings: Vec<(f64, f64)> = Vec::new();
+    while openings.len() < count {
+        let width = rng.random_range(0.4..1.5) * s;
+        let centre = rng.random_range(-3.0..3.0) * s;
+        let (a, b) = (centre - width / 2.0, centre + width / 2.0);
+        if openings
+            .iter()
+            .all(|(lo, hi)| b + 0.3 * s < *lo || a > *hi + 0.3 * s)
+        {
+            openings.push((a, b));
+        }
+    }
+    openings.sort_by(|x, y| x.0.total_cmp(&y.0));
+    let y0 = rng.random_range(-1.0..1.0) * s;
+    let mut text = format!(
+        "name = \"random_slit_{index}\"\n[plant]\ntype = \"point_mass\"\nradius = 1e-5\n\
+         control = \"velocity\"\nactuated = [\"y\"]\ndrift = [1.0, 0.0, 0.0]\n\
+         start = [0.0, {y0}, 0.0]\n[noise]\nnu = {nu}\nlambda = {lambda}\n[task]\n\
+         duration = {tf}\ndt = {dt}\n\
+         terminal_cost = {{ type = \"quadratic\", axes = [\"y\"], target = [0.0], weight = 1.0 }}\n"
+    );
+    let mut edges = vec![-1000.0];
+    for (a, b) in &openings {
+        edges.push(*a);
+        edges.push(*b);
+    }
+    edges.push(1000.0);
+    for pair in edges.chunks(2) {
+        let (lo, hi) = (pair[0], pair[1]);
+        write!(
+            text,
+            "[[obstacle]]\nshape = \"box\"\ncenter = [{t1}, {}, 0.0]\nhalf_extents = [1e-5, {}, 1.0]\n",
+            0.5 * (lo + hi),
+            0.5 * (hi - lo)
+        )
+        .unwrap();
+    }
+    let exact_j = -lambda * slit_log_psi(y0, lambda, nu, t1, tf - t1, &openings, 1.0);
+    let summary = format!(
+        "nu {nu:.3} lambda {lambda:.3} t1 {t1:.2} tf {tf:.2} y0 {y0:.3} openings {openings:.2?}"
+    );
+    Drawn {
+        text,
+        summary,
+        exact_j,
+    }
+}
+
+/// Ten random slit problems (seed 2026 of the generator), 40 episodes each with the default
+/// settings, against the exact control on the same plant noise: survival at least the exact
+/// control's minus 0.05, and the survivors' mean cost within 10% of the exact control's
+/// survivors' (not of J itself: with killing, `J = -lambda log psi` also charges the chance of
+/// dying, and the exact control's own survivors cost 13% and 34% less than J in the first two
+/// problems).
+///
+/// Not met yet in every problem, so ignored: the README quotes the last run.
+#[test]
+#[ignore = "the goal of an open issue; the README quotes where it stands"]
+fn random_slit_scenarios_with_default_settings() {
+    let mut rng = ChaCha8Rng::seed_from_u64(2026);
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let mut failures = Vec::new();
+    for i in 0..10 {
+        let d = draw(&mut rng, i);
+        let path = dir.join(format!("random_slit_{i}.toml"));
+        std::fs::write(&path, &d.text).unwrap();
+        let out = json(&pathint(&[
+            "run".as_ref(),
+            path.as_os_str(),
+            "--episodes".as_ref(),
+            "40".as_ref(),
+            "--compare".as_ref(),
+            "exact".as_ref(),
+            "--json".as_ref(),
+        ]));
+        let ours = &out["summary"];
+        let exact = &out["exact"]["summary"];
+        let (survival, cost) = (
+            ours["survival_fraction"].as_f64().unwrap(),
+            ours["mean_cost_survivors"]
+                .as_f64()
+                .unwrap_or(f64::INFINITY),
+        );
+        let exact_survival = exact["survival_fraction"].as_f64().unwrap();
+        let exact_cost = exact["mean_cost_survivors"]
+            .as_f64()
+            .unwrap_or(f64::INFINITY);
+        let line = format!(
+            "{i}: {}\n   survival {survival:.3} (exact control {exact_survival:.3}), survivor cost {cost:.4} \
+             (exact control {exact_cost:.4}, J {:.4}), median ESS {:.1}%, {:.2} draws/step, {} ms/step",
+            d.summary,
+            d.exact_j,
+            100.0 * ours["median_ess_fraction"].as_f64().unwrap(),
+            ours["mean_draws"].as_f64().unwrap(),
+            ours["median_step_ms"],
+        );
+        println!("{line}");
+        if survival < exact_survival - 0.05 || (cost - exact_cost).abs() > 0.1 * exact_cost {
+            failures.push(line);
+        }
+    }
+    assert!(failures.is_empty(), "{}", failures.join("\n"));
+}
