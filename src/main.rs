@@ -1016,13 +1016,15 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
         s.mean_cost_survivors, s.std_error_cost
     );
     println!("median_step_ms       {:.3}", s.median_step_ms);
-    println!(
-        "median_ess           {:.1} ({:.1}% of the rollouts per step; {:.2} draws per step)",
-        s.median_ess,
-        100.0 * s.median_ess_fraction,
-        s.mean_draws
-    );
-    if s.unreliable_steps > 0 {
+    if s.mean_draws > 0.0 {
+        println!(
+            "median_ess           {:.1} ({:.1}% of the rollouts per step; {:.2} draws per step)",
+            s.median_ess,
+            100.0 * s.median_ess_fraction,
+            s.mean_draws
+        );
+    }
+    if s.unreliable_steps > 0 && s.mean_draws > 0.0 {
         println!(
             "unreliable_steps     {} (control steps with ESS below 10: their error bars mean little)",
             s.unreliable_steps

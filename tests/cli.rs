@@ -190,6 +190,32 @@ fn closed_loop_double_slit_survives_at_near_optimal_cost() {
     assert_eq!(v["episodes"].as_array().unwrap().len(), 40);
 }
 
+/// The main job with the scenario's own settings (the default adaptive sampler) from `y = 0`,
+/// four standard deviations from both openings: at least the survival of the exact
+/// continuous-time control at this dt (0.786 over many episodes), the survivors' mean cost
+/// within 10% of the exact J(0, 0) = 1.9454, and healthy weights.
+#[test]
+fn main_job_steers_through_from_y_0() {
+    let v = json(&pathint(&[
+        "run",
+        "scenarios/double_slit.toml",
+        "--episodes",
+        "40",
+        "--json",
+    ]));
+    let s = &v["summary"];
+    let survival = s["survival_fraction"].as_f64().unwrap();
+    let cost = s["mean_cost_survivors"].as_f64().unwrap();
+    let exact =
+        -0.1 * common::slit_log_psi(0.0, 0.1, 1.0, 1.0, 1.0, &[(-6.0, -4.0), (6.0, 8.0)], 1.0);
+    assert!(survival >= 0.786, "survival {survival}");
+    assert!(
+        (cost - exact).abs() <= 0.1 * exact,
+        "mean cost {cost} vs exact {exact}"
+    );
+    assert!(s["median_ess_fraction"].as_f64().unwrap() >= 0.1, "{s}");
+}
+
 /// Every rollout of a step dies (a wall without an opening): `run` counts it and goes on.
 #[test]
 fn run_survives_steps_where_every_rollout_dies() {

@@ -176,7 +176,12 @@ fn tempered(log_w: &[f64], floor: f64) -> Vec<f64> {
 /// the inputs' residuals on the states (what the smooth expansion misses: obstacles). The
 /// correction is a ridge regression towards the LQR gains. `first_order`: regress on `q` only
 /// (a velocity-driven plant's `v` is its last input, not a state).
-fn fit<P: Plant>(ctx: &StepContext<P>, rollouts: &[Rollout], fit_ess: f64) -> Option<Policy> {
+fn fit<P: Plant>(
+    ctx: &StepContext<P>,
+    rollouts: &[Rollout],
+    fit_ess: f64,
+    refine: bool,
+) -> Option<Policy> {
     let (problem, state, steps) = (ctx.problem, ctx.state, ctx.steps);
     let m = problem.channels();
     let n = state.q.len() + state.v.len();
@@ -236,9 +241,25 @@ fn fit<P: Plant>(ctx: &StepContext<P>, rollouts: &[Rollout], fit_ess: f64) -> Op
         .collect();
     let law = lqr::linear_law(problem, &path, &drift);
     let mut gains = law.feedback.gains;
-    let step = newton_step(ctx, &drift, &gains, &mean_x[..steps * n], &law.feedforward);
+    let (step, blocked) = newton_step(ctx, &drift, &gains, &mean_x[..steps * n], &law.feedforward);
     for (d, k) in drift.iter_mut().zip(&law.feedforward) {
         *d += step * k;
+    }
+    // A Newton step that a killing set blocks entirely: the Laplace search's barrier stage
+    // moves the mean path as far as the killing sets let it (costly on an arm, so only while
+    // adapting, not for every warm start).
+    let mut refined_path = None;
+    if blocked && refine {
+        let settings = &ctx.settings.laplace;
+        if let Some(mode) = crate::laplace::refine_warm(problem, state, steps, &drift, settings) {
+            drift = mode.controls;
+            refined_path = Some(
+                mode.states[..steps]
+                    .iter()
+                    .flat_map(|x| x.q.iter().chain(&x.v).copied())
+                    .collect::<Vec<f64>>(),
+            );
+        }
     }
 
     // Per-step weighted covariances of the regressors and of the residuals of the inputs
@@ -298,6 +319,9 @@ fn fit<P: Plant>(ctx: &StepContext<P>, rollouts: &[Rollout], fit_ess: f64) -> Op
         }
     }
     mean_x.truncate(steps * n);
+    if let Some(path) = refined_path {
+        mean_x = path;
+    }
     let shaping = NoiseShaping::from_covariances(problem.noise.nu(), problem.dt, &law.covariance);
     Some(Policy {
         drift,
@@ -312,17 +336,18 @@ fn fit<P: Plant>(ctx: &StepContext<P>, rollouts: &[Rollout], fit_ess: f64) -> Op
 /// How far to take the Gauss-Newton step `k` of the smooth costs from the weighted mean law:
 /// the fraction among 1, 1/2, 1/4 and 0 whose noise-free rollout has the lowest action and
 /// survives. The step ignores the killing sets, and a path pushed into one dies, so the
-/// weighted mean's own answer (0) is always among the candidates.
+/// weighted mean's own answer (0) is always among the candidates. Also says whether a
+/// killing set blocked every non-zero fraction.
 fn newton_step<P: Plant>(
     ctx: &StepContext<P>,
     drift: &[f64],
     gains: &[f64],
     reference: &[f64],
     feedforward: &[f64],
-) -> f64 {
+) -> (f64, bool) {
     const FRACTIONS: [f64; 4] = [1.0, 0.5, 0.25, 0.0];
     if feedforward.iter().all(|k| *k == 0.0) {
-        return 0.0;
+        return (0.0, false);
     }
     let n = ctx.state.q.len() + ctx.state.v.len();
     let components = FRACTIONS
@@ -357,13 +382,17 @@ fn newton_step<P: Plant>(
     };
     let lambda = ctx.problem.noise.lambda();
     let tried = crate::rollout::sample(ctx.problem, &request);
-    tried
+    let actions: Vec<f64> = tried.iter().map(|r| r.action(lambda)).collect();
+    let blocked = actions[..FRACTIONS.len() - 1]
+        .iter()
+        .all(|s| !s.is_finite());
+    let best = actions
         .iter()
         .zip(FRACTIONS)
-        .map(|(r, a)| (r.action(lambda), a))
         .filter(|(s, _)| s.is_finite())
-        .min_by(|x, y| x.0.total_cmp(&y.0))
-        .map_or(0.0, |(_, a)| a)
+        .min_by(|x, y| x.0.total_cmp(y.0))
+        .map_or(0.0, |(_, a)| a);
+    (best, blocked)
 }
 
 /// The gains of the residuals `r` on the regressors that vary, `K = C_rx (C_xx + ridge)^-1`,
@@ -504,7 +533,7 @@ impl<P: Plant> Sampler<P> for Adaptive {
             let fitted = if killed_out {
                 None
             } else {
-                fit(ctx, &rollouts, target)
+                fit(ctx, &rollouts, target, true)
             };
             match fitted {
                 None => {
@@ -538,7 +567,7 @@ impl<P: Plant> Sampler<P> for Adaptive {
 
     fn advance(&mut self, ctx: &StepContext<P>, outcome: &StepOutcome) {
         let m = ctx.problem.channels();
-        let fitted = fit(ctx, &outcome.rollouts, Self::target(ctx));
+        let fitted = fit(ctx, &outcome.rollouts, Self::target(ctx), false);
         self.good = fitted.is_some()
             && outcome
                 .proposal
