@@ -57,6 +57,26 @@ pub struct Estimate {
     pub samples: usize,
 }
 
+impl Estimate {
+    /// The report of a controller that draws no rollouts (the deterministic and the exact
+    /// control): its cost-to-go, its control, no error bars, never `reliable`.
+    pub fn without_rollouts(cost_to_go: f64, lambda: f64, control: Vec<f64>) -> Self {
+        let m = control.len();
+        Self {
+            log_psi: -cost_to_go / lambda,
+            cost_to_go,
+            control,
+            control_std_error: vec![0.0; m],
+            ess: 0.0,
+            reliable: false,
+            alive_fraction: if cost_to_go.is_finite() { 1.0 } else { 0.0 },
+            diverged: 0,
+            std_error: 0.0,
+            samples: 0,
+        }
+    }
+}
+
 /// Normalised weights (summing to one over the survivors, zero for the dead), or `None` when
 /// every rollout died.
 pub fn normalized_weights(rollouts: &[Rollout]) -> Option<Vec<f64>> {

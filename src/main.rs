@@ -609,6 +609,14 @@ struct DeterministicOutput<'a> {
     summary: RunSummary,
 }
 
+/// A baseline controller's episodes and their summary.
+fn baseline_output(episodes: &[EpisodeReport], samples: usize) -> DeterministicOutput<'_> {
+    DeterministicOutput {
+        episodes,
+        summary: summarize(episodes, samples),
+    }
+}
+
 fn summarize(episodes: &[EpisodeReport], samples: usize) -> RunSummary {
     let costs: Vec<f64> = episodes
         .iter()
@@ -711,14 +719,12 @@ fn run(args: &RunArgs) -> Result<()> {
         start: &start.q,
         episodes: &episodes,
         summary: summarize(&episodes, scenario.settings.samples),
-        deterministic: deterministic.as_ref().map(|d| DeterministicOutput {
-            episodes: d,
-            summary: summarize(d, scenario.settings.samples),
-        }),
-        exact: exact.as_ref().map(|d| DeterministicOutput {
-            episodes: d,
-            summary: summarize(d, scenario.settings.samples),
-        }),
+        deterministic: deterministic
+            .as_deref()
+            .map(|d| baseline_output(d, scenario.settings.samples)),
+        exact: exact
+            .as_deref()
+            .map(|d| baseline_output(d, scenario.settings.samples)),
         comparison,
     };
     if args.common.json {

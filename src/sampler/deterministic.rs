@@ -59,18 +59,7 @@ impl<P: Plant> Sampler<P> for Deterministic {
             None => (vec![0.0; m], f64::INFINITY),
         };
         let alive = action.is_finite();
-        let estimate = Estimate {
-            log_psi: -action / lambda,
-            cost_to_go: action,
-            control,
-            control_std_error: vec![0.0; m],
-            ess: 0.0,
-            reliable: false,
-            alive_fraction: if alive { 1.0 } else { 0.0 },
-            diverged: 0,
-            std_error: 0.0,
-            samples: 0,
-        };
+        let estimate = Estimate::without_rollouts(action, lambda, control);
         Ok(StepOutcome {
             estimate,
             rollouts: Vec::new(),

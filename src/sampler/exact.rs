@@ -42,18 +42,7 @@ impl<P: Plant> Sampler<P> for ExactSlit {
         } else {
             0.0
         };
-        let estimate = Estimate {
-            log_psi: -j / self.slit.lambda,
-            cost_to_go: j,
-            control: vec![u],
-            control_std_error: vec![0.0],
-            ess: 0.0,
-            reliable: false,
-            alive_fraction: if alive { 1.0 } else { 0.0 },
-            diverged: 0,
-            std_error: 0.0,
-            samples: 0,
-        };
+        let estimate = Estimate::without_rollouts(j, self.slit.lambda, vec![u]);
         Ok(StepOutcome {
             estimate,
             rollouts: Vec::new(),
