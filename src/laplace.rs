@@ -58,6 +58,10 @@ impl Default for LaplaceSettings {
     }
 }
 
+/// Barrier weights of the refinement's stages, in units of lambda: the path is first kept
+/// well clear of the killing sets, then let approach them.
+const STAGES: [f64; 3] = [1e-1, 1e-2, 1e-3];
+
 /// One deterministic path that locally minimises the action.
 #[derive(Clone, Debug)]
 pub struct Mode {
@@ -290,14 +294,13 @@ pub fn laplace<P: Plant>(
             if warm_member[c] {
                 refine_last_stage(problem, start, steps, x, settings)
             } else {
-                let stages = [1e-1, 1e-2, 1e-3];
                 refine(
                     problem,
                     start,
                     steps,
                     x,
                     lambda,
-                    &stages,
+                    &STAGES,
                     settings.iterations,
                     settings,
                 )
@@ -359,29 +362,52 @@ fn random_sequences<P: Plant>(
 }
 
 /// A cheap mode search: `count` random piecewise-constant sequences (as the Laplace search's
-/// first stage) rolled out noise-free from `start`; the surviving one of lowest action and its
-/// action, if any survives. No refinement: a sampler that adapts takes it from there.
-pub fn best_random_sequence<P: Plant>(
+/// first stage) rolled out noise-free from `start`, grouped into regions of path space as the
+/// Laplace search groups them (paths through different openings apart); the surviving sequence
+/// of lowest action in each region, best first, at most `max`. No refinement: a sampler that
+/// adapts takes it from there. Empty if none survives. Also returns the distance below which
+/// refined paths are one mode (as in [`laplace`]).
+pub fn distinct_random_sequences<P: Plant>(
     problem: &Problem<P>,
     start: &PlantState,
     steps: usize,
     count: usize,
-    pieces: usize,
+    settings: &LaplaceSettings,
     key: StreamKey,
-) -> Option<(Vec<f64>, f64)> {
+) -> (Vec<Vec<f64>>, f64) {
     let mut rng = StreamKey {
         purpose: Purpose::Proposal,
         ..key
     }
     .rng();
-    let candidates = random_sequences(problem, steps, pieces, count, &mut rng);
-    let tried = simulate(problem, start, steps, &candidates, None, false);
-    tried
-        .iter()
-        .zip(candidates)
-        .filter(|(t, _)| t.action.is_finite())
-        .min_by(|a, b| a.0.action.total_cmp(&b.0.action))
-        .map(|(t, c)| (c, t.action))
+    let mut candidates = random_sequences(problem, steps, settings.pieces, count, &mut rng);
+    let tried = simulate(problem, start, steps, &candidates, None, true);
+    let alive: Vec<usize> = (0..tried.len())
+        .filter(|&i| tried[i].action.is_finite())
+        .collect();
+    if alive.is_empty() {
+        return (Vec::new(), settings.merge_distance);
+    }
+    let paths: Vec<&[PlantState]> = alive.iter().map(|&i| &tried[i].path[..]).collect();
+    let actions: Vec<f64> = alive.iter().map(|&i| tried[i].action).collect();
+    let (leaders, cut) = cluster_starts(
+        &paths,
+        &actions,
+        &vec![false; alive.len()],
+        settings.max_modes,
+        settings.merge_distance,
+    );
+    let sequences = leaders
+        .into_iter()
+        .map(|l| std::mem::take(&mut candidates[alive[l]]))
+        .collect();
+    (sequences, settings.merge_distance.max(0.25 * cut))
+}
+
+/// Whether two modes' paths are one mode: no coordinate of their states differs by more than
+/// `merge` anywhere along them.
+pub fn same_mode(a: &Mode, b: &Mode, merge: f64) -> bool {
+    path_distance(&a.states, &b.states) <= merge
 }
 
 fn resized(w: &[f64], len: usize) -> Vec<f64> {

@@ -98,8 +98,10 @@ fn psi_is_unbiased_over_seeds() {
 /// at N = 100: the largest |J - J_exact| at most 0.05 for seed 1, and its mean over seeds 1 to
 /// 10 at most 0.05 (the Laplace-guided sampler's was 0.041, its worst seed 0.093).
 ///
-/// Not met yet, so ignored: the proposal has one mode, and between the openings (y near 2)
-/// both carry weight; there J comes out 0.1-0.2 too high (README, Adaptive sampling).
+/// Not met yet, so ignored: between the openings (y from 0.5 to 3.5) both modes carry weight,
+/// the optimal paths cross the wall within a tenth of an opening's edge, and a proposal with
+/// the plant's noise at the wall gets an ESS of 10-20 of 100 there; J comes out 0.05-0.12 too
+/// high (README, Adaptive sampling).
 #[test]
 #[ignore = "the goal of an open issue; the README quotes where it stands"]
 fn fig2_grid_at_100_samples() {

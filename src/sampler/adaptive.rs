@@ -16,11 +16,17 @@
 //! the earlier draws only fit the proposal and are not mixed into the estimate (weighting draws
 //! by their own effective sample size would bias it).
 //!
-//! **Exploration.** When every rollout of a draw dies (a start four standard deviations from
-//! the openings), the next draw is the uncontrolled diffusion with its noise covariance
-//! widened fourfold (up to 256-fold), weighed with the exact Gaussian density ratio. Its
-//! weights are degenerate, but the few survivors say where the openings are; the law fitted to
-//! them is sampled with the plant's own noise again.
+//! **Modes.** Where the killing sets decide the weights (a start four standard deviations
+//! from the openings), a mode search finds the problem's modes (paths through different
+//! openings) and the proposal becomes a mixture with one law per mode, each refitted to the
+//! rollouts it drew, its share the fraction of the weight they carry. The fit pools the draws
+//! of one step: every draw is an importance sample of the same optimal path measure.
+//!
+//! **Exploration.** When no smooth sequence survives either, the next draw is the
+//! uncontrolled diffusion with its noise covariance widened fourfold (up to 256-fold), weighed
+//! with the exact Gaussian density ratio. Its weights are degenerate, but the few survivors
+//! say where the openings are; the law fitted to them is sampled with the plant's own noise
+//! again.
 
 use super::{Component, NoiseShaping, Proposal, Sampler, SamplerKind, StepContext, aligned};
 use crate::controller::StepOutcome;
@@ -73,6 +79,8 @@ struct Policy {
     noise_scale: f64,
     /// The input covariance per step, when not the plant's own.
     shaping: Option<NoiseShaping>,
+    /// Its share of the rollouts in a mixture of laws.
+    share: f64,
 }
 
 impl Policy {
@@ -85,27 +93,22 @@ impl Policy {
             n,
             noise_scale,
             shaping: None,
+            share: 1.0,
         }
     }
 
-    fn proposal(&self, steps: usize, m: usize) -> Proposal {
-        let drift = aligned(&self.drift, steps, m);
-        let feedback = (!self.reference.is_empty()).then(|| Feedback {
-            n: self.n,
-            gains: self.gains.clone(),
-            reference: self.reference.clone(),
-        });
-        if feedback.is_none() && self.noise_scale == 1.0 && self.shaping.is_none() {
-            return Proposal::nominal(drift);
-        }
-        Proposal::mixture(vec![Component {
-            drift,
-            share: 1.0,
-            feedback,
+    fn component(&self, steps: usize, m: usize) -> Component {
+        Component {
+            drift: aligned(&self.drift, steps, m),
+            share: self.share,
+            feedback: (!self.reference.is_empty()).then(|| Feedback {
+                n: self.n,
+                gains: self.gains.clone(),
+                reference: self.reference.clone(),
+            }),
             noise_scale: self.noise_scale,
             shaping: self.shaping.clone(),
-        }])
-        .expect("one component of share 1")
+        }
     }
 
     /// The law one step later (the receding horizon's next control step).
@@ -119,19 +122,100 @@ impl Policy {
     }
 
     /// A law that only drifts along a given control sequence.
-    fn open_loop(drift: Vec<f64>, n: usize) -> Self {
+    fn open_loop(drift: Vec<f64>, n: usize, share: f64) -> Self {
         Self {
             drift,
+            share,
             ..Self::zero(1.0, n)
         }
     }
 }
 
-/// `adaptive`: carries the law fitted to the last step's estimate, shifted, and whether that
+/// The proposal of a mixture of laws (one per mode of the problem).
+fn proposal(laws: &[Policy], steps: usize, m: usize) -> Proposal {
+    if let [law] = laws
+        && law.reference.is_empty()
+        && law.noise_scale == 1.0
+        && law.shaping.is_none()
+    {
+        return Proposal::nominal(aligned(&law.drift, steps, m));
+    }
+    Proposal::mixture(laws.iter().map(|l| l.component(steps, m)).collect())
+        .expect("positive shares")
+}
+
+/// Smallest share a mode's law keeps in the mixture: its share is estimated from a few
+/// rollouts, and a mode that gets none cannot show that it matters.
+const MIN_SHARE: f64 = 0.05;
+/// A mode whose rollouts carry less than this fraction of the weight is dropped.
+const DROP_SHARE: f64 = 1e-3;
+
+/// The mixture of laws fitted to weighted rollouts: each component's law is fitted to the
+/// rollouts it drew ([`fit`]), and its share is the fraction of the weight they carry: the
+/// estimate of the fraction of `psi` in its mode, the optimal share when the modes do not
+/// overlap. A component whose own rollouts have fewer than [`RELIABLE_ESS`] effective samples
+/// does not say how much its mode weighs (its law may still be far from the mode), so it keeps
+/// at least the share it was drawn with: a few early rollouts cannot starve a mode. Shares are
+/// at least [`MIN_SHARE`]; components whose rollouts all died, or carry almost no weight
+/// though reliable, are dropped; `None` when none is left. Only reliable components refine a
+/// blocked Newton step (`refine`, see [`fit`]): the barrier stage costs tens of milliseconds,
+/// and a law its rollouts say little about gains nothing from it.
+///
+/// [`RELIABLE_ESS`]: crate::estimator::RELIABLE_ESS
+fn fit_mixture<P: Plant>(
+    ctx: &StepContext<P>,
+    rollouts: &[Rollout],
+    fit_ess: f64,
+    refine: bool,
+) -> Option<Vec<Policy>> {
+    let parts = rollouts
+        .iter()
+        .map(|r| r.component.unwrap_or(0))
+        .max()
+        .map_or(0, |j| j + 1);
+    if parts <= 1 {
+        return fit(ctx, rollouts, fit_ess, refine).map(|law| vec![law]);
+    }
+    let max = rollouts
+        .iter()
+        .map(|r| r.log_weight)
+        .fold(f64::NEG_INFINITY, f64::max);
+    if max == f64::NEG_INFINITY {
+        return None;
+    }
+    let total: f64 = rollouts.iter().map(|r| (r.log_weight - max).exp()).sum();
+    let mut laws: Vec<Policy> = Vec::new();
+    for j in 0..parts {
+        let own: Vec<Rollout> = rollouts
+            .iter()
+            .filter(|r| r.component.unwrap_or(0) == j)
+            .cloned()
+            .collect();
+        let w: Vec<f64> = own.iter().map(|r| (r.log_weight - max).exp()).collect();
+        let mass = w.iter().sum::<f64>() / total;
+        let squares: f64 = w.iter().map(|x| x * x).sum();
+        let reliable =
+            mass > 0.0 && (mass * total).powi(2) / squares >= crate::estimator::RELIABLE_ESS;
+        let drawn = own.len() as f64 / rollouts.len() as f64;
+        let share = if reliable { mass } else { mass.max(drawn) };
+        let floor = fit_ess * drawn;
+        if mass > 0.0
+            && (share >= DROP_SHARE || !reliable)
+            && let Some(mut law) = fit(ctx, &own, floor.max(1.0), refine && reliable)
+        {
+            law.share = share.max(MIN_SHARE);
+            laws.push(law);
+        }
+    }
+    (!laws.is_empty()).then_some(laws)
+}
+
+/// `adaptive`: carries the laws fitted to the last step's estimate, shifted, and whether that
 /// estimate reached the target (then the next step's first draw is its estimate).
 #[derive(Clone, Debug, Default)]
 pub struct Adaptive {
-    carried: Option<Policy>,
+    /// One law per mode (empty: none carried).
+    carried: Vec<Policy>,
     good: bool,
 }
 
@@ -330,6 +414,7 @@ fn fit<P: Plant>(
         n,
         noise_scale: 1.0,
         shaping,
+        share: 1.0,
     })
 }
 
@@ -438,25 +523,58 @@ fn regress(
     Some(gain)
 }
 
-/// A cheap mode search: smooth random sequences rolled out noise-free (the Laplace search's
-/// first stage), the best survivor refined by one barrier stage of the Laplace search's
-/// L-BFGS (so that it threads an opening instead of grazing it). `None` if none survives.
-fn search_mode<P: Plant>(ctx: &StepContext<P>, draw: usize) -> Option<Vec<f64>> {
+/// A mode search: smooth random sequences rolled out noise-free and grouped into regions of
+/// path space (the Laplace search's first stage, on at least [`SEARCH_MIN`] sequences), the
+/// best of each region refined by one barrier stage of the Laplace search (so that it threads
+/// an opening instead of grazing it; all three stages halve the Fig. 2 grid's error on the
+/// slit but cost tens of seconds on an arm, whose gradients take `steps x 7` rollouts). One law per distinct mode: its control sequence with the
+/// LQR feedback of the smooth costs around its path, with the Laplace weights `exp(-S/lambda)`
+/// as shares, at least [`MIN_SHARE`] (the fits that follow correct them from the weights).
+/// Empty if no sequence survives.
+fn search_modes<P: Plant>(ctx: &StepContext<P>, draw: usize) -> Vec<Policy> {
     let key = StreamKey {
         index: (draw as u64) << 32,
         ..ctx.key
     };
     let settings = &ctx.settings.laplace;
-    let (found, _) = crate::laplace::best_random_sequence(
-        ctx.problem,
-        ctx.state,
-        ctx.steps,
+    let (problem, state, steps) = (ctx.problem, ctx.state, ctx.steps);
+    let (found, merge) = crate::laplace::distinct_random_sequences(
+        problem,
+        state,
+        steps,
         ctx.settings.samples.max(SEARCH_MIN),
-        settings.pieces,
+        settings,
         key,
-    )?;
-    let refined = crate::laplace::refine_warm(ctx.problem, ctx.state, ctx.steps, &found, settings);
-    Some(refined.map_or(found, |mode| mode.controls))
+    );
+    let mut modes: Vec<crate::laplace::Mode> = Vec::new();
+    for sequence in found {
+        if let Some(mode) = crate::laplace::refine_warm(problem, state, steps, &sequence, settings)
+            && !modes
+                .iter()
+                .any(|k| crate::laplace::same_mode(k, &mode, merge))
+        {
+            modes.push(mode);
+        }
+    }
+    let lambda = problem.noise.lambda();
+    let best = modes.iter().map(|k| k.action).fold(f64::INFINITY, f64::min);
+    let total: f64 = modes
+        .iter()
+        .map(|k| (-(k.action - best) / lambda).exp())
+        .sum();
+    modes
+        .into_iter()
+        .map(|mode| {
+            let feedback = lqr::linear_feedback(problem, &mode.states, &mode.controls);
+            Policy {
+                share: ((-(mode.action - best) / lambda).exp() / total).max(MIN_SHARE),
+                drift: mode.controls,
+                gains: feedback.gains,
+                reference: feedback.reference,
+                ..Policy::zero(1.0, feedback.n)
+            }
+        })
+        .collect()
 }
 
 impl Adaptive {
@@ -471,20 +589,22 @@ impl<P: Plant> Sampler<P> for Adaptive {
     }
 
     fn reset(&mut self) {
-        self.carried = None;
+        self.carried.clear();
         self.good = false;
     }
 
+    /// The drift of the law with the largest share.
     fn plan(&self) -> Vec<f64> {
         self.carried
-            .as_ref()
+            .iter()
+            .max_by(|a, b| a.share.total_cmp(&b.share))
             .map(|p| p.drift.clone())
             .unwrap_or_default()
     }
 
     fn set_plan(&mut self, plan: Vec<f64>) {
         // The state dimension is not known here; an open-loop law has no feedback rows.
-        self.carried = Some(Policy::open_loop(plan, 0));
+        self.carried = vec![Policy::open_loop(plan, 0, 1.0)];
         self.good = false;
     }
 
@@ -493,18 +613,27 @@ impl<P: Plant> Sampler<P> for Adaptive {
         let n = ctx.state.q.len() + ctx.state.v.len();
         let target = Self::target(ctx);
         let budget = ctx.settings.adaptive.iterations.max(1);
-        let mut policy = self.carried.clone().unwrap_or_else(|| Policy::zero(1.0, n));
-        let mut decided_last = self.good && self.carried.is_some();
+        let mut laws = if self.carried.is_empty() {
+            vec![Policy::zero(1.0, n)]
+        } else {
+            self.carried.clone()
+        };
+        let mut decided_last = self.good && !self.carried.is_empty();
         let mut explore = 1.0;
         let mut previous: Option<f64> = None;
+        // The rollouts of this step's draws from the current set of laws (see `fit_mixture`).
+        let mut pool: Vec<Rollout> = Vec::new();
         let mut searched = false;
         let mut u0 = vec![0.0; m];
         for draw in 0..budget {
             let last = decided_last || draw + 1 == budget;
-            let proposal = policy.proposal(ctx.steps, m);
+            let proposal = proposal(&laws, ctx.steps, m);
             u0.fill(0.0);
             if !proposal.is_naive() {
-                proposal.drift_at(0, 0, ctx.state, &mut u0);
+                let main = (0..laws.len())
+                    .max_by(|&a, &b| laws[a].share.total_cmp(&laws[b].share))
+                    .unwrap_or(0);
+                proposal.drift_at(main, 0, ctx.state, &mut u0);
             }
             let key = StreamKey {
                 index: (draw as u64) << 32,
@@ -526,39 +655,56 @@ impl<P: Plant> Sampler<P> for Adaptive {
             // Where the killing sets decide the weights (most rollouts died, and the few
             // left say little), the smooth costs' Newton step cannot see what matters: search
             // for a mode instead, among smooth sequences.
+            let own_noise = laws.iter().all(|l| l.noise_scale == 1.0);
             let killed_out = estimate.alive_fraction < 0.5
                 && estimate.ess < crate::estimator::RELIABLE_ESS
-                && policy.noise_scale == 1.0
+                && own_noise
                 && !searched;
+            // Every draw's rollouts are importance samples of the same optimal path measure,
+            // so the fit pools this step's reliable draws (ESS at least `RELIABLE_ESS`) of the
+            // current laws with the draw just made: pooling steadies the fit at small N. An
+            // unreliable draw is not kept: its one or two heavy rollouts would outweigh every
+            // later draw's and pin the law to them. New laws (a mode search, a mode dropped,
+            // widened noise) start a new pool: the components' indices change.
             let fitted = if killed_out {
                 None
+            } else if own_noise {
+                let reliable = estimate.ess >= crate::estimator::RELIABLE_ESS;
+                let start = pool.len();
+                pool.extend(rollouts.iter().cloned());
+                let fitted = fit_mixture(ctx, &pool, target, true);
+                if !reliable {
+                    pool.truncate(start);
+                }
+                fitted
             } else {
-                fit(ctx, &rollouts, target, true)
+                pool.clear();
+                fit_mixture(ctx, &rollouts, target, true)
             };
+            if fitted.as_ref().is_none_or(|next| next.len() != laws.len()) {
+                pool.clear();
+            }
             match fitted {
                 None => {
                     decided_last = false;
                     searched = true;
-                    policy = match search_mode(ctx, draw) {
-                        Some(drift) => Policy::open_loop(drift, n),
-                        // Where no sequence survives either, the next draw widens the
-                        // uncontrolled diffusion's noise.
-                        None => {
-                            explore = (explore * EXPLORE_FACTOR).min(MAX_EXPLORE);
-                            Policy::zero(explore, n)
-                        }
-                    };
+                    laws = search_modes(ctx, draw);
+                    // Where no sequence survives either, the next draw widens the
+                    // uncontrolled diffusion's noise.
+                    if laws.is_empty() {
+                        explore = (explore * EXPLORE_FACTOR).min(MAX_EXPLORE);
+                        laws = vec![Policy::zero(explore, n)];
+                    }
                 }
                 Some(next) => {
                     // Enough, or no longer improving: the proposal has converged as far as
                     // this many samples can take it.
-                    let own_noise = policy.noise_scale == 1.0;
                     let plateau = previous.is_some_and(|p| estimate.ess < PLATEAU * p)
                         && estimate.ess >= crate::estimator::RELIABLE_ESS;
                     decided_last = own_noise && (estimate.ess >= target || plateau);
                     previous = own_noise.then_some(estimate.ess);
                     explore = 1.0;
-                    policy = next;
+                    laws = next;
                 }
             }
         }
@@ -567,7 +713,7 @@ impl<P: Plant> Sampler<P> for Adaptive {
 
     fn advance(&mut self, ctx: &StepContext<P>, outcome: &StepOutcome) {
         let m = ctx.problem.channels();
-        let fitted = fit(ctx, &outcome.rollouts, Self::target(ctx), false);
+        let fitted = fit_mixture(ctx, &outcome.rollouts, Self::target(ctx), false);
         self.good = fitted.is_some()
             && outcome
                 .proposal
@@ -575,6 +721,10 @@ impl<P: Plant> Sampler<P> for Adaptive {
                 .iter()
                 .all(|c| c.noise_scale == 1.0)
             && outcome.estimate.ess >= Self::target(ctx);
-        self.carried = fitted.map(|p| p.shifted(m));
+        self.carried = fitted
+            .unwrap_or_default()
+            .into_iter()
+            .map(|p| p.shifted(m))
+            .collect();
     }
 }
