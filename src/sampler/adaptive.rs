@@ -176,32 +176,23 @@ fn fit_mixture<P: Plant>(
     if parts <= 1 {
         return fit(ctx, rollouts, fit_ess, refine).map(|law| vec![law]);
     }
-    let max = rollouts
-        .iter()
-        .map(|r| r.log_weight)
-        .fold(f64::NEG_INFINITY, f64::max);
-    if max == f64::NEG_INFINITY {
-        return None;
-    }
-    let total: f64 = rollouts.iter().map(|r| (r.log_weight - max).exp()).sum();
+    let weights = crate::estimator::normalized_weights(rollouts)?;
     let mut laws: Vec<Policy> = Vec::new();
     for j in 0..parts {
-        let own: Vec<Rollout> = rollouts
+        let (own, w): (Vec<Rollout>, Vec<f64>) = rollouts
             .iter()
-            .filter(|r| r.component.unwrap_or(0) == j)
-            .cloned()
-            .collect();
-        let w: Vec<f64> = own.iter().map(|r| (r.log_weight - max).exp()).collect();
-        let mass = w.iter().sum::<f64>() / total;
+            .zip(&weights)
+            .filter(|(r, _)| r.component.unwrap_or(0) == j)
+            .map(|(r, w)| (r.clone(), *w))
+            .unzip();
+        let mass: f64 = w.iter().sum();
         let squares: f64 = w.iter().map(|x| x * x).sum();
-        let reliable =
-            mass > 0.0 && (mass * total).powi(2) / squares >= crate::estimator::RELIABLE_ESS;
+        let reliable = mass > 0.0 && mass * mass / squares >= crate::estimator::RELIABLE_ESS;
         let drawn = own.len() as f64 / rollouts.len() as f64;
         let share = if reliable { mass } else { mass.max(drawn) };
-        let floor = fit_ess * drawn;
         if mass > 0.0
             && (share >= DROP_SHARE || !reliable)
-            && let Some(mut law) = fit(ctx, &own, floor.max(1.0), refine && reliable)
+            && let Some(mut law) = fit(ctx, &own, (fit_ess * drawn).max(1.0), refine && reliable)
         {
             law.share = share.max(MIN_SHARE);
             laws.push(law);
