@@ -620,7 +620,11 @@ fn mimic_followers_track_their_leader_while_stepping() {
         batch.link_poses(0, &mut poses);
         let (l1, r1) = fingers(&poses);
         let leader = state.q[1];
-        assert!(leader > 0.01, "{control:?}: the leader moved {leader}");
+        match control {
+            // 40 steps of 0.01 s at 0.025 m/s, integrated in f32.
+            ArmControl::Velocity => assert!((leader - 0.01).abs() < 1e-6, "moved {leader}"),
+            ArmControl::Torque => assert!(leader > 0.01, "{control:?}: the leader moved {leader}"),
+        }
         assert!(
             ((l1 - l0) - leader).abs() < 1e-4,
             "{control:?}: left {l0} -> {l1}, q {leader}"

@@ -106,6 +106,9 @@ pub struct UrdfArm {
     probe_links: Vec<(usize, Pose)>,
     /// Probe pairs tested for self-collision.
     self_pairs: Vec<(usize, usize)>,
+    /// Each probe's bounding sphere in its own frame: a pair whose spheres are apart cannot
+    /// touch, and skips the exact (GJK) test.
+    probe_spheres: Vec<parry3d::bounding_volume::BoundingSphere>,
     frames: Vec<usize>,
 }
 
@@ -229,6 +232,10 @@ impl UrdfArm {
                     .ok_or_else(|| bad(format!("link `{f}` is not a link of the robot")))
             })
             .collect::<Result<_>>()?;
+        let probe_spheres = probes
+            .iter()
+            .map(|p| p.compute_local_bounding_sphere())
+            .collect();
         Ok(Self {
             model: Arc::new(model),
             template,
@@ -238,6 +245,7 @@ impl UrdfArm {
             actuated,
             channels,
             probes,
+            probe_spheres,
             probe_links,
             self_pairs,
             frames,
@@ -330,6 +338,11 @@ impl UrdfArm {
         self.self_pairs
             .iter()
             .find(|&&(a, b)| {
+                let (sa, sb) = (&self.probe_spheres[a], &self.probe_spheres[b]);
+                let gap = (poses[a] * sa.center).distance(poses[b] * sb.center);
+                if gap > sa.radius + sb.radius {
+                    return false;
+                }
                 parry3d::query::intersection_test(
                     &poses[a],
                     &*self.probes[a],
@@ -504,6 +517,8 @@ struct Replica {
     multibody: Option<rapier3d::dynamics::MultibodyIndex>,
     dofs: Vec<DofSlot>,
     mimics: Vec<MimicSlot>,
+    /// Retired (its rollout died): a kinematic step skips it.
+    retired: bool,
 }
 
 /// Replicas of an arm in one Rapier world.
@@ -516,6 +531,12 @@ pub struct ArmBatch {
     actuated: Vec<usize>,
     prismatic: Vec<bool>,
     control: ArmControl,
+    /// Every moving joint follows its commanded velocity (velocity control without passive
+    /// joints): a step is `q += v dt` and forward kinematics, the same integration Rapier's
+    /// pipeline applies to kinematic multibody joints, without the dynamics (mass matrix,
+    /// solver) that cannot change the motion of such a chain.
+    kinematic: bool,
+    dt: Real,
     probe_links: Vec<(usize, Pose)>,
     frames: Vec<usize>,
     /// Restore's buffers, one entry per multibody coordinate: the displacement to zero, the
@@ -665,6 +686,7 @@ impl ArmBatch {
                 multibody,
                 dofs,
                 mimics,
+                retired: false,
             });
         }
         let ndofs = replicas
@@ -678,6 +700,12 @@ impl ArmBatch {
             actuated: arm.actuated.clone(),
             prismatic: arm.dofs.iter().map(|d| d.prismatic).collect(),
             control: arm.options.control,
+            kinematic: model
+                .joints
+                .iter()
+                .enumerate()
+                .all(|(i, j)| j.kind == JointKind::Fixed || kinematic[i]),
+            dt: dt as Real,
             probe_links: arm.probe_links.clone(),
             frames: arm.frames.clone(),
             disp: vec![0.0; ndofs],
@@ -699,6 +727,7 @@ impl RolloutBatch for ArmBatch {
     }
 
     fn restore(&mut self, slot: usize, state: &PlantState) {
+        self.replicas[slot].retired = false;
         let r = &self.replicas[slot];
         let Some(multibody) = r.multibody else {
             return;
@@ -780,12 +809,33 @@ impl RolloutBatch for ArmBatch {
     }
 
     fn step(&mut self) {
-        self.world.step();
+        if !self.kinematic {
+            self.world.step();
+            return;
+        }
+        let world = &mut self.world;
+        for r in self.replicas.iter().filter(|r| !r.retired) {
+            let Some(mb) = r
+                .multibody
+                .and_then(|m| world.multibody_joints.get_multibody_mut(m))
+            else {
+                continue;
+            };
+            // `apply_displacements(v dt)` is Rapier's own `integrate(dt)` (it integrates
+            // with a step of 1), coordinate by coordinate.
+            self.disp.clear();
+            self.disp
+                .extend(mb.generalized_velocity().iter().map(|v| v * self.dt));
+            mb.apply_displacements(&self.disp);
+            mb.forward_kinematics(&world.bodies, false);
+            mb.update_rigid_bodies(&mut world.bodies, false);
+        }
     }
 
-    fn retire(&mut self, _slot: usize) {
-        // The replica keeps being simulated (a multibody's links cannot be switched off one
-        // by one) but is no longer read.
+    fn retire(&mut self, slot: usize) {
+        // A kinematic step skips it; a dynamic world keeps simulating it (a multibody's links
+        // cannot be switched off one by one) but it is no longer read.
+        self.replicas[slot].retired = true;
     }
 
     fn read(&self, slot: usize, out: &mut PlantState) {
