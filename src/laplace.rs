@@ -250,7 +250,8 @@ pub fn laplace<P: Plant>(
     }
     .rng();
     let mut candidates: Vec<Vec<f64>> = warm.iter().map(|w| resized(w, len)).collect();
-    candidates.push(vec![0.0; len]);
+    let base = resting_sequence(problem, start, steps);
+    candidates.push(base.clone());
     // With warm modes the random candidates only look for modes that appeared since.
     let fresh = if warm.is_empty() {
         settings.candidates
@@ -259,6 +260,7 @@ pub fn laplace<P: Plant>(
     };
     candidates.extend(random_sequences(
         problem,
+        &base,
         steps,
         settings.pieces,
         fresh,
@@ -332,8 +334,41 @@ pub fn laplace<P: Plant>(
 /// `count` random piecewise-constant control sequences of `pieces` pieces: piece values on
 /// the scale of what the diffusion itself covers in a piece, times a factor drawn
 /// log-uniformly from 1 to 10 per sequence, so that far openings are tried.
+/// The sequence that holds the plant where it is: the start's holding input (gravity
+/// compensation, [`crate::plant::holding_input`]) at every step, or zero. Searches perturb it,
+/// not zero: an arm under gravity that no candidate holds up falls into its limits, and the
+/// noise's scale is far below the torques that would catch it.
+pub fn resting_sequence<P: Plant>(
+    problem: &Problem<P>,
+    start: &PlantState,
+    steps: usize,
+) -> Vec<f64> {
+    let m = problem.channels();
+    match crate::plant::holding_input(&problem.plant, start, problem.dt) {
+        Some(hold) => (0..steps).flat_map(|_| hold.iter().copied()).collect(),
+        None => vec![0.0; steps * m],
+    }
+}
+
+/// The noise-free path of one control sequence from `start` (`steps + 1` states, fewer if it
+/// died on the way).
+pub fn noise_free_path<P: Plant>(
+    problem: &Problem<P>,
+    start: &PlantState,
+    steps: usize,
+    sequence: &[f64],
+) -> Vec<PlantState> {
+    let sequences = [sequence.to_vec()];
+    simulate(problem, start, steps, &sequences, None, true)
+        .pop()
+        .map(|t| t.path)
+        .unwrap_or_default()
+}
+
+/// `count` random piecewise-constant perturbations of `base` (`steps x m`).
 fn random_sequences<P: Plant>(
     problem: &Problem<P>,
+    base: &[f64],
     steps: usize,
     pieces: usize,
     count: usize,
@@ -351,10 +386,10 @@ fn random_sequences<P: Plant>(
             let values: Vec<f64> = (0..pieces * m)
                 .map(|i| factor * scale[i % m] * rng.sample::<f64, _>(StandardNormal))
                 .collect();
-            (0..steps)
-                .flat_map(|k| {
-                    let p = (k * pieces / steps).min(pieces - 1);
-                    values[p * m..(p + 1) * m].to_vec()
+            (0..steps * m)
+                .map(|i| {
+                    let p = (i / m * pieces / steps).min(pieces - 1);
+                    base[i] + values[p * m + i % m]
                 })
                 .collect()
         })
@@ -380,7 +415,8 @@ pub fn distinct_random_sequences<P: Plant>(
         ..key
     }
     .rng();
-    let mut candidates = random_sequences(problem, steps, settings.pieces, count, &mut rng);
+    let base = resting_sequence(problem, start, steps);
+    let mut candidates = random_sequences(problem, &base, steps, settings.pieces, count, &mut rng);
     let tried = simulate(problem, start, steps, &candidates, None, true);
     let alive: Vec<usize> = (0..tried.len())
         .filter(|&i| tried[i].action.is_finite())
@@ -506,6 +542,15 @@ fn cluster_starts(
     (leaders, cut)
 }
 
+/// The uniform offsets a warm start tries, in units of the diffusion's velocity scale: a
+/// geometric series (ratio 1.5) fine enough to bring a path that one step's noise pushed off
+/// its mode back through an opening narrower than that noise (the delayed choice's 0.1 wide
+/// openings against a step's 0.14: a coarser set of eight offsets missed in one step of five,
+/// and each miss costs a full mode search).
+const WARM_OFFSETS: [f64; 14] = [
+    0.005, 0.0075, 0.011, 0.017, 0.025, 0.038, 0.057, 0.085, 0.13, 0.19, 0.29, 0.43, 0.65, 1.0,
+];
+
 /// Re-optimises one warm control sequence (one barrier stage of `warm_iterations`): the cheap
 /// update of a known mode after the state moved a little. `None` if it no longer survives.
 pub fn refine_warm<P: Plant>(
@@ -524,7 +569,7 @@ pub fn refine_warm<P: Plant>(
     let mut tries = vec![base.clone()];
     for c in 0..m {
         let scale = (problem.noise.nu()[(c, c)] / horizon).sqrt();
-        for f in [-1.0, -0.3, -0.1, -0.03, 0.03, 0.1, 0.3, 1.0] {
+        for f in WARM_OFFSETS.iter().flat_map(|f| [-f, *f]) {
             let mut x = base.clone();
             x.iter_mut()
                 .skip(c)

@@ -656,3 +656,42 @@ fn velocity_control_needs_mimic_leaders_actuated() {
         "{err}"
     );
 }
+
+/// The holding input of a torque-driven pendulum at angle theta is the gravity torque
+/// `m g d sin(theta)`, read from Rapier; applied as a constant it keeps the pendulum where it
+/// was. A velocity-driven plant needs none.
+#[test]
+fn holding_input_is_the_gravity_torque() {
+    let path = pendulum(&Path::new(env!("CARGO_TARGET_TMPDIR")).join("holding"));
+    let arm = UrdfArm::new(load(&path), ArmOptions::default()).unwrap();
+    let theta = 0.7;
+    let rest = PlantState {
+        q: vec![theta],
+        v: vec![0.0],
+    };
+    let dt = 0.01;
+    let hold = pathint::plant::holding_input(&arm, &rest, dt).expect("gravity needs holding");
+    let expected = 1.0 * 9.81 * 0.3 * f64::sin(theta);
+    assert!(
+        (hold[0].abs() - expected).abs() < 1e-3 * expected,
+        "{hold:?} against {expected}"
+    );
+    let mut batch = arm.batch(1, dt);
+    batch.restore(0, &rest);
+    let mut state = rest.clone();
+    for _ in 0..50 {
+        batch.apply(0, &hold);
+        batch.step();
+    }
+    batch.read(0, &mut state);
+    assert!((state.q[0] - theta).abs() < 1e-3, "{state:?}");
+    let velocity = UrdfArm::new(
+        load(&path),
+        ArmOptions {
+            control: ArmControl::Velocity,
+            ..ArmOptions::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(pathint::plant::holding_input(&velocity, &rest, dt), None);
+}

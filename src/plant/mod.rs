@@ -138,3 +138,53 @@ pub trait RolloutBatch: Send {
             .map_or([0.0; 3], |p| p.translation.to_array())
     }
 }
+
+/// The input that keeps a second-order plant's velocities unchanged over one step of `dt` from
+/// `state`: for an arm under gravity, the gravity (and Coriolis) compensation a holding
+/// controller applies. Read from Rapier, not from a model of it: one step with no input gives
+/// the drift's velocity change `a0`, one step per channel with a unit input the response `B`
+/// (one step of semi-implicit Euler is linear in the input), and the input is the
+/// least-squares solution of `B u = -a0`. `None` for a first-order plant, and where no input
+/// is needed (the drift changes no velocity, as for a free point mass).
+pub fn holding_input<P: Plant>(plant: &P, state: &PlantState, dt: f64) -> Option<Vec<f64>> {
+    if plant.first_order() || state.v.is_empty() {
+        return None;
+    }
+    let m = plant.channels().len();
+    let mut batch = plant.batch(1, dt);
+    let mut after = PlantState {
+        q: Vec::new(),
+        v: Vec::new(),
+    };
+    let mut change = |input: &[f64]| -> Vec<f64> {
+        batch.restore(0, state);
+        batch.apply(0, input);
+        batch.step();
+        batch.read(0, &mut after);
+        after.v.iter().zip(&state.v).map(|(a, b)| a - b).collect()
+    };
+    let drift = change(&vec![0.0; m]);
+    let scale = drift.iter().fold(0.0f64, |a, d| a.max(d.abs()));
+    // Below f32 rounding of the velocities nothing needs holding.
+    let resolution = 1e-6 * (1.0 + state.v.iter().fold(0.0f64, |a, v| a.max(v.abs())));
+    if !scale.is_finite() || scale <= resolution {
+        return None;
+    }
+    let nv = state.v.len();
+    let mut response = nalgebra::DMatrix::<f64>::zeros(nv, m);
+    let mut unit = vec![0.0; m];
+    for c in 0..m {
+        unit.fill(0.0);
+        unit[c] = 1.0;
+        let moved = change(&unit);
+        for (i, (a, d)) in moved.iter().zip(&drift).enumerate() {
+            response[(i, c)] = a - d;
+        }
+    }
+    let target = -nalgebra::DVector::from_column_slice(&drift);
+    let input = response.svd(true, true).solve(&target, 1e-9).ok()?;
+    input
+        .iter()
+        .all(|u| u.is_finite())
+        .then(|| input.iter().copied().collect())
+}

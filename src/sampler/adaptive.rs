@@ -131,6 +131,32 @@ impl Policy {
     }
 }
 
+/// The law a step starts from when nothing is carried, and explores with: no drift for a
+/// plant that rests without input; for one that needs holding (an arm under gravity) its
+/// holding input at every step ([`crate::laplace::resting_sequence`]) with the LQR feedback
+/// around the path that gives, so that the first draw does not fall into the limits.
+fn rest_law<P: Plant>(ctx: &StepContext<P>, noise_scale: f64, n: usize) -> Policy {
+    let (problem, state, steps) = (ctx.problem, ctx.state, ctx.steps);
+    if crate::plant::holding_input(&problem.plant, state, problem.dt).is_none() {
+        return Policy::zero(noise_scale, n);
+    }
+    let drift = crate::laplace::resting_sequence(problem, state, steps);
+    let path = crate::laplace::noise_free_path(problem, state, steps, &drift);
+    let feedback = (path.len() == steps + 1).then(|| lqr::linear_feedback(problem, &path, &drift));
+    Policy {
+        drift,
+        noise_scale,
+        ..feedback.map_or_else(
+            || Policy::zero(noise_scale, n),
+            |f| Policy {
+                gains: f.gains,
+                reference: f.reference,
+                ..Policy::zero(noise_scale, f.n)
+            },
+        )
+    }
+}
+
 /// The proposal of a mixture of laws (one per mode of the problem).
 fn proposal(laws: &[Policy], steps: usize, m: usize) -> Proposal {
     if let [law] = laws
@@ -605,7 +631,7 @@ impl<P: Plant> Sampler<P> for Adaptive {
         let target = Self::target(ctx);
         let budget = ctx.settings.adaptive.iterations.max(1);
         let mut laws = if self.carried.is_empty() {
-            vec![Policy::zero(1.0, n)]
+            vec![rest_law(ctx, 1.0, n)]
         } else {
             self.carried.clone()
         };
@@ -684,7 +710,7 @@ impl<P: Plant> Sampler<P> for Adaptive {
                     // uncontrolled diffusion's noise.
                     if laws.is_empty() {
                         explore = (explore * EXPLORE_FACTOR).min(MAX_EXPLORE);
-                        laws = vec![Policy::zero(explore, n)];
+                        laws = vec![rest_law(ctx, explore, n)];
                     }
                 }
                 Some(next) => {
