@@ -695,3 +695,38 @@ fn holding_input_is_the_gravity_torque() {
     .unwrap();
     assert_eq!(pathint::plant::holding_input(&velocity, &rest, dt), None);
 }
+
+/// Collision shapes sit where the URDF's `<collision><origin>` puts them in their link: the
+/// planar arm's first link box is centred 0.25 m along the link, its base plate 0.015 m up.
+#[test]
+fn collision_probes_keep_their_urdf_origin() {
+    let arm = UrdfArm::new(
+        load(&repo("robots/planar_2link/planar_2link.urdf")),
+        ArmOptions::default(),
+    )
+    .unwrap();
+    let state = arm.state_at(&[("joint1".into(), 0.5)]).unwrap();
+    let links = arm.link_poses(&state);
+    let probes = arm.probe_poses_at(&state);
+    let model = arm.model();
+    let offset = |probe: usize| {
+        let link = arm.probe_links()[probe];
+        let local = links[link].inverse() * probes[probe];
+        (model.links[link].clone(), local.translation)
+    };
+    let found: Vec<(String, [f32; 3])> = (0..probes.len())
+        .map(|p| {
+            let (name, t) = offset(p);
+            (name, t.to_array())
+        })
+        .collect();
+    let near = |a: [f32; 3], b: [f32; 3]| a.iter().zip(b).all(|(x, y)| (x - y).abs() < 1e-6);
+    assert!(
+        found.iter().any(|(_, t)| near(*t, [0.25, 0.0, 0.0])),
+        "{found:?}"
+    );
+    assert!(
+        found.iter().any(|(_, t)| near(*t, [0.0, 0.0, 0.015])),
+        "{found:?}"
+    );
+}

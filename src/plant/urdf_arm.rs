@@ -192,13 +192,12 @@ impl UrdfArm {
         let mut probes = Vec::new();
         let mut probe_links = Vec::new();
         // The collision shapes become probes; the replicas' bodies carry none (see ArmBatch).
+        // A loaded collider is not attached to a body yet: its own position is its pose in the
+        // link's frame (the URDF `<origin>`), and it has no pose relative to a parent.
         for (link, l) in template.links.iter_mut().enumerate() {
             for c in l.colliders.drain(..) {
                 probes.push(c.collider.shared_shape().clone());
-                probe_links.push((
-                    link,
-                    *c.collider.position_wrt_parent().unwrap_or(&Pose::IDENTITY),
-                ));
+                probe_links.push((link, *c.collider.position()));
             }
         }
         let mut ignored = Vec::new();
@@ -434,10 +433,7 @@ impl Plant for UrdfArm {
                 self.model.name
             )));
         }
-        if state.q.iter().chain(&state.v).any(|x| !x.is_finite()) {
-            return Err(Error::input("the state must be finite"));
-        }
-        Ok(())
+        super::check_representable(state, &self.dof_names, &self.dof_names)
     }
 
     fn forbidden(&self, state: &PlantState, poses: &[Pose]) -> bool {
