@@ -119,7 +119,8 @@ fn simulate<P: Plant>(
     chunks
         .par_iter()
         .map_init(
-            || problem.plant.batch(BATCH, problem.dt),
+            // No larger than the request: a warm restart's one path needs one replica.
+            || problem.plant.batch(BATCH.min(sequences.len()), problem.dt),
             |world, chunk| {
                 simulate_batch(
                     problem,
