@@ -125,6 +125,7 @@ impl<P: Plant> Controller<P> {
                 "the adaptive sampler needs at least one draw per step",
             ));
         }
+        check_memory(&problem, &settings)?;
         let window = settings
             .window
             .unwrap_or_else(|| default_window(&problem, settings.horizon));
@@ -179,6 +180,7 @@ impl<P: Plant> Controller<P> {
 
     /// Estimates `psi`, `J` and `u` at `state` and `time` without changing the warm start.
     pub fn estimate(&self, state: &PlantState, time: f64) -> Result<StepOutcome> {
+        self.problem.check_start(state)?;
         let steps = self.steps_at(state, time)?;
         self.sampler
             .optimise(&self.context(state, time, steps, false))
@@ -263,4 +265,55 @@ pub fn default_window<P: Plant>(problem: &Problem<P>, horizon: Option<f64>) -> u
     } else {
         1
     }
+}
+
+/// The memory a control step may take: half of the machine's (from `/proc/meminfo`), or
+/// 8 GiB where that cannot be read.
+fn memory_limit() -> f64 {
+    let total_kib = std::fs::read_to_string("/proc/meminfo").ok().and_then(|m| {
+        m.lines()
+            .find_map(|l| l.strip_prefix("MemTotal:"))
+            .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<f64>().ok())
+    });
+    total_kib.map_or(8.0 * (1u64 << 30) as f64, |k| 0.5 * k * 1024.0)
+}
+
+/// Refuses, before anything is sampled, a request whose rollouts would not fit in memory:
+/// each keeps its inputs and noise, and (the adaptive sampler, which also pools up to its
+/// iteration budget of draws) its states, over the longest horizon; recordings keep paths.
+fn check_memory<P: Plant>(problem: &Problem<P>, settings: &Settings) -> Result<()> {
+    let steps = match settings.horizon {
+        Some(h) => ((h / problem.dt).round() as usize).min(problem.total_steps()),
+        None => problem.total_steps(),
+    } as f64;
+    let m = problem.channels() as f64;
+    let start = problem.plant.coordinate_names().len() as f64;
+    let n = 2.0 * start;
+    let adaptive = settings.sampler == crate::sampler::SamplerKind::Adaptive;
+    let per_step = 16.0 * m
+        + if adaptive { 8.0 * n } else { 0.0 }
+        + if settings.keep_paths { 12.0 } else { 0.0 };
+    let draws = if adaptive {
+        settings.adaptive.iterations as f64
+    } else {
+        2.0
+    };
+    let per_rollout =
+        std::mem::size_of::<crate::rollout::Rollout>() as f64 + 64.0 + steps * per_step;
+    let bytes = settings.samples as f64 * per_rollout * draws;
+    let limit = memory_limit();
+    if bytes > limit {
+        let gb = |b: f64| format!("{:.3} GB", b / 1e9);
+        return Err(Error::input(format!(
+            "{} rollouts of {} steps would need about {} of memory (the limit is {}, half of \
+             this machine's): lower the samples (at most about {} here), the horizon or, for \
+             the adaptive sampler, its iterations",
+            settings.samples,
+            steps,
+            gb(bytes),
+            gb(limit),
+            (limit / (per_rollout * draws)).floor()
+        )));
+    }
+    Ok(())
 }

@@ -121,7 +121,7 @@ pub fn run_episode<P: Plant>(
     let mut observer = observer;
     controller.reset(episode);
     let problem = controller.problem();
-    problem.check_state(start)?;
+    problem.check_start(start)?;
     let dt = problem.dt;
     let m = problem.channels();
     let total_steps = problem.total_steps();

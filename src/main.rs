@@ -6,6 +6,7 @@ use pathint::episode::{EpisodeEnd, EpisodeObserver, EpisodeReport, StepView, med
 use pathint::error::{Error, Result};
 use pathint::estimator::Estimate;
 use pathint::exact::SlitProblem;
+use pathint::report::Readable;
 use pathint::sampler::{ExactSlit, SamplerKind};
 use pathint::scenario::Scenario;
 use serde::Serialize;
@@ -470,15 +471,18 @@ fn estimate_with<P: pathint::plant::Plant>(
         "sampler         {} ({} rollouts of {} steps, seed {})",
         out.sampler, e.samples, outcome.rollout_steps, out.seed
     );
-    println!("log_psi         {:.6}", e.log_psi);
+    println!("log_psi         {}", Readable(e.log_psi, 6));
     println!(
-        "cost_to_go      {:.6} (std error {:.6})",
-        e.cost_to_go, e.std_error
+        "cost_to_go      {} (std error {})",
+        Readable(e.cost_to_go, 6),
+        Readable(e.std_error, 6)
     );
     for (i, name) in channels.iter().enumerate() {
         println!(
-            "control {:<7} {:.6} (std error {:.6})",
-            name, e.control[i], e.control_std_error[i]
+            "control {:<7} {} (std error {})",
+            name,
+            Readable(e.control[i], 6),
+            Readable(e.control_std_error[i], 6)
         );
     }
     println!(
@@ -982,7 +986,7 @@ fn print_per_episode(
     }
     let values: Vec<String> = episodes
         .iter()
-        .map(|e| value(e).map_or("-".into(), |v| format!("{v:.4}")))
+        .map(|e| value(e).map_or("-".into(), |v| Readable(v, 4).to_string()))
         .collect();
     println!("{name} ({unit}, end of each episode): {}", values.join(" "));
 }
@@ -995,12 +999,12 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
     );
     for (i, e) in episodes.iter().enumerate() {
         println!(
-            "{:>7} {:>8} {:>10.4} {:>10.4} {:>10.4} {:>6} {:>6} {:>9.3} {:>8.1}",
+            "{:>7} {:>8} {:>10} {:>10} {:>10} {:>6} {:>6} {:>9.3} {:>8.1}",
             i,
             e.survived,
-            e.cost,
-            e.control_cost,
-            e.terminal_cost,
+            Readable(e.cost, 4),
+            Readable(e.control_cost, 4),
+            Readable(e.terminal_cost, 4),
             e.steps,
             e.dead_steps,
             e.median_step_ms,
@@ -1018,8 +1022,9 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
     }
     println!("survival_fraction    {:.4}", s.survival_fraction);
     println!(
-        "mean_cost_survivors  {:.4} (std error {:.4})",
-        s.mean_cost_survivors, s.std_error_cost
+        "mean_cost_survivors  {} (std error {})",
+        Readable(s.mean_cost_survivors, 4),
+        Readable(s.std_error_cost, 4)
     );
     println!("median_step_ms       {:.3}", s.median_step_ms);
     if s.mean_draws > 0.0 {

@@ -138,4 +138,20 @@ impl<P: Plant> Problem<P> {
     pub fn check_state(&self, state: &PlantState) -> Result<()> {
         self.plant.check_state(state)
     }
+
+    /// Checks a state to start from: as [`Problem::check_state`], and outside every killing
+    /// set. A start inside one is an input error that says what is touched and how to change
+    /// that, not an episode that is dead before it began.
+    pub fn check_start(&self, state: &PlantState) -> Result<()> {
+        self.check_state(state)?;
+        let poses = self.plant.probe_poses_at(state);
+        match self.death_reason(state, &poses, &poses) {
+            None => Ok(()),
+            Some(reason) => Err(Error::input(format!(
+                "the start is inside a killing set: {reason}. Start elsewhere; links that \
+                 touch by design are declared in `plant.self_collision_ignore` (an SRDF's \
+                 disable_collisions), and `plant.joint_limits` can make limits a potential"
+            ))),
+        }
+    }
 }

@@ -43,3 +43,39 @@ pub fn finite_or_string_option<S: Serializer>(x: &Option<f64>, s: S) -> Result<S
         None => s.serialize_none(),
     }
 }
+
+/// A number for a text report: `decimals` places while it reads well (from 1e-3 to 1e6 in
+/// magnitude, and zero), scientific notation beyond (a cost of 1e60 is not sixty digits),
+/// `inf` and `nan` by name.
+#[derive(Clone, Copy, Debug)]
+pub struct Readable(pub f64, pub usize);
+
+impl std::fmt::Display for Readable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let Readable(x, decimals) = *self;
+        // Padded as a whole, so that table columns (`{:>10}`) line up.
+        let text = if !x.is_finite() {
+            non_finite_name(x).to_string()
+        } else if x == 0.0 || (1e-3..1e6).contains(&x.abs()) {
+            format!("{x:.decimals$}")
+        } else {
+            format!("{x:.decimals$e}")
+        };
+        f.pad(&text)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Readable;
+
+    #[test]
+    fn readable_numbers() {
+        assert_eq!(Readable(1.94536, 4).to_string(), "1.9454");
+        assert_eq!(Readable(0.0, 4).to_string(), "0.0000");
+        assert_eq!(Readable(2.5e60, 4).to_string(), "2.5000e60");
+        assert_eq!(Readable(-3.0e-7, 3).to_string(), "-3.000e-7");
+        assert_eq!(Readable(f64::INFINITY, 4).to_string(), "inf");
+        assert_eq!(format!("{:>8}", Readable(1.5, 2)), "    1.50");
+    }
+}

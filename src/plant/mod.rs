@@ -28,6 +28,43 @@ pub struct PlantState {
     pub v: Vec<f64>,
 }
 
+/// Checks that every coordinate of a state is finite and within the `f32` range Rapier
+/// computes in (a larger value would become infinite there, silently). `positions` and
+/// `velocities` name the coordinates, for the message.
+pub fn check_representable(
+    state: &PlantState,
+    positions: &[String],
+    velocities: &[String],
+) -> Result<()> {
+    let named = state
+        .q
+        .iter()
+        .zip(positions)
+        .map(|(x, name)| (x, format!("position `{name}`")))
+        .chain(
+            state
+                .v
+                .iter()
+                .zip(velocities)
+                .map(|(x, name)| (x, format!("velocity `{name}`"))),
+        );
+    for (x, name) in named {
+        if !x.is_finite() {
+            return Err(crate::error::Error::input(format!(
+                "the state must be finite: {name} is {x}"
+            )));
+        }
+        if x.abs() > f32::MAX as f64 {
+            return Err(crate::error::Error::input(format!(
+                "the state's {name} = {x:e} is beyond the f32 range (|x| <= {:e}) that the \
+                 Rapier plant computes in",
+                f32::MAX
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// A robot model that can be replicated into rollout worlds.
 pub trait Plant: Send + Sync {
     /// The Rapier world of a batch of replicas.

@@ -128,10 +128,8 @@ impl Plant for PointMass {
                 "a point-mass state has 3 positions and 3 velocities",
             ));
         }
-        if state.q.iter().chain(&state.v).any(|x| !x.is_finite()) {
-            return Err(Error::input("the state must be finite"));
-        }
-        Ok(())
+        let names = AXES.map(String::from);
+        super::check_representable(state, &names, &names)
     }
 
     fn batch(&self, capacity: usize, dt: f64) -> PointMassBatch {

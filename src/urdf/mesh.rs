@@ -31,7 +31,13 @@ impl PackagePaths {
 /// folder beside the URDF. `file://` paths and plain paths are taken relative to the URDF's
 /// folder unless absolute.
 pub fn candidates(reference: &str, urdf: &Path, packages: &PackagePaths) -> Vec<PathBuf> {
-    let base = urdf.parent().unwrap_or(Path::new("."));
+    // The folders above the URDF are those of its canonical path: a URDF named relative to
+    // the working directory (`ur5_robot.urdf`) has no parent folders to search otherwise.
+    let canonical = urdf
+        .canonicalize()
+        .or_else(|_| std::path::absolute(urdf))
+        .unwrap_or_else(|_| urdf.to_path_buf());
+    let base = canonical.parent().unwrap_or(Path::new("."));
     if let Some(rest) = reference.strip_prefix("package://") {
         let mut dirs: Vec<PathBuf> = packages.explicit.clone();
         dirs.extend(packages.ros.iter().cloned());

@@ -98,6 +98,9 @@ pub struct RobotModel {
     pub root: usize,
     /// What was accepted but deserves the user's attention.
     pub warnings: Vec<String>,
+    /// Why visual meshes could not be used (not found, not a mesh): only a recording draws
+    /// them, so loading goes on and writing a recording fails with these.
+    pub missing_visuals: Vec<String>,
 }
 
 /// Mass given to a moving link that has none, so that the dynamics are defined.
@@ -291,7 +294,14 @@ impl RobotModel {
             }
         }
 
-        resolve_meshes(&mut robot, path, packages)?;
+        let missing_visuals = resolve_meshes(&mut robot, path, packages)?;
+        if let Some(first) = missing_visuals.first() {
+            warnings.push(format!(
+                "{} visual mesh(es) unusable; the robot loads without them, a recording \
+                 cannot be written: {first}",
+                missing_visuals.len()
+            ));
+        }
         for j in &joints {
             if j.kind == JointKind::Fixed {
                 continue;
@@ -323,6 +333,7 @@ impl RobotModel {
             joints,
             root,
             warnings,
+            missing_visuals,
         })
     }
 
@@ -354,28 +365,41 @@ impl RobotModel {
     }
 }
 
-/// Replaces every mesh filename by the file it refers to, after loading it once.
-fn resolve_meshes(robot: &mut urdf_rs::Robot, path: &Path, packages: &PackagePaths) -> Result<()> {
+/// Replaces every mesh filename by the file it refers to, after loading it once. A collision
+/// mesh that cannot be used is an error; a visual one is returned as the reason, its filename
+/// left as written.
+fn resolve_meshes(
+    robot: &mut urdf_rs::Robot,
+    path: &Path,
+    packages: &PackagePaths,
+) -> Result<Vec<String>> {
     let mut checked: HashMap<PathBuf, ()> = HashMap::new();
+    let mut missing_visuals = Vec::new();
     for link in &mut robot.links {
         let name = link.name.clone();
         let geometries = link
             .visual
             .iter_mut()
-            .map(|v| &mut v.geometry)
-            .chain(link.collision.iter_mut().map(|c| &mut c.geometry));
-        for geometry in geometries {
+            .map(|v| (true, &mut v.geometry))
+            .chain(link.collision.iter_mut().map(|c| (false, &mut c.geometry)));
+        for (visual, geometry) in geometries {
             if let urdf_rs::Geometry::Mesh { filename, scale } = geometry {
-                let found = mesh::resolve(filename, &name, path, packages)?;
-                let found = found.canonicalize().unwrap_or(found);
-                if !checked.contains_key(&found) {
-                    let s = scale.map(|s| s.0).unwrap_or([1.0; 3]);
-                    mesh::load(&found, s, &name, path)?;
-                    checked.insert(found.clone(), ());
+                let resolved = mesh::resolve(filename, &name, path, packages).and_then(|found| {
+                    let found = found.canonicalize().unwrap_or(found);
+                    if !checked.contains_key(&found) {
+                        let s = scale.map(|s| s.0).unwrap_or([1.0; 3]);
+                        mesh::load(&found, s, &name, path)?;
+                        checked.insert(found.clone(), ());
+                    }
+                    Ok(found)
+                });
+                match resolved {
+                    Ok(found) => *filename = found.to_string_lossy().into_owned(),
+                    Err(e) if visual => missing_visuals.push(e.to_string()),
+                    Err(e) => return Err(e),
                 }
-                *filename = found.to_string_lossy().into_owned();
             }
         }
     }
-    Ok(())
+    Ok(missing_visuals)
 }

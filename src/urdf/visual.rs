@@ -26,6 +26,12 @@ pub struct Visual {
 
 /// The visual elements of every link, in file order.
 pub fn visuals(model: &RobotModel) -> Result<Vec<Visual>> {
+    if let Some(first) = model.missing_visuals.first() {
+        return Err(Error::input(format!(
+            "a recording draws the robot's visual meshes, and {} cannot be used: {first}",
+            model.missing_visuals.len()
+        )));
+    }
     let robot = &model.robot;
     let mut out = Vec::new();
     for (link, l) in robot.links.iter().enumerate() {
