@@ -587,6 +587,28 @@ pub fn refine_warm<P: Plant>(
     refine_last_stage(problem, start, steps, x, settings)
 }
 
+/// Refines a start with every barrier stage of the Laplace search (`iterations` each), as
+/// [`laplace`] refines its cluster leaders. `None` if it does not survive.
+pub fn refine_fully<P: Plant>(
+    problem: &Problem<P>,
+    start: &PlantState,
+    steps: usize,
+    x: Vec<f64>,
+    settings: &LaplaceSettings,
+) -> Option<Mode> {
+    let lambda = problem.noise.lambda();
+    refine(
+        problem,
+        start,
+        steps,
+        x,
+        lambda,
+        &STAGES,
+        settings.iterations,
+        settings,
+    )
+}
+
 /// Only the last barrier stage, for `warm_iterations`: a warm start is already a minimiser of
 /// a nearby problem.
 fn refine_last_stage<P: Plant>(

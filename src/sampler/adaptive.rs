@@ -542,9 +542,12 @@ fn regress(
 
 /// A mode search: smooth random sequences rolled out noise-free and grouped into regions of
 /// path space (the Laplace search's first stage, on at least [`SEARCH_MIN`] sequences), the
-/// best of each region refined by one barrier stage of the Laplace search (so that it threads
-/// an opening instead of grazing it; all three stages halve the Fig. 2 grid's error on the
-/// slit but cost tens of seconds on an arm, whose gradients take `steps x 7` rollouts). One law per distinct mode: its control sequence with the
+/// best of each region refined by the Laplace search's barrier stages, so that it threads an
+/// opening instead of grazing it. All three stages where a finite-difference gradient (one
+/// rollout per step and channel) costs no more than a draw of the samples, one stage where
+/// it costs more (an arm at N = 200: `steps x 7` rollouts per gradient). On the Fig. 2 grid
+/// at N = 100, between the openings (y from 0.5 to 3.5), all three stages took the largest
+/// error of seeds 1-3 from 0.164, 0.109 and 0.055 to 0.070, 0.061 and 0.037. One law per distinct mode: its control sequence with the
 /// LQR feedback of the smooth costs around its path, with the Laplace weights `exp(-S/lambda)`
 /// as shares, at least [`MIN_SHARE`] (the fits that follow correct them from the weights).
 /// Empty if no sequence survives.
@@ -563,9 +566,17 @@ fn search_modes<P: Plant>(ctx: &StepContext<P>, draw: usize) -> Vec<Policy> {
         settings,
         key,
     );
+    // All three barrier stages where a gradient (one rollout per step and channel) costs no
+    // more than a draw; one stage where it costs more (an arm: `steps x 7` rollouts).
+    let full = steps * problem.channels() <= ctx.settings.samples;
     let mut modes: Vec<crate::laplace::Mode> = Vec::new();
     for sequence in found {
-        if let Some(mode) = crate::laplace::refine_warm(problem, state, steps, &sequence, settings)
+        let refined = if full {
+            crate::laplace::refine_fully(problem, state, steps, sequence, settings)
+        } else {
+            crate::laplace::refine_warm(problem, state, steps, &sequence, settings)
+        };
+        if let Some(mode) = refined
             && !modes
                 .iter()
                 .any(|k| crate::laplace::same_mode(k, &mode, merge))
