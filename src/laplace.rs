@@ -297,16 +297,7 @@ pub fn laplace<P: Plant>(
             if warm_member[c] {
                 refine_last_stage(problem, start, steps, x, settings)
             } else {
-                refine(
-                    problem,
-                    start,
-                    steps,
-                    x,
-                    lambda,
-                    &STAGES,
-                    settings.iterations,
-                    settings,
-                )
+                refine_fully(problem, start, steps, x, settings)
             }
         })
         .collect();
@@ -332,9 +323,6 @@ pub fn laplace<P: Plant>(
     Laplace { modes, cost_to_go }
 }
 
-/// `count` random piecewise-constant control sequences of `pieces` pieces: piece values on
-/// the scale of what the diffusion itself covers in a piece, times a factor drawn
-/// log-uniformly from 1 to 10 per sequence, so that far openings are tried.
 /// The sequence that holds the plant where it is: the start's holding input (gravity
 /// compensation, [`crate::plant::holding_input`]) at every step, or zero. Searches perturb it,
 /// not zero: an arm under gravity that no candidate holds up falls into its limits, and the
@@ -366,7 +354,9 @@ pub fn noise_free_path<P: Plant>(
         .unwrap_or_default()
 }
 
-/// `count` random piecewise-constant perturbations of `base` (`steps x m`).
+/// `count` random piecewise-constant perturbations of `base` (`steps x m`) of `pieces`
+/// pieces: piece values on the scale of what the diffusion itself covers in a piece, times a
+/// factor drawn log-uniformly from 1 to 10 per sequence, so that far openings are tried.
 fn random_sequences<P: Plant>(
     problem: &Problem<P>,
     base: &[f64],
