@@ -332,11 +332,17 @@ pub fn resting_sequence<P: Plant>(
     start: &PlantState,
     steps: usize,
 ) -> Vec<f64> {
-    let m = problem.channels();
-    match crate::plant::holding_input(&problem.plant, start, problem.dt) {
-        Some(hold) => (0..steps).flat_map(|_| hold.iter().copied()).collect(),
-        None => vec![0.0; steps * m],
-    }
+    holding_sequence(problem, start, steps).unwrap_or_else(|| vec![0.0; steps * problem.channels()])
+}
+
+/// The start's holding input at every step, `None` for a plant that rests without input.
+pub fn holding_sequence<P: Plant>(
+    problem: &Problem<P>,
+    start: &PlantState,
+    steps: usize,
+) -> Option<Vec<f64>> {
+    let hold = crate::plant::holding_input(&problem.plant, start, problem.dt)?;
+    Some((0..steps).flat_map(|_| hold.iter().copied()).collect())
 }
 
 /// The noise-free path of one control sequence from `start` (`steps + 1` states, fewer if it
@@ -586,13 +592,11 @@ pub fn refine_fully<P: Plant>(
     x: Vec<f64>,
     settings: &LaplaceSettings,
 ) -> Option<Mode> {
-    let lambda = problem.noise.lambda();
     refine(
         problem,
         start,
         steps,
         x,
-        lambda,
         &STAGES,
         settings.iterations,
         settings,
@@ -608,13 +612,11 @@ fn refine_last_stage<P: Plant>(
     x: Vec<f64>,
     settings: &LaplaceSettings,
 ) -> Option<Mode> {
-    let lambda = problem.noise.lambda();
     refine(
         problem,
         start,
         steps,
         x,
-        lambda,
         &[1e-3],
         settings.warm_iterations,
         settings,
@@ -623,17 +625,16 @@ fn refine_last_stage<P: Plant>(
 
 /// L-BFGS on `S + mu B` with `mu = lambda * stage` for each stage in turn, from an alive
 /// start.
-#[allow(clippy::too_many_arguments)]
 fn refine<P: Plant>(
     problem: &Problem<P>,
     start: &PlantState,
     steps: usize,
     mut x: Vec<f64>,
-    lambda: f64,
     stages: &[f64],
     iterations: usize,
     settings: &LaplaceSettings,
 ) -> Option<Mode> {
+    let lambda = problem.noise.lambda();
     let range = settings.barrier_range;
     for mu in stages.iter().map(|f| f * lambda) {
         let objective = |xs: &[Vec<f64>]| -> Vec<f64> {

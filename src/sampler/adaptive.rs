@@ -137,10 +137,9 @@ impl Policy {
 /// around the path that gives, so that the first draw does not fall into the limits.
 fn rest_law<P: Plant>(ctx: &StepContext<P>, noise_scale: f64, n: usize) -> Policy {
     let (problem, state, steps) = (ctx.problem, ctx.state, ctx.steps);
-    if crate::plant::holding_input(&problem.plant, state, problem.dt).is_none() {
+    let Some(drift) = crate::laplace::holding_sequence(problem, state, steps) else {
         return Policy::zero(noise_scale, n);
-    }
-    let drift = crate::laplace::resting_sequence(problem, state, steps);
+    };
     let path = crate::laplace::noise_free_path(problem, state, steps, &drift);
     let feedback = (path.len() == steps + 1).then(|| lqr::linear_feedback(problem, &path, &drift));
     Policy {
