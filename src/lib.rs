@@ -38,6 +38,7 @@ pub mod lqr;
 pub mod noise;
 pub mod plant;
 pub mod problem;
+pub mod progress;
 #[cfg(feature = "rerun")]
 pub mod record;
 pub mod report;

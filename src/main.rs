@@ -6,11 +6,11 @@ use pathint::episode::{EpisodeEnd, EpisodeObserver, EpisodeReport, StepView, med
 use pathint::error::{Error, Result};
 use pathint::estimator::Estimate;
 use pathint::exact::SlitProblem;
+use pathint::progress::Progress;
 use pathint::report::Readable;
 use pathint::sampler::{ExactSlit, SamplerKind};
 use pathint::scenario::Scenario;
 use serde::Serialize;
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -20,6 +20,20 @@ use std::process::ExitCode;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+    /// No progress line on stderr (shown by every command that takes more than a second on
+    /// a terminal, and every 10 s (PATHINT_PROGRESS_SECONDS) elsewhere).
+    #[arg(long, global = true)]
+    quiet: bool,
+}
+
+/// `--quiet` not given: long commands show how far they are on stderr.
+static SHOW_PROGRESS: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(true);
+
+fn progress(text: impl Into<String>) -> Progress {
+    Progress::start(
+        SHOW_PROGRESS.load(std::sync::atomic::Ordering::Relaxed),
+        text,
+    )
 }
 
 #[derive(Subcommand)]
@@ -221,6 +235,10 @@ struct Common {
     /// Start position X,Y,Z, overriding the scenario's (every axis, the forward one too).
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     start: Option<[f64; 3]>,
+    /// For an arm: start joint positions NAME=VALUE,... (rad or m), replacing those of the
+    /// scenario's plant.start; joints not named keep theirs.
+    #[arg(long, value_delimiter = ',', value_parser = parse_assignment)]
+    q: Vec<(String, f64)>,
     /// Rollouts per estimate or control step [default: the scenario's controller.samples].
     #[arg(long)]
     samples: Option<usize>,
@@ -326,6 +344,7 @@ fn main() -> ExitCode {
 }
 
 fn dispatch(cli: Cli) -> Result<()> {
+    SHOW_PROGRESS.store(!cli.quiet, std::sync::atomic::Ordering::Relaxed);
     match cli.command {
         Command::Estimate(a) => with_threads(a.common.threads, || estimate(&a)),
         Command::Run(a) => with_threads(a.common.threads, || run(&a)),
@@ -367,6 +386,9 @@ fn scenario(common: &Common) -> Result<Scenario> {
              plant.start joint positions"
                 .into(),
         ));
+    }
+    if !common.q.is_empty() {
+        scenario.set_joint_start(&common.q)?;
     }
     let s = &mut scenario.settings;
     if let Some(n) = common.samples {
@@ -439,7 +461,12 @@ fn estimate_with<P: pathint::plant::Plant>(
     if let Some(path) = &args.nominal {
         controller.set_plan(read_sequence(path, channels.len())?);
     }
+    let line = progress(format!(
+        "estimate: {} rollouts",
+        controller.settings().samples
+    ));
     let outcome = controller.estimate(&start, args.time)?;
+    drop(line);
     let out = EstimateOutput {
         scenario: &scenario.name,
         sampler: scenario.settings.sampler.name(),
@@ -889,13 +916,13 @@ fn episodes_with<P: pathint::plant::Plant>(
         }
         None => Controller::new(problem, settings)?,
     };
-    let progress = std::io::stderr().is_terminal();
     let label = match baseline {
         Some("exact") => "exact-control episode",
         Some(_) => "deterministic episode",
         None => "episode",
     };
     let steps = controller.problem().total_steps();
+    let line = progress(format!("{label} 1/{count}"));
     let mut episodes = Vec::with_capacity(count);
     for e in 0..count {
         #[cfg(feature = "rerun")]
@@ -907,58 +934,46 @@ fn episodes_with<P: pathint::plant::Plant>(
         let inner = recorder.as_mut().map(|r| r as &mut dyn EpisodeObserver);
         #[cfg(not(feature = "rerun"))]
         let inner: Option<&mut dyn EpisodeObserver> = recording.map(|r| match *r {});
-        let report = if progress {
-            let mut shown = Progress {
-                label,
-                episode: e,
-                count,
-                steps,
-                last: None,
-                inner,
-            };
-            run_episode(&mut controller, start, e as u64, Some(&mut shown))?
-        } else {
-            run_episode(&mut controller, start, e as u64, inner)?
+        let mut shown = EpisodeProgress {
+            label,
+            episode: e,
+            count,
+            steps,
+            line: &line,
+            inner,
         };
-        episodes.push(report);
-        if progress {
-            eprint!("\r{label} {}/{count}{:30}", e + 1, "");
-        }
-    }
-    if progress {
-        eprintln!();
+        episodes.push(run_episode(
+            &mut controller,
+            start,
+            e as u64,
+            Some(&mut shown),
+        )?);
     }
     Ok(episodes)
 }
 
-/// On a terminal: which episode and step a run is at, a few times a second (a control step
-/// with the Laplace sampler on an arm takes seconds); every step is passed on to the
-/// recorder, if one watches the episode.
-struct Progress<'a> {
+/// Which episode and step a run is at, for the progress line (a control step with the
+/// Laplace sampler on an arm takes seconds); every step is passed on to the recorder, if one
+/// watches the episode.
+struct EpisodeProgress<'a> {
     label: &'a str,
     episode: usize,
     count: usize,
     steps: usize,
-    last: Option<std::time::Instant>,
+    line: &'a Progress,
     inner: Option<&'a mut dyn EpisodeObserver>,
 }
 
-impl EpisodeObserver for Progress<'_> {
+impl EpisodeObserver for EpisodeProgress<'_> {
     fn step(&mut self, view: &StepView) -> Result<()> {
-        if self
-            .last
-            .is_none_or(|t| t.elapsed() >= std::time::Duration::from_millis(250))
-        {
-            eprint!(
-                "\r{} {}/{}, step {}/{}",
-                self.label,
-                self.episode + 1,
-                self.count,
-                view.step + 1,
-                self.steps
-            );
-            self.last = Some(std::time::Instant::now());
-        }
+        self.line.set(format!(
+            "{} {}/{}, step {}/{}",
+            self.label,
+            self.episode + 1,
+            self.count,
+            view.step + 1,
+            self.steps
+        ));
         match self.inner.as_deref_mut() {
             Some(o) => o.step(view),
             None => Ok(()),
@@ -1139,15 +1154,11 @@ fn figure_slit(args: &SlitArgs) -> Result<()> {
     let xs = grid(args.from, args.to, args.points, args.samples)?;
     pathint::figure::plot::check_path(&args.out)?;
     let scenario = load_with_seed(&args.scenario, args.seed)?;
-    let progress = std::io::stderr().is_terminal();
+    let line = progress(format!("start position 1/{}", xs.len()));
     let rows = pathint::figure::slit::table(&scenario, args.samples, &xs, &mut |done, total| {
-        if progress {
-            eprint!("\rstart position {done}/{total}");
-        }
+        line.set(format!("start position {}/{total}", (done + 1).min(total)))
     })?;
-    if progress {
-        eprintln!();
-    }
+    drop(line);
     let panel = pathint::figure::slit::panel(&scenario, args.samples, &rows);
     pathint::figure::plot::draw(&args.out, &[panel], 1)?;
     if let Some(table) = &args.table {
@@ -1195,7 +1206,7 @@ fn sweep(args: &SweepArgs) -> Result<()> {
         path: args.scenario.clone(),
         source,
     })?;
-    let progress = std::io::stderr().is_terminal();
+    let line = progress(format!("{} value 1/{}", args.param, args.values.len()));
     let report = pathint::sweep::sweep(
         &source,
         &args.scenario,
@@ -1206,14 +1217,14 @@ fn sweep(args: &SweepArgs) -> Result<()> {
         args.samples,
         args.seed,
         &mut |done, total| {
-            if progress {
-                eprint!("\r{} value {done}/{total}", args.param);
-            }
+            line.set(format!(
+                "{} value {}/{total}",
+                args.param,
+                (done + 1).min(total)
+            ))
         },
     )?;
-    if progress {
-        eprintln!();
-    }
+    drop(line);
     if let Some(table) = &args.table {
         pathint::figure::write_table(table, &report.rows)?;
     }
@@ -1279,8 +1290,10 @@ fn figure_delayed_choice(args: &DelayedChoiceArgs) -> Result<()> {
     }
     pathint::figure::plot::check_path(&args.out)?;
     let scenario = load_with_seed(&args.scenario, args.seed)?;
+    let line = progress(format!("{} paired episodes", args.episodes));
     let (stochastic, deterministic) =
         pathint::figure::delayed_choice::paired_episodes(&scenario, args.episodes, args.samples)?;
+    drop(line);
     let panels =
         pathint::figure::delayed_choice::trajectory_panels(&scenario, &stochastic, &deterministic);
     pathint::figure::plot::draw(&args.out, &panels, 2)?;
@@ -1292,8 +1305,15 @@ fn figure_symmetry(args: &SymmetryArgs) -> Result<()> {
     let xs = grid(args.from, args.to, args.points, args.samples)?;
     pathint::figure::plot::check_path(&args.out)?;
     let scenario = load_with_seed(&args.scenario, args.seed)?;
+    let line = progress(format!(
+        "{} times x {} states x {} rollouts",
+        args.times.len(),
+        xs.len(),
+        args.samples
+    ));
     let panel =
         pathint::figure::delayed_choice::symmetry_panel(&scenario, &args.times, &xs, args.samples)?;
+    drop(line);
     pathint::figure::plot::draw(&args.out, &[panel], 1)?;
     println!("wrote {}", args.out.display());
     Ok(())

@@ -149,8 +149,9 @@ impl<P: Plant> Problem<P> {
             None => Ok(()),
             Some(reason) => Err(Error::input(format!(
                 "the start is inside a killing set: {reason}. Start elsewhere; links that \
-                 touch by design are declared in `plant.self_collision_ignore` (an SRDF's \
-                 disable_collisions), and `plant.joint_limits` can make limits a potential"
+                 touch by design are declared in the robot's SRDF (`plant.srdf`, its \
+                 disable_collisions) or in `plant.self_collision_ignore`, and \
+                 `plant.joint_limits` can make limits a potential"
             ))),
         }
     }

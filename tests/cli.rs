@@ -382,3 +382,39 @@ fn fig3_figures_are_drawn() {
         "T = 0.75",
     );
 }
+
+/// Off a terminal (a log, CI) a long command writes a progress line to stderr every
+/// PATHINT_PROGRESS_SECONDS (here 0.05 s, so that a one-second run shows several) and leaves
+/// stdout to the report; `--quiet` silences it.
+#[test]
+fn progress_lines_go_to_stderr_unless_quiet() {
+    let run = |quiet: bool| {
+        let mut args = vec!["run", "scenarios/double_slit.toml", "--json"];
+        if quiet {
+            args.push("--quiet");
+        }
+        std::process::Command::new(env!("CARGO_BIN_EXE_pathint"))
+            .args(&args)
+            .current_dir(env!("CARGO_MANIFEST_DIR"))
+            .env("PATHINT_PROGRESS_SECONDS", "0.05")
+            .output()
+            .unwrap()
+    };
+    let out = run(false);
+    let report = json(&out);
+    assert_eq!(report["episodes"].as_array().unwrap().len(), 1);
+    let err = String::from_utf8_lossy(&out.stderr);
+    let lines: Vec<&str> = err
+        .lines()
+        .filter(|l| l.starts_with("episode 1/1, step "))
+        .collect();
+    assert!(lines.len() >= 2, "stderr: {err}");
+    assert!(lines.iter().all(|l| l.ends_with(" s)")), "{lines:?}");
+    let quiet = run(true);
+    json(&quiet);
+    assert!(
+        !String::from_utf8_lossy(&quiet.stderr).contains("episode"),
+        "{}",
+        String::from_utf8_lossy(&quiet.stderr)
+    );
+}

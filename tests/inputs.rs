@@ -198,3 +198,82 @@ fn numbers_beyond_f32_are_named_and_large_ones_print_readably() {
         .expect("a cost line");
     assert!(cost.contains("e59") && cost.len() < 60, "{cost}");
 }
+
+/// The robot's SRDF, found in its package's `srdf/` folder: its `disable_collisions` make a
+/// start with two links in contact valid, `plant.start = "NAME"` takes a group state, a pair
+/// naming a link the robot does not have is a warning, and `srdf = false` turns it off (the
+/// contact is then the input error it is without the file).
+#[test]
+fn the_srdf_declares_contacts_and_named_starts() {
+    let dir = scratch("srdf");
+    std::fs::create_dir_all(dir.join("pkg/urdf")).unwrap();
+    std::fs::create_dir_all(dir.join("pkg/srdf")).unwrap();
+    std::fs::write(dir.join("pkg/urdf/robot.urdf"), arm_urdf("", 0.0)).unwrap();
+    std::fs::write(
+        dir.join("pkg/srdf/robot.srdf"),
+        r#"<?xml version="1.0"?>
+<robot name="boxes">
+  <group name="arm"><joint name="shoulder"/><joint name="elbow"/></group>
+  <group_state name="home" group="arm">
+    <joint name="shoulder" value="0.5"/><joint name="elbow" value="-0.25"/>
+  </group_state>
+  <disable_collisions link1="base" link2="tip" reason="Default"/>
+  <disable_collisions link1="base" link2="gripper" reason="Never"/>
+</robot>"#,
+    )
+    .unwrap();
+    let scenario = scenario_for(&dir, &arm_urdf("", 0.0));
+    let text = std::fs::read_to_string(&scenario).unwrap().replace(
+        "urdf = \"robot.urdf\"",
+        "urdf = \"pkg/urdf/robot.urdf\"\nstart = \"home\"",
+    );
+    std::fs::write(&scenario, &text).unwrap();
+    let path = scenario.to_str().unwrap();
+
+    let out = pathint(&["estimate", path, "--json"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("`gripper` is not a link"),
+        "{}",
+        stderr(&out)
+    );
+    let report = common::json(&out);
+    assert_eq!(report["state"], serde_json::json!([0.5, -0.25]));
+
+    // `--q` replaces the named joints of the start and keeps the others.
+    let out = pathint(&["estimate", path, "--json", "--q", "elbow=0.125"]);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    assert_eq!(common::json(&out)["state"], serde_json::json!([0.5, 0.125]));
+    for (q, says) in [
+        ("wrist=1", "`wrist` is not a degree of freedom"),
+        ("elbow=abc", "not a number"),
+        ("elbow", "NAME=VALUE"),
+    ] {
+        let out = pathint(&["estimate", path, "--q", q]);
+        assert_eq!(out.status.code(), Some(2), "{q}: {}", stderr(&out));
+        assert!(stderr(&out).contains(says), "{q}: {}", stderr(&out));
+    }
+    let out = pathint(&["estimate", "scenarios/double_slit.toml", "--q", "x=1"]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(stderr(&out).contains("--start"), "{}", stderr(&out));
+
+    let unknown = text.replace("start = \"home\"", "start = \"away\"");
+    std::fs::write(&scenario, unknown).unwrap();
+    let out = pathint(&["estimate", path]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("no group state `away`") && stderr(&out).contains("home"),
+        "{}",
+        stderr(&out)
+    );
+
+    let off = text.replace("start = \"home\"", "srdf = false");
+    std::fs::write(&scenario, off).unwrap();
+    let out = pathint(&["estimate", path]);
+    assert_eq!(out.status.code(), Some(2), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("`base` and `tip` touch") && stderr(&out).contains("plant.srdf"),
+        "{}",
+        stderr(&out)
+    );
+}

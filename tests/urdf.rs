@@ -652,9 +652,88 @@ fn velocity_control_needs_mimic_leaders_actuated() {
     .expect("a passive leader in velocity control is refused")
     .to_string();
     assert!(
-        err.contains("finger_joint2") && err.contains("not actuated"),
+        err.contains("finger_joint2") && err.contains("neither actuated nor locked"),
         "{err}"
     );
+}
+
+/// A locked joint (a gripper that takes no part in the task) carries no channel and stays
+/// where it starts, with its mimic, in either control mode; a velocity in the state does not
+/// move it. Restoring writes the coordinate exactly (0 + q), and nothing integrates it after.
+#[test]
+fn locked_joints_stay_where_they_start() {
+    for control in [ArmControl::Velocity, ArmControl::Torque] {
+        let arm = UrdfArm::new(
+            load(&repo("tests/data/urdf/mimic.urdf")),
+            ArmOptions {
+                control,
+                locked: vec!["finger_joint1".into()],
+                gravity: [0.0; 3],
+                ..ArmOptions::default()
+            },
+        )
+        .unwrap();
+        assert_eq!(arm.channels(), ["wrist_joint".to_string()]);
+        let model = arm.model();
+        let (palm, left, right) = (
+            model.link_index("palm").unwrap(),
+            model.link_index("left_finger").unwrap(),
+            model.link_index("right_finger").unwrap(),
+        );
+        let fingers = |poses: &[parry3d::math::Pose]| {
+            let inv = poses[palm].inverse();
+            let y = |link: usize| (inv * poses[link]).translation.y as f64;
+            (y(left), y(right))
+        };
+        let mut batch = arm.batch(1, 0.01);
+        let start = PlantState {
+            q: vec![0.0, 0.01],
+            v: vec![0.0, 0.3],
+        };
+        batch.restore(0, &start);
+        let mut state = start.clone();
+        batch.read(0, &mut state);
+        let q0 = state.q[1];
+        assert!((q0 - 0.01).abs() < 1e-8, "restored at {q0}");
+        let mut poses = vec![parry3d::math::Pose::IDENTITY; arm.link_count()];
+        batch.link_poses(0, &mut poses);
+        let (l0, r0) = fingers(&poses);
+        let u = match control {
+            ArmControl::Velocity => [0.5],
+            ArmControl::Torque => [0.05],
+        };
+        for _ in 0..40 {
+            batch.apply(0, &u);
+            batch.step();
+        }
+        batch.read(0, &mut state);
+        batch.link_poses(0, &mut poses);
+        let (l1, r1) = fingers(&poses);
+        assert!(
+            state.q[0].abs() > 0.05,
+            "{control:?}: the wrist moved {}",
+            state.q[0]
+        );
+        assert_eq!(state.q[1], q0, "{control:?}: the locked finger moved");
+        assert_eq!(state.v[1], 0.0, "{control:?}");
+        assert!(
+            (l1 - l0).abs() < 1e-6 && (r1 - r0).abs() < 1e-6,
+            "{control:?}: fingers {l0} -> {l1}, {r0} -> {r1}"
+        );
+    }
+    // Locked and actuated at once is a contradiction, named.
+    let err = UrdfArm::new(
+        load(&repo("tests/data/urdf/mimic.urdf")),
+        ArmOptions {
+            locked: vec!["finger_joint1".into()],
+            actuated: Some(vec!["finger_joint1".into()]),
+            ..ArmOptions::default()
+        },
+    )
+    .err()
+    .expect("refused")
+    .to_string();
+    assert!(err.contains("both actuated and locked"), "{err}");
 }
 
 /// The holding input of a torque-driven pendulum at angle theta is the gravity torque

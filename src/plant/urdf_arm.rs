@@ -7,7 +7,9 @@
 //! the joint velocity itself (`qd = u + eps`) on a kinematic joint. Passive joints follow the
 //! dynamics, mimic joints their leader: through a Rapier DoF coupling in torque mode, and in
 //! velocity mode as kinematic joints driven at `multiplier` times their leader's velocity
-//! (Rapier's couplings cannot be solved in a multibody with kinematic joints).
+//! (Rapier's couplings cannot be solved in a multibody with kinematic joints). Locked joints,
+//! and the joints mimicking them, are kinematic at zero velocity in either mode: they stay
+//! where they start.
 //!
 //! Replicas carry no Rapier colliders: the links' collision shapes are the probes, queried
 //! against the task's hazards (and against each other for self-collision) by parry.
@@ -48,8 +50,11 @@ pub enum LimitHandling {
 pub struct ArmOptions {
     /// Input of the actuated joints.
     pub control: ArmControl,
-    /// Actuated joints by name; `None`: every degree of freedom.
+    /// Actuated joints by name; `None`: every degree of freedom that is not locked.
     pub actuated: Option<Vec<String>>,
+    /// Joints held at their start position (kinematic, at zero velocity), with the joints that
+    /// mimic them: a gripper that takes no part in the task.
+    pub locked: Vec<String>,
     /// Gravity, m/s^2.
     pub gravity: [f64; 3],
     /// Contact between non-adjacent links kills (adjacent links, and links rigidly joined, never
@@ -70,6 +75,7 @@ impl Default for ArmOptions {
         Self {
             control: ArmControl::Torque,
             actuated: None,
+            locked: Vec::new(),
             gravity: [0.0, 0.0, -9.81],
             self_collision: true,
             self_collision_ignore: Vec::new(),
@@ -100,6 +106,8 @@ pub struct UrdfArm {
     dof_names: Vec<String>,
     /// Indices into `dofs` of the actuated joints.
     actuated: Vec<usize>,
+    /// Indices into `dofs` of the locked joints.
+    locked: Vec<usize>,
     channels: Vec<String>,
     probes: Vec<SharedShape>,
     /// URDF link of each probe and the probe's pose in that link's frame.
@@ -155,37 +163,61 @@ impl UrdfArm {
             .iter()
             .map(|d| model.joints[d.joint].name.clone())
             .collect();
+        let dof_index = |role: &str, n: &String| {
+            dof_names.iter().position(|d| d == n).ok_or_else(|| {
+                let why = match model.joint_index(n) {
+                    Some(_) => "is fixed or mimics another joint".to_string(),
+                    None => "is not a joint of the robot".to_string(),
+                };
+                bad(format!(
+                    "{role} joint `{n}` {why}; the degrees of freedom are: {}",
+                    dof_names.join(", ")
+                ))
+            })
+        };
+        let locked: Vec<usize> = options
+            .locked
+            .iter()
+            .map(|n| dof_index("locked", n))
+            .collect::<Result<_>>()?;
         let actuated: Vec<usize> = match &options.actuated {
-            None => (0..dofs.len()).collect(),
+            None => (0..dofs.len()).filter(|d| !locked.contains(d)).collect(),
             Some(names) => names
                 .iter()
-                .map(|n| {
-                    dof_names.iter().position(|d| d == n).ok_or_else(|| {
-                        let why = match model.joint_index(n) {
-                            Some(_) => "is fixed or mimics another joint".to_string(),
-                            None => "is not a joint of the robot".to_string(),
-                        };
-                        bad(format!(
-                            "actuated joint `{n}` {why}; the degrees of freedom are: {}",
-                            dof_names.join(", ")
-                        ))
-                    })
-                })
+                .map(|n| dof_index("actuated", n))
                 .collect::<Result<_>>()?,
         };
+        if let Some(&d) = actuated.iter().find(|d| locked.contains(d)) {
+            return Err(bad(format!(
+                "joint `{}` is both actuated and locked",
+                dof_names[d]
+            )));
+        }
         let channels = actuated.iter().map(|&i| dof_names[i].clone()).collect();
-        if options.control == ArmControl::Velocity {
-            for j in &model.joints {
-                let Some(m) = &j.mimic else { continue };
-                let leader = dofs.iter().position(|d| d.joint == m.leader);
-                if !leader.is_some_and(|d| actuated.contains(&d)) {
-                    return Err(bad(format!(
-                        "joint `{}` mimics `{}`, which is not actuated: in velocity control a \
-                         mimic joint follows its leader's commanded velocity, so the leader \
-                         must be actuated (or use torque control)",
-                        j.name, model.joints[m.leader].name
-                    )));
-                }
+        let locked_joints: Vec<usize> = locked.iter().map(|&d| dofs[d].joint).collect();
+        for j in &model.joints {
+            let Some(m) = &j.mimic else { continue };
+            if locked_joints.contains(&m.leader) {
+                continue;
+            }
+            let leader = dofs.iter().position(|d| d.joint == m.leader);
+            if options.control == ArmControl::Velocity
+                && !leader.is_some_and(|d| actuated.contains(&d))
+            {
+                return Err(bad(format!(
+                    "joint `{}` mimics `{}`, which is neither actuated nor locked: in velocity \
+                     control a mimic joint follows its leader's commanded velocity, so the \
+                     leader must be actuated, or locked (plant.locked), or use torque control",
+                    j.name, model.joints[m.leader].name
+                )));
+            }
+            if options.control == ArmControl::Torque && !locked.is_empty() {
+                return Err(bad(format!(
+                    "joint `{}` mimics `{}`: in torque control locked joints are kinematic, and \
+                     Rapier cannot solve a mimic coupling in a multibody with kinematic joints; \
+                     lock `{}` too, or use velocity control",
+                    j.name, model.joints[m.leader].name, model.joints[m.leader].name
+                )));
             }
         }
 
@@ -212,7 +244,7 @@ impl UrdfArm {
             ignored.push((find(a)?, find(b)?));
         }
         let self_pairs = if options.self_collision {
-            self_collision_pairs(&model, &probe_links)
+            self_collision_pairs(&model, &probe_links, &locked_joints)
                 .into_iter()
                 .filter(|&(a, b)| {
                     let (la, lb) = (probe_links[a].0, probe_links[b].0);
@@ -242,6 +274,7 @@ impl UrdfArm {
             dofs,
             dof_names,
             actuated,
+            locked,
             channels,
             probes,
             probe_spheres,
@@ -354,9 +387,22 @@ impl UrdfArm {
     }
 }
 
-/// Probe pairs on links that are neither the same rigid group (links joined by fixed joints)
-/// nor adjacent groups (joined by one moving joint).
-fn self_collision_pairs(model: &RobotModel, probe_links: &[(usize, Pose)]) -> Vec<(usize, usize)> {
+/// Probe pairs on links that are neither the same rigid group (links joined by fixed or
+/// locked joints, or by joints mimicking a locked one) nor adjacent groups (joined by one
+/// moving joint).
+fn self_collision_pairs(
+    model: &RobotModel,
+    probe_links: &[(usize, Pose)],
+    locked_joints: &[usize],
+) -> Vec<(usize, usize)> {
+    let rigid = |i: usize| {
+        let j = &model.joints[i];
+        j.kind == JointKind::Fixed
+            || locked_joints.contains(&i)
+            || j.mimic
+                .as_ref()
+                .is_some_and(|m| locked_joints.contains(&m.leader))
+    };
     let n = model.links.len();
     let mut group: Vec<usize> = (0..n).collect();
     fn find(group: &mut [usize], mut i: usize) -> usize {
@@ -366,7 +412,8 @@ fn self_collision_pairs(model: &RobotModel, probe_links: &[(usize, Pose)]) -> Ve
         }
         i
     }
-    for j in model.joints.iter().filter(|j| j.kind == JointKind::Fixed) {
+    for j in (0..model.joints.len()).filter(|&i| rigid(i)) {
+        let j = &model.joints[j];
         let (a, b) = (find(&mut group, j.parent), find(&mut group, j.child));
         group[a] = b;
     }
@@ -374,8 +421,9 @@ fn self_collision_pairs(model: &RobotModel, probe_links: &[(usize, Pose)]) -> Ve
     let adjacent: Vec<(usize, usize)> = model
         .joints
         .iter()
-        .filter(|j| j.kind != JointKind::Fixed)
-        .map(|j| (groups[j.parent], groups[j.child]))
+        .enumerate()
+        .filter(|&(i, _)| !rigid(i))
+        .map(|(_, j)| (groups[j.parent], groups[j.child]))
         .collect();
     let mut pairs = Vec::new();
     for a in 0..probe_links.len() {
@@ -525,6 +573,8 @@ pub struct ArmBatch {
     /// frame (the joint's frame on the child side).
     axes: Vec<(usize, usize, Vector, Vector)>,
     actuated: Vec<usize>,
+    /// Per degree of freedom: locked (its velocity stays 0 whatever a state says).
+    locked: Vec<bool>,
     prismatic: Vec<bool>,
     control: ArmControl,
     /// Every moving joint follows its commanded velocity (velocity control without passive
@@ -562,14 +612,17 @@ impl ArmBatch {
         let velocity = arm.options.control == ArmControl::Velocity;
         let kinematic: Vec<bool> = {
             let mut k = vec![false; model.joints.len()];
+            for &l in &arm.locked {
+                k[arm.dofs[l].joint] = true;
+            }
             if velocity {
                 for &a in &arm.actuated {
                     k[arm.dofs[a].joint] = true;
                 }
-                // Their leaders are actuated (checked in UrdfArm::new).
-                for (i, j) in model.joints.iter().enumerate() {
-                    k[i] |= j.mimic.is_some();
-                }
+            }
+            // Their leaders are kinematic (checked in UrdfArm::new).
+            for (i, j) in model.joints.iter().enumerate() {
+                k[i] |= j.mimic.as_ref().is_some_and(|m| k[m.leader]);
             }
             k
         };
@@ -645,7 +698,7 @@ impl ArmBatch {
                 for (d, s) in arm.dofs.iter().zip(&dofs) {
                     damping[s.assembly] = model.joints[d.joint].damping as Real;
                 }
-                for m in mimics.iter().filter(|_| !velocity) {
+                for m in mimics.iter().filter(|m| !kinematic[m.joint]) {
                     mb.damping_mut()[m.follower.assembly] = model.joints[m.joint].damping as Real;
                     // Spatial axis of the coordinate: LinX for sliders, AngX for hinges.
                     let axis = |p: bool| if p { 0 } else { 3 };
@@ -694,6 +747,9 @@ impl ArmBatch {
             replicas,
             axes,
             actuated: arm.actuated.clone(),
+            locked: (0..arm.dofs.len())
+                .map(|d| arm.locked.contains(&d))
+                .collect(),
             prismatic: arm.dofs.iter().map(|d| d.prismatic).collect(),
             control: arm.options.control,
             kinematic: model
@@ -734,16 +790,17 @@ impl RolloutBatch for ArmBatch {
         self.disp.fill(0.0);
         self.target.fill(0.0);
         self.velocities.fill(0.0);
+        let velocity = |i: usize| if self.locked[i] { 0.0 } else { state.v[i] };
         for (i, s) in r.dofs.iter().enumerate() {
             self.disp[s.assembly] = -self.coordinate(r, *s, self.prismatic[i]);
             self.target[s.assembly] = state.q[i] as Real;
-            self.velocities[s.assembly] = state.v[i] as Real;
+            self.velocities[s.assembly] = velocity(i) as Real;
         }
         for m in &r.mimics {
             self.disp[m.follower.assembly] = -self.coordinate(r, m.follower, m.prismatic);
             self.target[m.follower.assembly] =
                 (m.multiplier * state.q[m.leader_dof] + m.offset) as Real;
-            self.velocities[m.follower.assembly] = (m.multiplier * state.v[m.leader_dof]) as Real;
+            self.velocities[m.follower.assembly] = (m.multiplier * velocity(m.leader_dof)) as Real;
         }
         let world = &mut self.world;
         let mb = world

@@ -6,6 +6,7 @@ use super::validate::Context;
 use crate::cost::{OrientationGoal, ReachCost};
 use crate::error::Result;
 use crate::plant::{ArmControl, ArmOptions, LimitHandling, PlantState, UrdfArm};
+use crate::urdf::srdf::Srdf;
 use crate::urdf::{PackagePaths, RobotModel};
 use std::ops::Range;
 use toml::Spanned;
@@ -42,7 +43,8 @@ impl Context<'_> {
         }
         let model = RobotModel::load(&urdf_path, &PackagePaths::with_environment(explicit))
             .map_err(|e| self.err(urdf.span(), "plant.urdf", e))?;
-        let warnings = model.warnings.clone();
+        let mut warnings = model.warnings.clone();
+        let srdf = self.srdf(raw.srdf.as_ref(), base, &urdf_path)?;
 
         let control = self.one_of(
             raw.control.as_ref(),
@@ -119,6 +121,11 @@ impl Context<'_> {
                 }
             }
         }
+        if let Some(srdf) = &srdf {
+            let (pairs, skipped) = srdf.pairs_for(&model);
+            self_collision_ignore.extend(pairs);
+            warnings.extend(skipped);
+        }
         let reach = match terminal {
             Some(c) if c.get_ref().kind.get_ref() == "reach" => Some(self.reach(c, &model)?),
             _ => None,
@@ -126,6 +133,10 @@ impl Context<'_> {
         let options = ArmOptions {
             control,
             actuated: raw.actuated.as_ref().map(|a| a.get_ref().clone()),
+            locked: raw
+                .locked
+                .as_ref()
+                .map_or_else(Vec::new, |l| l.get_ref().clone()),
             gravity,
             self_collision,
             self_collision_ignore,
@@ -144,12 +155,31 @@ impl Context<'_> {
 
         let start = match &raw.start {
             None => arm.state_at(&[])?,
+            Some(s) if s.get_ref().is_str() => {
+                let name = s.get_ref().as_str().unwrap_or_default();
+                let Some(srdf) = &srdf else {
+                    return Err(self.err(
+                        s.span(),
+                        "plant.start",
+                        format!(
+                            "`{name}` names an SRDF group state, and the robot has no SRDF \
+                             (set plant.srdf, or give joint positions: {{ joint1 = 0.0, ... }})"
+                        ),
+                    ));
+                };
+                let group = srdf
+                    .group_state(name)
+                    .map_err(|e| self.err(s.span(), "plant.start", e))?;
+                arm.state_at(&group.joints)
+                    .map_err(|e| self.err(s.span(), "plant.start", e))?
+            }
             Some(s) => {
                 let Some(table) = s.get_ref().as_table() else {
                     return Err(self.err(
                         s.span(),
                         "plant.start",
-                        "an arm starts at joint positions: { joint1 = 0.0, joint2 = 0.5, ... }",
+                        "an arm starts at joint positions: { joint1 = 0.0, joint2 = 0.5, ... } \
+                         or at an SRDF group state by name",
                     ));
                 };
                 let mut q = Vec::new();
@@ -181,6 +211,35 @@ impl Context<'_> {
             ));
         }
         Ok((Box::new(arm), start, reach, warnings))
+    }
+
+    /// `plant.srdf`: a file relative to the scenario, `false` for none; absent, the robot
+    /// package's `srdf/<urdf stem>.srdf` (or one beside the URDF) when there is one.
+    fn srdf(
+        &self,
+        raw: Option<&Spanned<toml::Value>>,
+        base: &std::path::Path,
+        urdf: &std::path::Path,
+    ) -> Result<Option<Srdf>> {
+        let path = match raw.map(|r| (r, r.get_ref())) {
+            None => Srdf::beside(urdf),
+            Some((_, toml::Value::Boolean(false))) => None,
+            Some((_, toml::Value::String(f))) => Some(base.join(f)),
+            Some((r, _)) => {
+                return Err(self.err(
+                    r.span(),
+                    "plant.srdf",
+                    "expected the robot's .srdf file, or false for none",
+                ));
+            }
+        };
+        path.map(|p| {
+            Srdf::load(&p).map_err(|e| match raw {
+                Some(r) => self.err(r.span(), "plant.srdf", e),
+                None => e,
+            })
+        })
+        .transpose()
     }
 
     fn reach(&self, c: &Spanned<RawCost>, model: &RobotModel) -> Result<ReachCost> {

@@ -40,6 +40,8 @@ pub struct RawPlant {
     pub gravity: Option<Spanned<Vec<f64>>>,
     pub self_collision: Option<Spanned<String>>,
     pub self_collision_ignore: Option<Spanned<Vec<Vec<String>>>>,
+    pub srdf: Option<Spanned<toml::Value>>,
+    pub locked: Option<Spanned<Vec<String>>>,
     pub joint_limits: Option<Spanned<toml::Value>>,
 }
 

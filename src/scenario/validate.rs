@@ -100,6 +100,28 @@ impl Scenario {
         }
     }
 
+    /// Sets an arm's start joint positions by name (the others keep the scenario's); the
+    /// arm stays at rest. An error for a point mass or a name that is not a joint.
+    pub fn set_joint_start(&mut self, positions: &[(String, f64)]) -> Result<()> {
+        let PlantSpec::Urdf { arm, start } = &mut self.plant else {
+            return Err(Error::input(
+                "--q sets an arm's joint positions; a point mass starts at --start X,Y,Z",
+            ));
+        };
+        for (name, value) in positions {
+            let i = arm.coordinate_index(name).ok_or_else(|| {
+                Error::input(format!(
+                    "--q: `{name}` is not a degree of freedom of {}; they are: {}",
+                    arm.model().name,
+                    arm.dof_names().join(", ")
+                ))
+            })?;
+            start.q[i] = *value;
+            start.v[i] = 0.0;
+        }
+        Ok(())
+    }
+
     /// The point mass and its start position, or an error for an arm scenario.
     pub fn point_mass(&self) -> Result<(&PointMass, [f64; 3])> {
         match &self.plant {
@@ -374,6 +396,8 @@ impl Context<'_> {
                 "plant.joint_limits",
                 raw.joint_limits.as_ref().map(|v| v.span()),
             ),
+            ("plant.srdf", raw.srdf.as_ref().map(|v| v.span())),
+            ("plant.locked", raw.locked.as_ref().map(|v| v.span())),
         ] {
             if let Some(s) = present {
                 return Err(self.err(s, key, "applies only to type = \"urdf\""));

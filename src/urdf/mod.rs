@@ -5,6 +5,7 @@
 
 pub mod inspect;
 pub mod mesh;
+pub mod srdf;
 pub mod visual;
 pub mod xml;
 
