@@ -118,6 +118,14 @@ fn check_rows(file: &Path, steps: usize) -> BTreeMap<(String, String), usize> {
         steps,
         "{rows:?}"
     );
+    // Where the drawn killed rollouts died: one row per step (empty when none died).
+    assert_eq!(count(&rows, entity::DEATHS, "Points3D"), steps, "{rows:?}");
+    // The layout's 3-D view comes with its camera (the blueprint store is in the file).
+    assert!(
+        rows.keys()
+            .any(|(path, _)| path.ends_with("/EyeControls3D")),
+        "{rows:?}"
+    );
     // Trajectory and plant: the state of every step and the final one.
     assert_eq!(count(&rows, entity::TRAJECTORY, "LineStrips3D"), steps + 1);
     assert_eq!(count(&rows, &probe_path(0), "Transform3D"), steps + 1);

@@ -18,12 +18,13 @@ use crate::urdf::visual::Visual;
 use parry3d::math::Pose;
 use parry3d::shape::{Shape, SharedShape};
 use rand::seq::index::sample;
-use rerun::blueprint::{Blueprint, Horizontal, Spatial3DView, TimeSeriesView, Vertical};
 use rerun::{RecordingStream, RecordingStreamBuilder};
 use std::path::PathBuf;
 use std::sync::mpsc;
 use std::thread;
 use std::time::{Duration, Instant};
+
+pub mod view;
 
 /// Where a recording goes.
 #[derive(Clone, Debug)]
@@ -73,6 +74,8 @@ pub mod entity {
     pub const POTENTIALS: &str = "world/potentials";
     /// Each step's drawn rollouts.
     pub const ROLLOUTS: &str = "world/rollouts";
+    /// Where each step's drawn killed rollouts died.
+    pub const DEATHS: &str = "world/deaths";
     /// Each step's Laplace modes (when the sampler finds them).
     pub const LAPLACE: &str = "world/laplace";
     /// The executed path up to the step.
@@ -94,6 +97,7 @@ pub mod entity {
 
 /// Killed rollouts: one colour outside the weight map.
 const KILLED: [u8; 4] = [220, 50, 47, 170];
+const DEATH: [u8; 4] = [255, 60, 40, 255];
 const OBSTACLE: [u8; 4] = [120, 120, 130, 110];
 const POTENTIAL: [u8; 4] = [255, 165, 0, 60];
 const TRAJECTORY: [u8; 4] = [255, 255, 255, 255];
@@ -203,16 +207,20 @@ struct PlantFrame {
     trace: [f32; 3],
 }
 
+/// A step's drawn rollouts: strips, their colours, and where the killed ones died.
+type DrawnRollouts = (Vec<Strip>, Vec<rerun::Color>, Vec<[f32; 3]>);
+
 /// What the writer draws for one step.
 struct Frame {
     step: usize,
     time: f64,
-    /// Explored region of the first step (the obstacles are drawn then).
-    bounds: Option<Bounds>,
+    /// Explored region of the first step (the obstacles are drawn then), and the horizontal
+    /// direction from the plant's root to the rollouts' mean point (the camera faces it).
+    bounds: Option<(Bounds, [f64; 2])>,
     /// The plant's probe and link poses and its trace point.
     plant: Option<PlantFrame>,
-    /// Drawn rollouts and their colours.
-    rollouts: Option<(Vec<Strip>, Vec<rerun::Color>)>,
+    /// Drawn rollouts.
+    rollouts: Option<DrawnRollouts>,
     /// Laplace modes and their labels.
     modes: Option<(Vec<Strip>, Vec<String>)>,
     /// J, ESS, alive fraction and the cost so far (see [`Writer::draw`]).
@@ -225,9 +233,8 @@ impl Recorder {
     /// Opens the sink and sends the layout and the static entities. Episode `episode`
     /// selects the random stream of the drawn rollouts.
     pub fn new(scene: Scene, settings: RecordSettings, episode: u64) -> Result<Self> {
-        let builder = RecordingStreamBuilder::new("pathint")
-            .recording_name(scene.name.clone())
-            .with_blueprint(layout(&scene.channels));
+        // The layout and camera are sent with the first frame, which says what to frame.
+        let builder = RecordingStreamBuilder::new("pathint").recording_name(scene.name.clone());
         let stream = match &settings.sink {
             Sink::File(path) => builder
                 .save(path)
@@ -315,19 +322,34 @@ impl EpisodeObserver for Recorder {
         let outcome = view.outcome;
         let bounds = std::mem::take(&mut self.first).then(|| {
             let mut bounds = Bounds::default();
-            for p in view.probe_poses {
+            for p in view.probe_poses.iter().chain(view.link_poses) {
                 bounds.add(p.translation.to_array());
             }
+            let (mut sum, mut count) = ([0.0f64; 2], 0usize);
             for r in &outcome.rollouts {
                 r.path.iter().for_each(|p| bounds.add(*p));
+                for p in &r.path {
+                    sum[0] += p[0] as f64;
+                    sum[1] += p[1] as f64;
+                    count += 1;
+                }
             }
+            let root = view
+                .link_poses
+                .first()
+                .or(view.probe_poses.first())
+                .map_or([0.0; 2], |p| {
+                    [p.translation.x as f64, p.translation.y as f64]
+                });
+            let n = count.max(1) as f64;
+            let facing = [sum[0] / n - root[0], sum[1] / n - root[1]];
             if let Some(l) = &outcome.laplace {
                 l.modes
                     .iter()
                     .flat_map(|m| &m.trace)
                     .for_each(|p| bounds.add(*p));
             }
-            bounds
+            (bounds, facing)
         });
 
         let key = StreamKey {
@@ -345,6 +367,7 @@ impl EpisodeObserver for Recorder {
             .fold(f64::NEG_INFINITY, f64::max);
         let mut strips = Vec::with_capacity(chosen.len());
         let mut colors = Vec::with_capacity(chosen.len());
+        let mut deaths = Vec::new();
         for &i in &chosen {
             let r = &outcome.rollouts[i];
             if r.path.len() < 2 {
@@ -355,6 +378,7 @@ impl EpisodeObserver for Recorder {
                 let c = viridis((r.log_weight - best).exp());
                 rerun::Color::from_rgb(c[0], c[1], c[2])
             } else {
+                deaths.extend(r.path.last().copied());
                 rgba(KILLED)
             });
         }
@@ -380,7 +404,7 @@ impl EpisodeObserver for Recorder {
                     links: view.link_poses.to_vec(),
                     trace: view.trace,
                 }),
-                rollouts: Some((strips, colors)),
+                rollouts: Some((strips, colors, deaths)),
                 modes,
                 metrics,
                 control: e.control.clone(),
@@ -504,8 +528,10 @@ impl Writer {
         let rec = &self.stream;
         rec.set_time_sequence("step", frame.step as i64);
         rec.set_duration_secs("sim_time", frame.time);
-        if let Some(b) = frame.bounds {
+        if let Some((b, facing)) = frame.bounds {
             self.log_obstacles(b)?;
+            let (msgs, activate) = view::blueprint(&self.scene.channels, &b.eye(facing))?;
+            rec.send_blueprint(msgs, activate);
         }
         if let Some(plant) = frame.plant {
             self.trajectory.push(plant.trace);
@@ -526,13 +552,21 @@ impl Writer {
                 ),
             )?;
         }
-        if let Some((strips, colors)) = frame.rollouts {
+        if let Some((strips, colors, deaths)) = frame.rollouts {
             check(
                 rec.log(
                     entity::ROLLOUTS,
                     &rerun::LineStrips3D::new(strips)
                         .with_colors(colors)
-                        .with_radii([rerun::Radius::new_ui_points(0.75)]),
+                        .with_radii([rerun::Radius::new_ui_points(1.5)]),
+                ),
+            )?;
+            check(
+                rec.log(
+                    entity::DEATHS,
+                    &rerun::Points3D::new(deaths)
+                        .with_colors([rgba(DEATH)])
+                        .with_radii([rerun::Radius::new_ui_points(3.0)]),
                 ),
             )?;
         }
@@ -563,37 +597,6 @@ impl Writer {
         }
         Ok(())
     }
-}
-
-/// The viewer layout: the 3-D world on the left, one plot per scalar on the right.
-fn layout(channels: &[String]) -> Blueprint {
-    let mut plots: Vec<rerun::blueprint::ContainerLike> = [
-        (entity::COST_TO_GO, "cost-to-go J"),
-        (entity::ESS, "effective sample size"),
-        (entity::ALIVE_FRACTION, "alive fraction"),
-        (entity::COST, "cost so far"),
-    ]
-    .into_iter()
-    .map(|(path, name)| {
-        TimeSeriesView::new(name)
-            .with_origin(format!("/{path}"))
-            .into()
-    })
-    .collect();
-    if !channels.is_empty() {
-        plots.push(
-            TimeSeriesView::new("control u")
-                .with_origin(format!("/{}", entity::CONTROL))
-                .into(),
-        );
-    }
-    Blueprint::new(
-        Horizontal::new([
-            Spatial3DView::new("world").with_origin("/world").into(),
-            Vertical::new(plots).into(),
-        ])
-        .with_column_shares([3.0, 2.0]),
-    )
 }
 
 /// `world/plant/probe_<i>`: one collision shape of the plant (an arm has one or more per link).
@@ -651,6 +654,14 @@ impl Bounds {
         }
     }
 
+    /// A camera that frames them, looking the way `facing` goes.
+    fn eye(&self, facing: [f64; 2]) -> view::Eye {
+        if self.min[0] > self.max[0] {
+            return view::Eye::framing([-1.0; 3], [1.0; 3], facing);
+        }
+        view::Eye::framing(self.min, self.max, facing)
+    }
+
     /// The largest side (0 when empty).
     fn extent(&self) -> f64 {
         (0..3)
@@ -668,9 +679,12 @@ impl Bounds {
             };
         }
         let pad = self.extent().max(1.0);
+        // A planar problem (no spread in z) gets thin slabs, seen from above.
+        let flat = self.max[2] - self.min[2] <= 0.01 * pad;
+        let pad_on = |i: usize| if i == 2 && flat { 0.05 * pad } else { pad };
         Self {
-            min: self.min.map(|v| v - pad),
-            max: self.max.map(|v| v + pad),
+            min: [0, 1, 2].map(|i| self.min[i] - pad_on(i)),
+            max: [0, 1, 2].map(|i| self.max[i] + pad_on(i)),
         }
     }
 
@@ -704,15 +718,24 @@ fn log_region(
         let Some((c, h)) = bounds.clip(center, half) else {
             return Ok(());
         };
+        let path = format!("{parent}/box_{i}");
+        let (c, h) = ([c.map(|v| v as f32)], [h.map(|v| v as f32)]);
+        check(
+            rec.log_static(
+                path.as_str(),
+                &rerun::Boxes3D::from_centers_and_half_sizes(c, h)
+                    .with_colors([rgba(color)])
+                    .with_fill_mode(rerun::FillMode::Solid),
+            ),
+        )?;
+        // Its edges, at a width that stays visible edge-on (a thin wall seen from above).
         return check(
             rec.log_static(
-                format!("{parent}/box_{i}"),
-                &rerun::Boxes3D::from_centers_and_half_sizes(
-                    [c.map(|v| v as f32)],
-                    [h.map(|v| v as f32)],
-                )
-                .with_colors([rgba(color)])
-                .with_fill_mode(rerun::FillMode::Solid),
+                format!("{path}/edges"),
+                &rerun::Boxes3D::from_centers_and_half_sizes(c, h)
+                    .with_colors([rgba([color[0], color[1], color[2], 255])])
+                    .with_fill_mode(rerun::FillMode::MajorWireframe)
+                    .with_radii([rerun::Radius::new_ui_points(1.5)]),
             ),
         );
     }
@@ -727,7 +750,8 @@ fn log_region(
 }
 
 /// Draws a parry shape at `pose` as the matching Rerun primitive (boxes, ellipsoids,
-/// capsules, cylinders, triangle meshes); any other shape as its bounding box, labelled so.
+/// capsules, cylinders, triangle meshes, convex hulls as meshes or their edges); any other
+/// shape as its bounding box.
 fn log_shape(
     rec: &RecordingStream,
     path: &str,
@@ -809,6 +833,38 @@ fn log_shape(
             ),
         );
     }
+    if let Some(c) = shape.as_convex_polyhedron() {
+        // A mesh link's collision hull: solid, or its edges as thin lines.
+        if solid {
+            let (vertices, triangles) = c.to_trimesh();
+            let vertices: Vec<[f32; 3]> =
+                vertices.iter().map(|v| (*pose * *v).to_array()).collect();
+            return check(
+                rec.log_static(
+                    path,
+                    &rerun::Mesh3D::new(vertices)
+                        .with_triangle_indices(
+                            triangles.iter().map(|t| rerun::TriangleIndices(t.into())),
+                        )
+                        .with_albedo_factor(*rgba(color)),
+                ),
+            );
+        }
+        let points = c.points();
+        let edges = c.edges().iter().map(|e| {
+            let [a, b] = e.vertices.map(|i| (*pose * points[i as usize]).to_array());
+            [a, b]
+        });
+        return check(
+            rec.log_static(
+                path,
+                &rerun::LineStrips3D::new(edges)
+                    .with_colors([rgba([color[0], color[1], color[2], 90])])
+                    .with_radii([rerun::Radius::new_ui_points(0.5)]),
+            ),
+        );
+    }
+    // Any other shape: its bounding box, unlabelled (a label per link clutters the view).
     let aabb = shape.compute_aabb(pose);
     check(
         rec.log_static(
@@ -818,7 +874,7 @@ fn log_shape(
                 [aabb.half_extents().to_array()],
             )
             .with_colors([rgba(color)])
-            .with_labels(["bounding box"]),
+            .with_fill_mode(fill),
         ),
     )
 }

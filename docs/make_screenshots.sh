@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# The viewer screenshots of README.md, made from the bundled scenarios:
+#
+#   docs/make_screenshots.sh            # writes docs/viewer_double_slit.png, docs/viewer_arm_reach.png
+#
+# Records one episode of each with the release binary, opens each recording in the Rerun
+# viewer (rerun-sdk 0.36.3, the SDK's version; PATHINT_RERUN_CLI names another `rerun`) under
+# a virtual X display with software Vulkan (Debian: xvfb, mesa-vulkan-drivers), and saves what
+# it shows. The viewer exits with an error once the picture is saved; the PNG is what counts.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+rerun=${PATHINT_RERUN_CLI:-target/rerun-venv/bin/rerun}
+if [ ! -x "$rerun" ]; then
+  python3 -m venv target/rerun-venv
+  target/rerun-venv/bin/pip install --quiet --disable-pip-version-check rerun-sdk==0.36.3
+fi
+command -v xvfb-run >/dev/null || { echo "needs xvfb-run (apt-get install xvfb mesa-vulkan-drivers)" >&2; exit 1; }
+cargo build --release --quiet
+out=target/screenshots
+mkdir -p "$out"
+for scenario in double_slit arm_reach; do
+  target/release/pathint run "scenarios/$scenario.toml" --quiet --record "$out/$scenario.rrd" >/dev/null
+  shot=$out/$scenario.png
+  png=docs/viewer_$scenario.png
+  rm -f "$shot"
+  # A fresh viewer state: one persisted by an earlier session can restore another window.
+  rm -rf "$out/state" && mkdir -p "$out/state"
+  XDG_DATA_HOME="$out/state" timeout 180 xvfb-run -a -s "-screen 0 1600x900x24" "$rerun" "$out/$scenario.rrd" \
+    --renderer vulkan --window-size 1600x900 --screenshot-to "$shot" >"$out/$scenario.log" 2>&1 || true
+  [ -s "$shot" ] || { echo "no screenshot of $scenario; the viewer said:" >&2; tail "$out/$scenario.log" >&2; exit 1; }
+  # The viewer renders at twice the window size: README's copy is halved.
+  python3 docs/halve_png.py "$shot" "$png"
+  echo "wrote $png"
+done
