@@ -37,6 +37,7 @@ impl NoiseModel {
         let chol = check_spd(&nu, "nu")?;
         let inv = chol.inverse();
         let r = inv * lambda;
+        check_finite_weight(&r)?;
         Ok(Self::assemble(nu, lambda, r, chol.l()))
     }
 
@@ -54,6 +55,7 @@ impl NoiseModel {
         }
         let lambda = implied_lambda(&nu, &r).map_err(Error::Input)?;
         let r_exact = chol.inverse() * lambda;
+        check_finite_weight(&r_exact)?;
         Ok(Self::assemble(nu, lambda, r_exact, chol.l()))
     }
 
@@ -134,6 +136,18 @@ impl NoiseModel {
 
 /// Largest number of actuated channels (the sampler keeps its scratch on the stack).
 pub const MAX_CHANNELS: usize = 16;
+
+/// `R = lambda nu^-1` must be finite: a variance so small that its inverse overflows (1e-320)
+/// would make every control cost infinite and every weight NaN.
+fn check_finite_weight(r: &DMatrix<f64>) -> Result<()> {
+    if r.iter().all(|v| v.is_finite()) {
+        return Ok(());
+    }
+    Err(Error::input(
+        "nu is too small: R = lambda nu^-1 overflows (is not finite); give variances the \
+         inverse of which is a number",
+    ))
+}
 
 fn check_spd(a: &DMatrix<f64>, what: &str) -> Result<nalgebra::Cholesky<f64, nalgebra::Dyn>> {
     let m = a.nrows();

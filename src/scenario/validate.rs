@@ -14,6 +14,10 @@ use std::ops::Range;
 use std::path::{Path, PathBuf};
 use toml::Spanned;
 
+/// The largest coordinate or size of an obstacle or potential (m): beyond it parry's f32
+/// bounding volumes overflow.
+pub const GEOMETRY_LIMIT: f64 = 1e9;
+
 /// The plant a scenario describes.
 #[derive(Clone)]
 pub enum PlantSpec {
@@ -643,7 +647,21 @@ impl Context<'_> {
     }
 
     fn region(&self, raw: &RawShape, key: &str) -> Result<Region> {
+        let within = |v: &[f64], span: Range<usize>, field: &str| -> Result<()> {
+            if v.iter().all(|x| x.abs() <= GEOMETRY_LIMIT) {
+                return Ok(());
+            }
+            Err(self.err(
+                span,
+                &format!("{key}.{field}"),
+                format!(
+                    "must be within +-{GEOMETRY_LIMIT:e} m: Rapier and parry compute in f32 \
+                     (a wall of half extent 1e6 is already an endless one)"
+                ),
+            ))
+        };
         let center = self.vec3(&raw.center, &format!("{key}.center"))?;
+        within(&center, raw.center.span(), "center")?;
         let forbid = |present: Option<Range<usize>>, field: &str, shape: &str| -> Result<()> {
             match present {
                 Some(s) => Err(self.err(
@@ -656,7 +674,11 @@ impl Context<'_> {
         };
         let need = |v: &Option<Spanned<f64>>, field: &str| -> Result<f64> {
             match v {
-                Some(x) => self.positive(x, &format!("{key}.{field}")),
+                Some(x) => {
+                    let value = self.positive(x, &format!("{key}.{field}"))?;
+                    within(&[value], x.span(), field)?;
+                    Ok(value)
+                }
                 None => Err(self.err(
                     raw.shape.span(),
                     &format!("{key}.{field}"),
@@ -681,6 +703,7 @@ impl Context<'_> {
                     ));
                 };
                 let h = self.vec3(he, &format!("{key}.half_extents"))?;
+                within(&h, he.span(), "half_extents")?;
                 if h.iter().any(|x| *x <= 0.0) {
                     return Err(self.err(
                         he.span(),

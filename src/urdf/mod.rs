@@ -5,6 +5,7 @@
 
 pub mod inspect;
 pub mod mesh;
+mod numbers;
 pub mod srdf;
 pub mod visual;
 pub mod xml;
@@ -137,6 +138,9 @@ impl RobotModel {
         }
         let mut robot =
             urdf_rs::read_from_string(&text).map_err(|e| bad(format!("not a valid URDF: {e}")))?;
+        if let Some(problem) = numbers::first_problem(&robot) {
+            return Err(bad(problem));
+        }
 
         let links: Vec<String> = robot.links.iter().map(|l| l.name.clone()).collect();
         let mut index: HashMap<&str, usize> = HashMap::new();
