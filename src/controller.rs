@@ -317,3 +317,41 @@ fn check_memory<P: Plant>(problem: &Problem<P>, settings: &Settings) -> Result<(
     }
     Ok(())
 }
+
+/// Reads a control sequence for [`Controller::set_plan`] (`estimate --nominal FILE`): one
+/// line per time step, the comma-separated controls of the `channels` actuated channels;
+/// blank lines and lines starting with `#` are skipped.
+pub fn read_plan(path: &std::path::Path, channels: usize) -> Result<Vec<f64>> {
+    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let mut plan = Vec::new();
+    for (i, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let values: Vec<f64> = line
+            .split(',')
+            .map(|v| v.trim().parse::<f64>())
+            .collect::<std::result::Result<_, _>>()
+            .map_err(|_| {
+                Error::Input(format!(
+                    "{}:{}: not a list of numbers",
+                    path.display(),
+                    i + 1
+                ))
+            })?;
+        if values.len() != channels || values.iter().any(|v| !v.is_finite()) {
+            return Err(Error::Input(format!(
+                "{}:{}: needs {channels} finite values (one per actuated channel), got {}",
+                path.display(),
+                i + 1,
+                values.len()
+            )));
+        }
+        plan.extend(values);
+    }
+    Ok(plan)
+}

@@ -46,5 +46,6 @@ pub mod rng;
 pub mod rollout;
 pub mod sampler;
 pub mod scenario;
+pub mod summary;
 pub mod sweep;
 pub mod urdf;

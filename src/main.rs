@@ -2,15 +2,18 @@
 
 use clap::{Args, Parser, Subcommand};
 use pathint::controller::Controller;
-use pathint::episode::{EpisodeEnd, EpisodeObserver, EpisodeReport, StepView, median, run_episode};
+use pathint::episode::{EpisodeEnd, EpisodeObserver, EpisodeReport, StepView, run_episode};
 use pathint::error::{Error, Result};
-use pathint::estimator::Estimate;
 use pathint::exact::SlitProblem;
+use pathint::plant::{Plant, PlantState};
+use pathint::problem::Problem;
 use pathint::progress::Progress;
 use pathint::report::Readable;
 use pathint::sampler::{ExactSlit, SamplerKind};
-use pathint::scenario::Scenario;
-use serde::Serialize;
+use pathint::scenario::{ProblemTask, Scenario};
+use pathint::summary::{
+    BaselineReport, EstimateReport, ModesReport, RunReport, RunSummary, compare, summarize,
+};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -406,60 +409,28 @@ fn scenario(common: &Common) -> Result<Scenario> {
     Ok(scenario)
 }
 
-#[derive(Serialize)]
-struct EstimateOutput<'a> {
-    scenario: &'a str,
-    sampler: &'a str,
-    seed: u64,
-    time: f64,
-    state: &'a [f64],
-    channels: &'a [String],
-    #[serde(flatten)]
-    estimate: &'a Estimate,
-    /// With the laplace sampler: `-lambda log sum exp(-S/lambda)` over the modes found.
-    #[serde(
-        skip_serializing_if = "Option::is_none",
-        serialize_with = "pathint::report::finite_or_string_option"
-    )]
-    laplace_cost_to_go: Option<f64>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    modes: Option<ModesOutput>,
-    /// Every rollout of the proposal died and the estimate is from rollouts drawn again from
-    /// the uncontrolled diffusion.
-    fallback: bool,
-    /// Draws of rollouts made; the estimate is the last.
-    draws: usize,
-    /// The control window in steps.
-    control_window: usize,
-}
-
-#[derive(Serialize)]
-struct ModesOutput {
-    /// Number of distinct modes found.
-    count: usize,
-    /// Each mode's action S, best first.
-    actions: Vec<f64>,
-}
-
 fn estimate(args: &EstimateArgs) -> Result<()> {
-    let scenario = scenario(&args.common)?;
-    if scenario.is_point_mass() {
-        estimate_with(args, &scenario, scenario.point_mass_problem()?)
-    } else {
-        estimate_with(args, &scenario, scenario.arm_problem()?)
+    scenario(&args.common)?.with_problem(args)
+}
+
+impl ProblemTask for &EstimateArgs {
+    type Output = ();
+
+    fn run<P: Plant>(self, scenario: &Scenario, problem: Problem<P>) -> Result<()> {
+        estimate_with(self, scenario, problem)
     }
 }
 
-fn estimate_with<P: pathint::plant::Plant>(
+fn estimate_with<P: Plant>(
     args: &EstimateArgs,
     scenario: &Scenario,
-    problem: pathint::problem::Problem<P>,
+    problem: Problem<P>,
 ) -> Result<()> {
     let start = scenario.start_state(args.common.start);
     let channels = scenario.channels();
     let mut controller = Controller::new(problem, scenario.settings.clone())?;
     if let Some(path) = &args.nominal {
-        controller.set_plan(read_sequence(path, channels.len())?);
+        controller.set_plan(pathint::controller::read_plan(path, channels.len())?);
     }
     let line = progress(format!(
         "estimate: {} rollouts",
@@ -467,7 +438,7 @@ fn estimate_with<P: pathint::plant::Plant>(
     ));
     let outcome = controller.estimate(&start, args.time)?;
     drop(line);
-    let out = EstimateOutput {
+    let out = EstimateReport {
         scenario: &scenario.name,
         sampler: scenario.settings.sampler.name(),
         seed: scenario.settings.seed,
@@ -476,7 +447,7 @@ fn estimate_with<P: pathint::plant::Plant>(
         channels: &channels,
         estimate: &outcome.estimate,
         laplace_cost_to_go: outcome.laplace.as_ref().map(|l| l.cost_to_go),
-        modes: outcome.laplace.as_ref().map(|l| ModesOutput {
+        modes: outcome.laplace.as_ref().map(|l| ModesReport {
             count: l.modes.len(),
             actions: l.modes.iter().map(|m| m.action).collect(),
         }),
@@ -554,151 +525,6 @@ fn estimate_with<P: pathint::plant::Plant>(
     Ok(())
 }
 
-/// A control sequence file: one line per step, comma-separated values per channel.
-fn read_sequence(path: &PathBuf, channels: usize) -> Result<Vec<f64>> {
-    let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-        path: path.clone(),
-        source,
-    })?;
-    let mut plan = Vec::new();
-    for (i, line) in text.lines().enumerate() {
-        let line = line.trim();
-        if line.is_empty() || line.starts_with('#') {
-            continue;
-        }
-        let values: Vec<f64> = line
-            .split(',')
-            .map(|v| v.trim().parse::<f64>())
-            .collect::<std::result::Result<_, _>>()
-            .map_err(|_| {
-                Error::Input(format!(
-                    "{}:{}: not a list of numbers",
-                    path.display(),
-                    i + 1
-                ))
-            })?;
-        if values.len() != channels || values.iter().any(|v| !v.is_finite()) {
-            return Err(Error::Input(format!(
-                "{}:{}: needs {channels} finite values (one per actuated channel), got {}",
-                path.display(),
-                i + 1,
-                values.len()
-            )));
-        }
-        plan.extend(values);
-    }
-    Ok(plan)
-}
-
-#[derive(Serialize)]
-struct RunSummary {
-    episodes: usize,
-    survival_fraction: f64,
-    /// Mean total cost of the surviving episodes (`inf` when none survived).
-    #[serde(serialize_with = "pathint::report::finite_or_string")]
-    mean_cost_survivors: f64,
-    /// Standard error of that mean (`inf` with fewer than two survivors).
-    #[serde(serialize_with = "pathint::report::finite_or_string")]
-    std_error_cost: f64,
-    median_step_ms: f64,
-    /// Median over every control step of every episode of the effective sample size.
-    median_ess: f64,
-    /// `median_ess` over the rollouts per step.
-    median_ess_fraction: f64,
-    /// Control steps whose estimate was flagged unreliable (ESS below 10).
-    unreliable_steps: usize,
-    /// Mean draws of rollouts per control step.
-    mean_draws: f64,
-    dead_steps: usize,
-    fallback_steps: usize,
-    /// Rollouts whose state or cost stopped being finite.
-    diverged_rollouts: usize,
-}
-
-#[derive(Serialize)]
-struct RunOutput<'a> {
-    scenario: &'a str,
-    sampler: &'a str,
-    samples: usize,
-    seed: u64,
-    start: &'a [f64],
-    episodes: &'a [EpisodeReport],
-    summary: RunSummary,
-    /// With `--compare deterministic`: the deterministic controller on the same noise.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    deterministic: Option<DeterministicOutput<'a>>,
-    /// With `--compare exact`: the closed form's optimal control on the same noise.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    exact: Option<DeterministicOutput<'a>>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    comparison: Option<Comparison>,
-}
-
-#[derive(Serialize)]
-struct DeterministicOutput<'a> {
-    episodes: &'a [EpisodeReport],
-    summary: RunSummary,
-}
-
-/// A baseline controller's episodes and their summary.
-fn baseline_output(episodes: &[EpisodeReport], samples: usize) -> DeterministicOutput<'_> {
-    DeterministicOutput {
-        episodes,
-        summary: summarize(episodes, samples),
-    }
-}
-
-fn summarize(episodes: &[EpisodeReport], samples: usize) -> RunSummary {
-    let costs: Vec<f64> = episodes
-        .iter()
-        .filter(|e| e.survived)
-        .map(|e| e.cost)
-        .collect();
-    let n = costs.len() as f64;
-    let mean = if costs.is_empty() {
-        f64::INFINITY
-    } else {
-        costs.iter().sum::<f64>() / n
-    };
-    let se = if costs.len() < 2 {
-        f64::INFINITY
-    } else {
-        (costs.iter().map(|c| (c - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt()
-    };
-    let all_steps: Vec<f64> = episodes
-        .iter()
-        .flat_map(|e| e.step_ms.iter().copied())
-        .collect();
-    let all_ess: Vec<f64> = episodes
-        .iter()
-        .flat_map(|e| e.ess.iter().copied())
-        .collect();
-    let steps: usize = episodes.iter().map(|e| e.steps).sum();
-    let draws: f64 = episodes.iter().map(|e| e.mean_draws * e.steps as f64).sum();
-    RunSummary {
-        median_ess: median(&all_ess),
-        median_ess_fraction: median(&all_ess) / samples as f64,
-        unreliable_steps: episodes.iter().map(|e| e.unreliable_steps).sum(),
-        mean_draws: if steps == 0 {
-            0.0
-        } else {
-            draws / steps as f64
-        },
-        diverged_rollouts: episodes.iter().map(|e| e.diverged_rollouts).sum(),
-        episodes: episodes.len(),
-        survival_fraction: if episodes.is_empty() {
-            0.0
-        } else {
-            n / episodes.len() as f64
-        },
-        mean_cost_survivors: mean,
-        std_error_cost: se,
-        median_step_ms: median(&all_steps),
-        dead_steps: episodes.iter().map(|e| e.dead_steps).sum(),
-        fallback_steps: episodes.iter().map(|e| e.fallback_steps).sum(),
-    }
-}
-
 fn run(args: &RunArgs) -> Result<()> {
     if args.episodes == 0 {
         return Err(Error::Input("--episodes must be at least 1".into()));
@@ -742,7 +568,7 @@ fn run(args: &RunArgs) -> Result<()> {
     let comparison = deterministic
         .as_ref()
         .map(|d| compare(&episodes, d, total_steps, scenario.dt));
-    let out = RunOutput {
+    let out = RunReport {
         scenario: &scenario.name,
         sampler: scenario.settings.sampler.name(),
         samples: scenario.settings.samples,
@@ -752,10 +578,10 @@ fn run(args: &RunArgs) -> Result<()> {
         summary: summarize(&episodes, scenario.settings.samples),
         deterministic: deterministic
             .as_deref()
-            .map(|d| baseline_output(d, scenario.settings.samples)),
+            .map(|d| BaselineReport::new(d, scenario.settings.samples)),
         exact: exact
             .as_deref()
-            .map(|d| baseline_output(d, scenario.settings.samples)),
+            .map(|d| BaselineReport::new(d, scenario.settings.samples)),
         comparison,
     };
     if args.common.json {
@@ -856,7 +682,7 @@ fn recording(args: &RecordArgs, episodes: usize) -> Result<Option<Recording>> {
 }
 
 #[cfg(feature = "rerun")]
-fn recorder<P: pathint::plant::Plant>(
+fn recorder<P: Plant>(
     scenario: &Scenario,
     controller: &Controller<P>,
     recording: &Recording,
@@ -880,24 +706,46 @@ fn recorder<P: pathint::plant::Plant>(
 
 fn run_episodes(
     scenario: &Scenario,
-    start: &pathint::plant::PlantState,
+    start: &PlantState,
     count: usize,
     baseline: Option<&str>,
     recording: Option<&Recording>,
 ) -> Result<Vec<EpisodeReport>> {
-    if scenario.is_point_mass() {
-        let problem = scenario.point_mass_problem()?;
-        episodes_with(scenario, problem, start, count, baseline, recording)
-    } else {
-        let problem = scenario.arm_problem()?;
-        episodes_with(scenario, problem, start, count, baseline, recording)
+    scenario.with_problem(Episodes {
+        start,
+        count,
+        baseline,
+        recording,
+    })
+}
+
+/// `count` closed-loop episodes from `start` (with a baseline controller, and recorded).
+struct Episodes<'a> {
+    start: &'a PlantState,
+    count: usize,
+    baseline: Option<&'a str>,
+    recording: Option<&'a Recording>,
+}
+
+impl ProblemTask for Episodes<'_> {
+    type Output = Vec<EpisodeReport>;
+
+    fn run<P: Plant>(self, scenario: &Scenario, problem: Problem<P>) -> Result<Self::Output> {
+        episodes_with(
+            scenario,
+            problem,
+            self.start,
+            self.count,
+            self.baseline,
+            self.recording,
+        )
     }
 }
 
-fn episodes_with<P: pathint::plant::Plant>(
+fn episodes_with<P: Plant>(
     scenario: &Scenario,
-    problem: pathint::problem::Problem<P>,
-    start: &pathint::plant::PlantState,
+    problem: Problem<P>,
+    start: &PlantState,
     count: usize,
     baseline: Option<&str>,
     recording: Option<&Recording>,
@@ -1070,72 +918,6 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
         "dead_steps           {} (control steps where every rollout died; the warm start was applied)",
         s.dead_steps
     );
-}
-
-/// Both controllers' trajectories and controls, and the mean |u| over the first half.
-#[derive(Serialize)]
-struct Comparison {
-    stochastic_mean_abs_control: f64,
-    stochastic_std_error: f64,
-    deterministic_mean_abs_control: f64,
-    deterministic_std_error: f64,
-    /// Path-integral minus deterministic, paired by episode (same plant noise).
-    difference: f64,
-    difference_std_error: f64,
-    trajectories: Vec<PairedTrajectory>,
-}
-
-#[derive(Serialize)]
-struct Trajectory {
-    /// Times of the states (s).
-    time: Vec<f64>,
-    /// The plant's coordinates q at those times.
-    q: Vec<Vec<f64>>,
-    /// The executed controls (one per step).
-    u: Vec<Vec<f64>>,
-}
-
-#[derive(Serialize)]
-struct PairedTrajectory {
-    episode: usize,
-    stochastic: Trajectory,
-    deterministic: Trajectory,
-}
-
-fn trajectory(e: &EpisodeReport, dt: f64) -> Trajectory {
-    Trajectory {
-        time: (0..e.states.len()).map(|k| k as f64 * dt).collect(),
-        q: e.states.iter().map(|s| s.q.clone()).collect(),
-        u: e.controls.clone(),
-    }
-}
-
-fn compare(
-    stochastic: &[EpisodeReport],
-    deterministic: &[EpisodeReport],
-    total_steps: usize,
-    dt: f64,
-) -> Comparison {
-    let c = pathint::episode::compare_control_magnitude(stochastic, deterministic, total_steps / 2);
-    let ((sm, sse), (dm, dse), (df, dfse)) = (c.first, c.second, c.difference);
-    Comparison {
-        stochastic_mean_abs_control: sm,
-        stochastic_std_error: sse,
-        deterministic_mean_abs_control: dm,
-        deterministic_std_error: dse,
-        difference: df,
-        difference_std_error: dfse,
-        trajectories: stochastic
-            .iter()
-            .zip(deterministic)
-            .enumerate()
-            .map(|(episode, (a, b))| PairedTrajectory {
-                episode,
-                stochastic: trajectory(a, dt),
-                deterministic: trajectory(b, dt),
-            })
-            .collect(),
-    }
 }
 
 /// `points` evenly spaced values from `from` to `to`, checked along with the sample count.

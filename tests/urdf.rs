@@ -570,6 +570,14 @@ fn visuals_keep_geometry_pose_and_material_colour() {
     assert!(visuals.iter().all(|v| v.shape.as_trimesh().is_some()));
 }
 
+/// The mimic gripper's finger offsets along the palm's y axis (left, right).
+fn fingers_in_palm(arm: &UrdfArm, poses: &[parry3d::math::Pose]) -> (f64, f64) {
+    let link = |name: &str| arm.model().link_index(name).unwrap();
+    let inv = poses[link("palm")].inverse();
+    let y = |l: usize| (inv * poses[l]).translation.y as f64;
+    (y(link("left_finger")), y(link("right_finger")))
+}
+
 /// Mimic couplings while stepping: in either control mode, with the wrist turning and the
 /// leader finger driven, the follower finger's coordinate (read off its pose in the palm)
 /// stays equal to the leader's (multiplier 1, offset 0). Rapier solves the coupling as a
@@ -586,21 +594,11 @@ fn mimic_followers_track_their_leader_while_stepping() {
             },
         )
         .unwrap();
-        let model = arm.model();
-        let (palm, left, right) = (
-            model.link_index("palm").unwrap(),
-            model.link_index("left_finger").unwrap(),
-            model.link_index("right_finger").unwrap(),
-        );
+        let fingers = |poses: &[parry3d::math::Pose]| fingers_in_palm(&arm, poses);
         let dt = 0.01;
         let mut batch = arm.batch(1, dt);
         batch.restore(0, &arm.state_at(&[]).unwrap());
         let mut poses = vec![parry3d::math::Pose::IDENTITY; arm.link_count()];
-        let fingers = |poses: &[parry3d::math::Pose]| {
-            let inv = poses[palm].inverse();
-            let y = |link: usize| (inv * poses[link]).translation.y as f64;
-            (y(left), y(right))
-        };
         batch.link_poses(0, &mut poses);
         let (l0, r0) = fingers(&poses);
         // Velocity: 0.5 rad/s and 0.025 m/s; torque: 0.05 N m and 0.02 N on the leader.
@@ -674,17 +672,7 @@ fn locked_joints_stay_where_they_start() {
         )
         .unwrap();
         assert_eq!(arm.channels(), ["wrist_joint".to_string()]);
-        let model = arm.model();
-        let (palm, left, right) = (
-            model.link_index("palm").unwrap(),
-            model.link_index("left_finger").unwrap(),
-            model.link_index("right_finger").unwrap(),
-        );
-        let fingers = |poses: &[parry3d::math::Pose]| {
-            let inv = poses[palm].inverse();
-            let y = |link: usize| (inv * poses[link]).translation.y as f64;
-            (y(left), y(right))
-        };
+        let fingers = |poses: &[parry3d::math::Pose]| fingers_in_palm(&arm, poses);
         let mut batch = arm.batch(1, 0.01);
         let start = PlantState {
             q: vec![0.0, 0.01],

@@ -7,7 +7,7 @@ mod arm;
 mod schema;
 mod validate;
 
-pub use validate::{PlantSpec, Scenario};
+pub use validate::{PlantSpec, ProblemTask, Scenario};
 
 use crate::error::{Error, Result};
 use std::path::{Path, PathBuf};

@@ -62,6 +62,15 @@ pub struct Scenario {
     pub warnings: Vec<String>,
 }
 
+/// Work on a scenario's control problem that does not care which plant it is (see
+/// [`Scenario::with_problem`]).
+pub trait ProblemTask {
+    /// What the work gives.
+    type Output;
+    /// Does the work on `problem`, the control problem of `scenario`.
+    fn run<P: Plant>(self, scenario: &Scenario, problem: Problem<P>) -> Result<Self::Output>;
+}
+
 impl Scenario {
     /// The point-mass control problem of this scenario.
     pub fn point_mass_problem(&self) -> Result<Problem<PointMass>> {
@@ -82,6 +91,15 @@ impl Scenario {
                 "{}: not a URDF scenario",
                 self.path.display()
             ))),
+        }
+    }
+
+    /// Runs `task` on this scenario's control problem, whichever plant it has: the one place
+    /// where a command picks the point mass or the arm.
+    pub fn with_problem<T: ProblemTask>(&self, task: T) -> Result<T::Output> {
+        match &self.plant {
+            PlantSpec::PointMass { plant, .. } => task.run(self, self.problem(plant.clone())?),
+            PlantSpec::Urdf { arm, .. } => task.run(self, self.problem((**arm).clone())?),
         }
     }
 

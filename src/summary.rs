@@ -1,0 +1,262 @@
+//! What the command line reports, as data: the JSON objects of `estimate` and `run` (the
+//! same structures the text reports print), the summary of a set of episodes, and the
+//! comparison with a baseline controller on the same plant noise.
+
+use crate::episode::{EpisodeReport, median};
+use crate::estimator::Estimate;
+use serde::Serialize;
+
+/// `estimate --json`.
+#[derive(Serialize)]
+pub struct EstimateReport<'a> {
+    /// The scenario's name.
+    pub scenario: &'a str,
+    /// The sampler's name.
+    pub sampler: &'a str,
+    /// Seed of every random stream.
+    pub seed: u64,
+    /// Time of the state (s).
+    pub time: f64,
+    /// The state's coordinates.
+    pub state: &'a [f64],
+    /// The actuated channels, in the order of `control`.
+    pub channels: &'a [String],
+    /// psi, J, u, their errors and the ESS.
+    #[serde(flatten)]
+    pub estimate: &'a Estimate,
+    /// With the laplace sampler: `-lambda log sum exp(-S/lambda)` over the modes found.
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "crate::report::finite_or_string_option"
+    )]
+    pub laplace_cost_to_go: Option<f64>,
+    /// With the laplace sampler: the modes found.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub modes: Option<ModesReport>,
+    /// Every rollout of the proposal died and the estimate is from rollouts drawn again from
+    /// the uncontrolled diffusion.
+    pub fallback: bool,
+    /// Draws of rollouts made; the estimate is the last.
+    pub draws: usize,
+    /// The control window in steps.
+    pub control_window: usize,
+}
+
+/// The Laplace modes of an estimate.
+#[derive(Serialize)]
+pub struct ModesReport {
+    /// Number of distinct modes found.
+    pub count: usize,
+    /// Each mode's action S, best first.
+    pub actions: Vec<f64>,
+}
+
+/// The summary of a set of closed-loop episodes.
+#[derive(Serialize)]
+pub struct RunSummary {
+    /// Episodes run.
+    pub episodes: usize,
+    /// Fraction that survived to the end.
+    pub survival_fraction: f64,
+    /// Mean total cost of the surviving episodes (`inf` when none survived).
+    #[serde(serialize_with = "crate::report::finite_or_string")]
+    pub mean_cost_survivors: f64,
+    /// Standard error of that mean (`inf` with fewer than two survivors).
+    #[serde(serialize_with = "crate::report::finite_or_string")]
+    pub std_error_cost: f64,
+    /// Median wall time of a control step over every step of every episode (ms).
+    pub median_step_ms: f64,
+    /// Median over every control step of every episode of the effective sample size.
+    pub median_ess: f64,
+    /// `median_ess` over the rollouts per step.
+    pub median_ess_fraction: f64,
+    /// Control steps whose estimate was flagged unreliable (ESS below 10).
+    pub unreliable_steps: usize,
+    /// Mean draws of rollouts per control step.
+    pub mean_draws: f64,
+    /// Control steps where every rollout died.
+    pub dead_steps: usize,
+    /// Control steps where every rollout of the proposal died and rollouts were redrawn from
+    /// the uncontrolled diffusion.
+    pub fallback_steps: usize,
+    /// Rollouts whose state or cost stopped being finite.
+    pub diverged_rollouts: usize,
+}
+
+/// `run --json`.
+#[derive(Serialize)]
+pub struct RunReport<'a> {
+    /// The scenario's name.
+    pub scenario: &'a str,
+    /// The sampler's name.
+    pub sampler: &'a str,
+    /// Rollouts per control step.
+    pub samples: usize,
+    /// Seed of every random stream.
+    pub seed: u64,
+    /// The start state's coordinates.
+    pub start: &'a [f64],
+    /// Each episode.
+    pub episodes: &'a [EpisodeReport],
+    /// Their summary.
+    pub summary: RunSummary,
+    /// With `--compare deterministic`: the deterministic controller on the same noise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub deterministic: Option<BaselineReport<'a>>,
+    /// With `--compare exact`: the closed form's optimal control on the same noise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub exact: Option<BaselineReport<'a>>,
+    /// With `--compare deterministic`: both controllers' magnitudes and trajectories.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub comparison: Option<Comparison>,
+}
+
+/// A baseline controller's episodes and their summary.
+#[derive(Serialize)]
+pub struct BaselineReport<'a> {
+    /// Each episode.
+    pub episodes: &'a [EpisodeReport],
+    /// Their summary.
+    pub summary: RunSummary,
+}
+
+impl<'a> BaselineReport<'a> {
+    /// The episodes with their summary (`samples` rollouts per step).
+    pub fn new(episodes: &'a [EpisodeReport], samples: usize) -> Self {
+        Self {
+            episodes,
+            summary: summarize(episodes, samples),
+        }
+    }
+}
+
+/// Summarises episodes run with `samples` rollouts per control step.
+pub fn summarize(episodes: &[EpisodeReport], samples: usize) -> RunSummary {
+    let costs: Vec<f64> = episodes
+        .iter()
+        .filter(|e| e.survived)
+        .map(|e| e.cost)
+        .collect();
+    let n = costs.len() as f64;
+    let mean = if costs.is_empty() {
+        f64::INFINITY
+    } else {
+        costs.iter().sum::<f64>() / n
+    };
+    let se = if costs.len() < 2 {
+        f64::INFINITY
+    } else {
+        (costs.iter().map(|c| (c - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt()
+    };
+    let all_steps: Vec<f64> = episodes
+        .iter()
+        .flat_map(|e| e.step_ms.iter().copied())
+        .collect();
+    let all_ess: Vec<f64> = episodes
+        .iter()
+        .flat_map(|e| e.ess.iter().copied())
+        .collect();
+    let steps: usize = episodes.iter().map(|e| e.steps).sum();
+    let draws: f64 = episodes.iter().map(|e| e.mean_draws * e.steps as f64).sum();
+    RunSummary {
+        median_ess: median(&all_ess),
+        median_ess_fraction: median(&all_ess) / samples as f64,
+        unreliable_steps: episodes.iter().map(|e| e.unreliable_steps).sum(),
+        mean_draws: if steps == 0 {
+            0.0
+        } else {
+            draws / steps as f64
+        },
+        diverged_rollouts: episodes.iter().map(|e| e.diverged_rollouts).sum(),
+        episodes: episodes.len(),
+        survival_fraction: if episodes.is_empty() {
+            0.0
+        } else {
+            n / episodes.len() as f64
+        },
+        mean_cost_survivors: mean,
+        std_error_cost: se,
+        median_step_ms: median(&all_steps),
+        dead_steps: episodes.iter().map(|e| e.dead_steps).sum(),
+        fallback_steps: episodes.iter().map(|e| e.fallback_steps).sum(),
+    }
+}
+
+/// Both controllers' trajectories and controls, and the mean |u| over the first half.
+#[derive(Serialize)]
+pub struct Comparison {
+    /// Mean |u| of the path-integral controller.
+    pub stochastic_mean_abs_control: f64,
+    /// Its standard error.
+    pub stochastic_std_error: f64,
+    /// Mean |u| of the deterministic controller.
+    pub deterministic_mean_abs_control: f64,
+    /// Its standard error.
+    pub deterministic_std_error: f64,
+    /// Path-integral minus deterministic, paired by episode (same plant noise).
+    pub difference: f64,
+    /// Its standard error.
+    pub difference_std_error: f64,
+    /// Per episode, both controllers' paths.
+    pub trajectories: Vec<PairedTrajectory>,
+}
+
+/// One controller's path through an episode.
+#[derive(Serialize)]
+pub struct Trajectory {
+    /// Times of the states (s).
+    pub time: Vec<f64>,
+    /// The plant's coordinates q at those times.
+    pub q: Vec<Vec<f64>>,
+    /// The executed controls (one per step).
+    pub u: Vec<Vec<f64>>,
+}
+
+/// Both controllers' paths through one episode's noise.
+#[derive(Serialize)]
+pub struct PairedTrajectory {
+    /// The episode.
+    pub episode: usize,
+    /// The path-integral controller's.
+    pub stochastic: Trajectory,
+    /// The deterministic controller's.
+    pub deterministic: Trajectory,
+}
+
+fn trajectory(e: &EpisodeReport, dt: f64) -> Trajectory {
+    Trajectory {
+        time: (0..e.states.len()).map(|k| k as f64 * dt).collect(),
+        q: e.states.iter().map(|s| s.q.clone()).collect(),
+        u: e.controls.clone(),
+    }
+}
+
+/// Compares the path-integral episodes with the deterministic ones run on the same noise:
+/// mean |u| over the first half of `total_steps`, and both paths.
+pub fn compare(
+    stochastic: &[EpisodeReport],
+    deterministic: &[EpisodeReport],
+    total_steps: usize,
+    dt: f64,
+) -> Comparison {
+    let c = crate::episode::compare_control_magnitude(stochastic, deterministic, total_steps / 2);
+    let ((sm, sse), (dm, dse), (df, dfse)) = (c.first, c.second, c.difference);
+    Comparison {
+        stochastic_mean_abs_control: sm,
+        stochastic_std_error: sse,
+        deterministic_mean_abs_control: dm,
+        deterministic_std_error: dse,
+        difference: df,
+        difference_std_error: dfse,
+        trajectories: stochastic
+            .iter()
+            .zip(deterministic)
+            .enumerate()
+            .map(|(episode, (a, b))| PairedTrajectory {
+                episode,
+                stochastic: trajectory(a, dt),
+                deterministic: trajectory(b, dt),
+            })
+            .collect(),
+    }
+}
