@@ -327,8 +327,8 @@ impl EpisodeObserver for Recorder {
             }
             let (mut sum, mut count) = ([0.0f64; 2], 0usize);
             for r in &outcome.rollouts {
-                r.path.iter().for_each(|p| bounds.add(*p));
                 for p in &r.path {
+                    bounds.add(*p);
                     sum[0] += p[0] as f64;
                     sum[1] += p[1] as f64;
                     count += 1;
