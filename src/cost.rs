@@ -320,6 +320,9 @@ impl Hazards {
     /// `far` (see [`Region::swept_clearance`]).
     pub fn clearance(&self, shapes: &[SharedShape], from: &[Pose], to: &[Pose], far: f64) -> f64 {
         let mut best = far;
+        if self.killing.is_empty() {
+            return best;
+        }
         for (shape, (a, b)) in shapes.iter().zip(from.iter().zip(to)) {
             let swept = shape.compute_aabb(a).merged(&shape.compute_aabb(b));
             for r in &self.killing {

@@ -45,6 +45,19 @@ pub struct EpisodeReport {
     pub mean_draws: f64,
     /// Rollouts whose state or cost stopped being finite, over all control steps.
     pub diverged_rollouts: usize,
+    /// Largest `|v_i| / limit_i` over the episode's states, for the coordinates with a speed
+    /// limit (an arm's URDF `<limit velocity>`); absent when none has one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peak_speed_fraction: Option<f64>,
+    /// Largest `|input_i| / limit_i` over the inputs the plant received (control plus noise),
+    /// for the channels with an effort limit (a torque-driven arm's `<limit effort>`); absent
+    /// when none has one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peak_effort_fraction: Option<f64>,
+    /// Mean squared jerk of the coordinates along the executed path (`(Δ³q/dt³)²`, per step
+    /// and coordinate; see [`crate::motion::mean_squared_jerk`]); absent below four states.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_squared_jerk: Option<f64>,
     /// Effective sample size of each control step.
     #[serde(skip)]
     pub ess: Vec<f64>,
@@ -157,6 +170,9 @@ pub fn run_episode<P: Plant>(
         unreliable_steps: 0,
         mean_draws: 0.0,
         diverged_rollouts: 0,
+        peak_speed_fraction: None,
+        peak_effort_fraction: None,
+        mean_squared_jerk: None,
         ess: Vec::with_capacity(total_steps),
         step_ms: Vec::with_capacity(total_steps),
         states: vec![start.clone()],
@@ -167,6 +183,7 @@ pub fn run_episode<P: Plant>(
     };
     let mut eps = vec![0.0; m];
     let mut input = vec![0.0; m];
+    let efforts = problem.plant.effort_limits();
 
     for k in 0..total_steps {
         if !report.survived {
@@ -204,6 +221,10 @@ pub fn run_episode<P: Plant>(
         for i in 0..m {
             input[i] = u[i] + eps[i];
         }
+        if let Some(peak) = crate::motion::peak_fraction([&input[..]], &efforts) {
+            report.peak_effort_fraction =
+                Some(report.peak_effort_fraction.unwrap_or(0.0).max(peak));
+        }
         let representable = crate::rollout::representable(&input);
         if representable {
             plant.apply(0, &input);
@@ -234,6 +255,11 @@ pub fn run_episode<P: Plant>(
         report.cost = report.control_cost + report.running_cost + report.terminal_cost;
     }
     report.median_step_ms = median(&report.step_ms);
+    report.peak_speed_fraction = crate::motion::peak_fraction(
+        report.states.iter().map(|s| &s.v[..]),
+        &controller.problem().plant.speed_limits(),
+    );
+    report.mean_squared_jerk = crate::motion::mean_squared_jerk(&report.states, dt);
     report.median_ess = median(&report.ess);
     let samples = controller.settings().samples as f64;
     report.median_ess_fraction = report.median_ess / samples;

@@ -35,6 +35,7 @@ pub mod exact;
 pub mod figure;
 pub mod laplace;
 pub mod lqr;
+pub mod motion;
 pub mod noise;
 pub mod plant;
 pub mod problem;

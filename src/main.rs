@@ -851,7 +851,7 @@ fn print_per_episode(
         .iter()
         .map(|e| value(e).map_or("-".into(), |v| Readable(v, 4).to_string()))
         .collect();
-    println!("{name} ({unit}, end of each episode): {}", values.join(" "));
+    println!("{name} ({unit}): {}", values.join(" "));
 }
 
 fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
@@ -874,10 +874,27 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
             e.median_ess
         );
     }
-    print_per_episode("reach error", "m", episodes, |e| e.reach_error);
-    print_per_episode("orientation error", "rad", episodes, |e| {
-        e.orientation_error
+    print_per_episode("reach error", "m, end of each episode", episodes, |e| {
+        e.reach_error
     });
+    print_per_episode(
+        "orientation error",
+        "rad, end of each episode",
+        episodes,
+        |e| e.orientation_error,
+    );
+    print_per_episode(
+        "peak speed",
+        "fraction of the URDF velocity limit, each episode",
+        episodes,
+        |e| e.peak_speed_fraction,
+    );
+    print_per_episode(
+        "peak effort",
+        "fraction of the URDF effort limit, each episode",
+        episodes,
+        |e| e.peak_effort_fraction,
+    );
     for (i, e) in episodes.iter().enumerate() {
         if let Some(d) = &e.death {
             println!("episode {i} died: {d}");
@@ -890,6 +907,12 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
         Readable(s.std_error_cost, 4)
     );
     println!("median_step_ms       {:.3}", s.median_step_ms);
+    if let Some(jerk) = s.mean_squared_jerk {
+        println!(
+            "mean_squared_jerk    {} (per step and coordinate, (d3q/dt3)^2; mean over episodes)",
+            Readable(jerk, 4)
+        );
+    }
     if s.mean_draws > 0.0 {
         println!(
             "median_ess           {:.1} ({:.1}% of the rollouts per step; {:.2} draws per step)",

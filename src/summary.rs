@@ -81,6 +81,15 @@ pub struct RunSummary {
     pub fallback_steps: usize,
     /// Rollouts whose state or cost stopped being finite.
     pub diverged_rollouts: usize,
+    /// Largest `peak_speed_fraction` of any episode (absent without speed limits).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peak_speed_fraction: Option<f64>,
+    /// Largest `peak_effort_fraction` of any episode (absent without effort limits).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peak_effort_fraction: Option<f64>,
+    /// Mean over the episodes of their `mean_squared_jerk`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub mean_squared_jerk: Option<f64>,
 }
 
 /// `run --json`.
@@ -157,6 +166,12 @@ pub fn summarize(episodes: &[EpisodeReport], samples: usize) -> RunSummary {
         .flat_map(|e| e.ess.iter().copied())
         .collect();
     let steps: usize = episodes.iter().map(|e| e.steps).sum();
+    let largest =
+        |f: fn(&EpisodeReport) -> Option<f64>| episodes.iter().filter_map(f).reduce(f64::max);
+    let jerks: Vec<f64> = episodes
+        .iter()
+        .filter_map(|e| e.mean_squared_jerk)
+        .collect();
     let draws: f64 = episodes.iter().map(|e| e.mean_draws * e.steps as f64).sum();
     RunSummary {
         median_ess: median(&all_ess),
@@ -179,6 +194,10 @@ pub fn summarize(episodes: &[EpisodeReport], samples: usize) -> RunSummary {
         median_step_ms: median(&all_steps),
         dead_steps: episodes.iter().map(|e| e.dead_steps).sum(),
         fallback_steps: episodes.iter().map(|e| e.fallback_steps).sum(),
+        peak_speed_fraction: largest(|e| e.peak_speed_fraction),
+        peak_effort_fraction: largest(|e| e.peak_effort_fraction),
+        mean_squared_jerk: (!jerks.is_empty())
+            .then(|| jerks.iter().sum::<f64>() / jerks.len() as f64),
     }
 }
 

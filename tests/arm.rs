@@ -2,6 +2,7 @@
 
 mod common;
 use common::{json, pathint};
+use std::sync::OnceLock;
 
 fn run(args: &[&str]) -> serde_json::Value {
     run_scenario("scenarios/arm_reach.toml", args)
@@ -26,18 +27,67 @@ fn reached(report: &serde_json::Value, metres: f64, radians: Option<f64>) -> usi
         .count()
 }
 
+/// `run scenarios/arm_reach.toml --episodes 10 --seed 1`, shared by the tests that read it.
+fn velocity_reach() -> &'static serde_json::Value {
+    static REPORT: OnceLock<serde_json::Value> = OnceLock::new();
+    REPORT.get_or_init(|| run(&["--episodes", "10", "--seed", "1"]))
+}
+
 /// `run scenarios/arm_reach.toml --episodes 10` with the scenario's own (default, adaptive)
 /// sampler: every episode within 2 cm, and the weights healthy: the median ESS over the
 /// control steps at least 10% of the rollouts, in every episode.
 #[test]
 fn arm_reach_ends_within_2_cm_with_healthy_weights() {
-    let report = run(&["--episodes", "10", "--seed", "1"]);
+    let report = velocity_reach();
     assert_eq!(report["episodes"].as_array().unwrap().len(), 10);
-    assert_eq!(reached(&report, 0.02, None), 10, "{report}");
+    assert_eq!(reached(report, 0.02, None), 10, "{report}");
     for e in report["episodes"].as_array().unwrap() {
         assert!(e["median_ess_fraction"].as_f64().unwrap() >= 0.1, "{e}");
     }
     assert!(report["summary"]["median_ess_fraction"].as_f64().unwrap() >= 0.1);
+}
+
+/// The same reach driven by joint accelerations (`arm_reach_smooth.toml`): all 10 episodes
+/// within 2 cm, no joint ever beyond its URDF speed limit (2 rad/s; a killing set on the
+/// velocity state), and smoother than the velocity-driven run of the same task.
+///
+/// Both jerks are set by the noise the plant receives. Velocity control: `v_k = u_k + eps_k`
+/// with `Var eps = nu_v / dt`, the jerk is the second difference of `v` over `dt^2`, so its
+/// mean square is at least `6 nu_v / dt^5` (5.6e6 at nu_v = 0.003, dt = 0.02). Acceleration
+/// control: the jerk is the first difference of the acceleration over `dt`, at least
+/// `2 nu_a / dt^3` (7.5e3 at nu_a = 0.03). Each mean is over 10 x 47 x 7 = 3290 squared
+/// Gaussian terms (relative standard error about 5% with the windows' overlap); the smooth
+/// controls add a little on top: the tests allow 0.8 to 1.5 times the floor.
+#[test]
+fn acceleration_control_is_smoother_and_within_speed_limits() {
+    let smooth = run_scenario(
+        "scenarios/arm_reach_smooth.toml",
+        &["--episodes", "10", "--seed", "1"],
+    );
+    assert_eq!(reached(&smooth, 0.02, None), 10, "{smooth}");
+    for e in smooth["episodes"].as_array().unwrap() {
+        let peak = e["peak_speed_fraction"]
+            .as_f64()
+            .expect("arm7 has speed limits");
+        assert!(peak < 1.0, "{e}");
+    }
+    let dt: f64 = 0.02;
+    let jerk = |r: &serde_json::Value| r["summary"]["mean_squared_jerk"].as_f64().unwrap();
+    let (smooth_jerk, velocity_jerk) = (jerk(&smooth), jerk(velocity_reach()));
+    let floors = [
+        (smooth_jerk, 2.0 * 0.03 / dt.powi(3)),
+        (velocity_jerk, 6.0 * 0.003 / dt.powi(5)),
+    ];
+    for (measured, floor) in floors {
+        assert!(
+            (0.8 * floor..1.5 * floor).contains(&measured),
+            "mean squared jerk {measured:e} against a noise floor of {floor:e}"
+        );
+    }
+    assert!(
+        smooth_jerk < velocity_jerk / 100.0,
+        "{smooth_jerk:e} vs {velocity_jerk:e}"
+    );
 }
 
 /// `estimate scenarios/arm_reach.toml` with the default sampler: ESS at least 10% of N at

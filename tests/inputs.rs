@@ -277,3 +277,51 @@ fn the_srdf_declares_contacts_and_named_starts() {
         stderr(&out)
     );
 }
+
+/// What `run` reports of the URDF's limits in each control mode: the largest speed as a
+/// fraction of `<limit velocity>` always, the largest torque as a fraction of `<limit effort>`
+/// in torque control only. With an effort limit of 1 mN m and torque noise of
+/// `sqrt(nu / dt)` = 0.7 N m per step, the torques the plant received are hundreds of times
+/// the limit, and the report says so (the controller does not clamp them).
+#[test]
+fn run_reports_speed_and_effort_against_the_urdf_limits() {
+    for control in ["velocity", "acceleration", "torque"] {
+        let dir = scratch(&format!("limits_{control}"));
+        let urdf = arm_urdf("", 0.45).replace("effort=\"10\"", "effort=\"0.001\"");
+        let scenario = scenario_for(&dir, &urdf);
+        let text = std::fs::read_to_string(&scenario).unwrap();
+        let text = text.replace(
+            "control = \"velocity\"",
+            &format!("control = \"{control}\"\ngravity = [0, 0, 0]"),
+        );
+        std::fs::write(&scenario, text).unwrap();
+        let out = pathint(&[
+            "run",
+            scenario.to_str().unwrap(),
+            "--episodes",
+            "1",
+            "--sampler",
+            "naive",
+            "--json",
+        ]);
+        let report = common::json(&out);
+        let episode = &report["episodes"][0];
+        assert!(
+            episode["peak_speed_fraction"].as_f64().is_some(),
+            "{control}: {episode}"
+        );
+        assert!(
+            episode["mean_squared_jerk"].as_f64().is_some(),
+            "{control}: {episode}"
+        );
+        match control {
+            "torque" => {
+                let effort = episode["peak_effort_fraction"].as_f64().expect("an effort");
+                assert!(effort > 100.0, "{effort}");
+                let summary = report["summary"]["peak_effort_fraction"].as_f64();
+                assert_eq!(summary, Some(effort));
+            }
+            _ => assert!(episode.get("peak_effort_fraction").is_none(), "{episode}"),
+        }
+    }
+}

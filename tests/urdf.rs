@@ -392,6 +392,131 @@ fn a_pendulum_swings_with_the_period_of_theory() {
     );
 }
 
+fn arm7(control: ArmControl, limits: pathint::plant::LimitHandling) -> UrdfArm {
+    UrdfArm::new(
+        load(&repo("robots/arm7_description/urdf/arm7.urdf")),
+        ArmOptions {
+            control,
+            limits,
+            ..ArmOptions::default()
+        },
+    )
+    .unwrap()
+}
+
+/// Acceleration control is semi-implicit Euler on the commanded acceleration, as Rapier
+/// integrates: after n steps from rest `v = a n dt` and `q = q0 + a dt^2 n (n + 1) / 2`;
+/// gravity moves nothing (the joints follow their commands) and a replica at zero input keeps
+/// its velocity.
+#[test]
+fn acceleration_control_integrates_the_commanded_joint_acceleration() {
+    let arm = arm7(
+        ArmControl::Acceleration,
+        pathint::plant::LimitHandling::Ignore,
+    );
+    assert!(!arm.first_order());
+    let dt = 0.02;
+    let mut batch = arm.batch(2, dt);
+    let start = arm.state_at(&[("joint4".into(), -2.356)]).unwrap();
+    let moving = PlantState {
+        q: start.q.clone(),
+        v: vec![0.1, -0.2, 0.0, 0.3, 0.0, 0.0, -0.1],
+    };
+    batch.restore(0, &start);
+    batch.restore(1, &moving);
+    let a = [0.5, -0.2, 0.1, 0.3, -0.4, 0.2, 0.6];
+    let n = 40;
+    for _ in 0..n {
+        batch.apply(0, &a);
+        batch.apply(1, &[0.0; 7]);
+        batch.step();
+    }
+    let mut state = PlantState {
+        q: vec![],
+        v: vec![],
+    };
+    batch.read(0, &mut state);
+    let t = n as f64 * dt;
+    for (i, a) in a.iter().enumerate() {
+        let (v, q) = (a * t, start.q[i] + a * dt * dt * (n * (n + 1)) as f64 / 2.0);
+        assert!(
+            (state.v[i] - v).abs() < 1e-5,
+            "joint {i}: v {} vs {v}",
+            state.v[i]
+        );
+        assert!(
+            (state.q[i] - q).abs() < 1e-4,
+            "joint {i}: q {} vs {q}",
+            state.q[i]
+        );
+    }
+    batch.read(1, &mut state);
+    for i in 0..7 {
+        let q = moving.q[i] + moving.v[i] * t;
+        assert!(
+            (state.v[i] - moving.v[i]).abs() < 1e-6,
+            "joint {i}: {}",
+            state.v[i]
+        );
+        assert!(
+            (state.q[i] - q).abs() < 1e-4,
+            "joint {i}: q {} vs {q}",
+            state.q[i]
+        );
+    }
+}
+
+/// The URDF's `<limit velocity>` (2 rad/s on arm7) is a killing set on the velocity state in
+/// acceleration control, a potential with `joint_limits = { potential }`, and no part of
+/// velocity control (whose velocity is the noisy input).
+#[test]
+fn speed_limits_kill_in_acceleration_control() {
+    use pathint::plant::LimitHandling;
+    let kill = arm7(ArmControl::Acceleration, LimitHandling::Kill);
+    assert_eq!(kill.speed_limits(), vec![Some(2.0); 7]);
+    let mut state = kill
+        .state_at(&[("joint4".into(), -2.356), ("joint6".into(), 1.571)])
+        .unwrap();
+    let poses = kill.probe_poses_at(&state);
+    state.v[2] = 1.99;
+    assert!(!kill.forbidden(&state, &poses));
+    state.v[2] = -2.01;
+    let why = kill.forbidden_reason(&state, &poses).expect("too fast");
+    assert!(
+        why.contains("joint3") && why.contains("speed limit"),
+        "{why}"
+    );
+    let potential = arm7(ArmControl::Acceleration, LimitHandling::Potential(5.0));
+    assert!(!potential.forbidden(&state, &poses));
+    assert_eq!(potential.penalty_rate(&state), 5.0);
+    let velocity = arm7(ArmControl::Velocity, LimitHandling::Kill);
+    assert!(!velocity.forbidden(&state, &poses));
+    assert_eq!(velocity.speed_limits(), vec![Some(2.0); 7]);
+    assert!(velocity.effort_limits().is_empty());
+    let torque = arm7(ArmControl::Torque, LimitHandling::Kill);
+    assert_eq!(torque.effort_limits()[0], Some(87.0));
+    assert_eq!(torque.effort_limits()[6], Some(12.0));
+}
+
+/// A passive joint cannot follow a commanded acceleration: refused with a message.
+#[test]
+fn acceleration_control_refuses_passive_joints() {
+    let err = UrdfArm::new(
+        load(&repo("robots/arm7_description/urdf/arm7.urdf")),
+        ArmOptions {
+            control: ArmControl::Acceleration,
+            actuated: Some(vec!["joint1".into(), "joint2".into()]),
+            ..ArmOptions::default()
+        },
+    )
+    .err()
+    .expect("refused");
+    assert!(
+        err.to_string().contains("joint3") && err.to_string().contains("passive"),
+        "{err}"
+    );
+}
+
 #[test]
 fn velocity_control_integrates_the_commanded_joint_velocity() {
     let arm = UrdfArm::new(
@@ -584,7 +709,11 @@ fn fingers_in_palm(arm: &UrdfArm, poses: &[parry3d::math::Pose]) -> (f64, f64) {
 /// constraint: 1e-4 m is 1/100 of the travel.
 #[test]
 fn mimic_followers_track_their_leader_while_stepping() {
-    for control in [ArmControl::Velocity, ArmControl::Torque] {
+    for control in [
+        ArmControl::Velocity,
+        ArmControl::Acceleration,
+        ArmControl::Torque,
+    ] {
         let arm = UrdfArm::new(
             load(&repo("tests/data/urdf/mimic.urdf")),
             ArmOptions {
@@ -601,9 +730,11 @@ fn mimic_followers_track_their_leader_while_stepping() {
         let mut poses = vec![parry3d::math::Pose::IDENTITY; arm.link_count()];
         batch.link_poses(0, &mut poses);
         let (l0, r0) = fingers(&poses);
-        // Velocity: 0.5 rad/s and 0.025 m/s; torque: 0.05 N m and 0.02 N on the leader.
+        // Velocity: 0.5 rad/s and 0.025 m/s; acceleration: 5 rad/s^2 and 0.25 m/s^2; torque:
+        // 0.05 N m and 0.02 N on the leader.
         let u = match control {
             ArmControl::Velocity => [0.5, 0.025],
+            ArmControl::Acceleration => [5.0, 0.25],
             ArmControl::Torque => [0.05, 0.02],
         };
         let mut state = PlantState {
@@ -621,6 +752,10 @@ fn mimic_followers_track_their_leader_while_stepping() {
         match control {
             // 40 steps of 0.01 s at 0.025 m/s, integrated in f32.
             ArmControl::Velocity => assert!((leader - 0.01).abs() < 1e-6, "moved {leader}"),
+            // Semi-implicit Euler: a dt^2 n (n + 1) / 2 = 0.25 * 1e-4 * 820.
+            ArmControl::Acceleration => {
+                assert!((leader - 0.0205).abs() < 1e-6, "moved {leader}")
+            }
             ArmControl::Torque => assert!(leader > 0.01, "{control:?}: the leader moved {leader}"),
         }
         assert!(
@@ -660,7 +795,11 @@ fn velocity_control_needs_mimic_leaders_actuated() {
 /// move it. Restoring writes the coordinate exactly (0 + q), and nothing integrates it after.
 #[test]
 fn locked_joints_stay_where_they_start() {
-    for control in [ArmControl::Velocity, ArmControl::Torque] {
+    for control in [
+        ArmControl::Velocity,
+        ArmControl::Acceleration,
+        ArmControl::Torque,
+    ] {
         let arm = UrdfArm::new(
             load(&repo("tests/data/urdf/mimic.urdf")),
             ArmOptions {
@@ -688,6 +827,7 @@ fn locked_joints_stay_where_they_start() {
         let (l0, r0) = fingers(&poses);
         let u = match control {
             ArmControl::Velocity => [0.5],
+            ArmControl::Acceleration => [5.0],
             ArmControl::Torque => [0.05],
         };
         for _ in 0..40 {

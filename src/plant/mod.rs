@@ -133,6 +133,18 @@ pub trait Plant: Send + Sync {
     /// control window's exactness argument holds only for one.
     fn first_order(&self) -> bool;
 
+    /// Speed limits per coordinate of `PlantState::v` (`None`: unlimited), for reports; empty
+    /// when the plant has none.
+    fn speed_limits(&self) -> Vec<Option<f64>> {
+        Vec::new()
+    }
+
+    /// Limits on the magnitude of each channel's input (an arm's torque efforts), for reports;
+    /// empty when the plant has none.
+    fn effort_limits(&self) -> Vec<Option<f64>> {
+        Vec::new()
+    }
+
     /// A Rapier world with room for `capacity` replicas, stepping by `dt` seconds.
     fn batch(&self, capacity: usize, dt: f64) -> Self::Batch;
 

@@ -4,9 +4,11 @@
 //! (moving, not mimicking another), in URDF order. Actuated joints carry control and noise:
 //! joint torques (forces on prismatic joints) applied as equal and opposite torques on the two
 //! links, which the multibody maps to exactly that generalised force; or, in velocity mode,
-//! the joint velocity itself (`qd = u + eps`) on a kinematic joint. Passive joints follow the
+//! the joint velocity itself (`qd = u + eps`) on a kinematic joint; or, in acceleration mode,
+//! the joint acceleration (`dv = u dt + dxi`, `dq = v dt`) on a kinematic joint whose velocity
+//! is a noise-free state. Passive joints follow the
 //! dynamics, mimic joints their leader: through a Rapier DoF coupling in torque mode, and in
-//! velocity mode as kinematic joints driven at `multiplier` times their leader's velocity
+//! velocity and acceleration mode as kinematic joints driven at `multiplier` times their leader's velocity
 //! (Rapier's couplings cannot be solved in a multibody with kinematic joints). Locked joints,
 //! and the joints mimicking them, are kinematic at zero velocity in either mode: they stay
 //! where they start.
@@ -32,6 +34,18 @@ pub enum ArmControl {
     Torque,
     /// Joint velocities (rad/s or m/s); first order, `qd = u + eps`.
     Velocity,
+    /// Joint accelerations (rad/s^2 or m/s^2); second order, `dv = u dt + dxi`, `dq = v dt`.
+    /// The joints follow the commanded acceleration whatever the load: gravity and the arm's
+    /// inertia are a lower-level (computed-torque) controller's business, as on a robot driven
+    /// through an acceleration or trajectory interface.
+    Acceleration,
+}
+
+impl ArmControl {
+    /// The actuated joints are kinematic: they follow a commanded velocity or acceleration.
+    pub fn kinematic(self) -> bool {
+        self != ArmControl::Torque
+    }
 }
 
 /// What happens at a joint limit.
@@ -62,7 +76,9 @@ pub struct ArmOptions {
     pub self_collision: bool,
     /// Link pairs whose contact is not checked (as an SRDF's `disable_collisions`).
     pub self_collision_ignore: Vec<(String, String)>,
-    /// Joint limits.
+    /// Joint limits: position ranges, and in acceleration control the URDF `<limit velocity>`
+    /// speed limits too (the velocity is then a state; in velocity control it is the input,
+    /// white noise included, and in torque control nothing bounds it).
     pub limits: LimitHandling,
     /// Links (any URDF link, frames on fixed joints included) whose poses the task reads.
     pub frames: Vec<String>,
@@ -94,6 +110,8 @@ struct Dof {
     joint: usize,
     prismatic: bool,
     limits: Option<(f64, f64)>,
+    /// `|v| <= speed_limit` (acceleration control only; see [`ArmOptions::limits`]).
+    speed_limit: Option<f64>,
 }
 
 /// A URDF arm, ready to be replicated into rollout worlds.
@@ -157,6 +175,9 @@ impl UrdfArm {
                 joint: i,
                 prismatic: j.kind == JointKind::Prismatic,
                 limits: j.limits,
+                speed_limit: j
+                    .velocity_limit
+                    .filter(|_| options.control == ArmControl::Acceleration),
             })
             .collect();
         let dof_names: Vec<String> = dofs
@@ -193,6 +214,16 @@ impl UrdfArm {
                 dof_names[d]
             )));
         }
+        if options.control == ArmControl::Acceleration
+            && let Some(d) = (0..dofs.len()).find(|d| !actuated.contains(d) && !locked.contains(d))
+        {
+            return Err(bad(format!(
+                "joint `{}` is passive (neither actuated nor locked): in acceleration control \
+                 every degree of freedom follows a commanded acceleration or is locked; \
+                 passive joints need torque control",
+                dof_names[d]
+            )));
+        }
         let channels = actuated.iter().map(|&i| dof_names[i].clone()).collect();
         let locked_joints: Vec<usize> = locked.iter().map(|&d| dofs[d].joint).collect();
         for j in &model.joints {
@@ -201,13 +232,12 @@ impl UrdfArm {
                 continue;
             }
             let leader = dofs.iter().position(|d| d.joint == m.leader);
-            if options.control == ArmControl::Velocity
-                && !leader.is_some_and(|d| actuated.contains(&d))
-            {
+            if options.control.kinematic() && !leader.is_some_and(|d| actuated.contains(&d)) {
                 return Err(bad(format!(
                     "joint `{}` mimics `{}`, which is neither actuated nor locked: in velocity \
-                     control a mimic joint follows its leader's commanded velocity, so the \
-                     leader must be actuated, or locked (plant.locked), or use torque control",
+                     and acceleration control a mimic joint follows its leader's commanded \
+                     motion, so the leader must be actuated, or locked (plant.locked), or use \
+                     torque control",
                     j.name, model.joints[m.leader].name
                 )));
             }
@@ -352,6 +382,8 @@ impl UrdfArm {
 enum Violation {
     /// Degree of freedom `d` left its range (and limits kill).
     Limit(usize),
+    /// Degree of freedom `d` is faster than its speed limit (and limits kill).
+    Speed(usize),
     /// Probes `a` and `b` (on non-adjacent links) intersect.
     Contact(usize, usize),
 }
@@ -366,6 +398,11 @@ impl UrdfArm {
                 .position(|(d, q)| d.limits.is_some_and(|(lo, hi)| *q < lo || *q > hi))
         {
             return Some(Violation::Limit(d));
+        }
+        if self.options.limits == LimitHandling::Kill
+            && let Some(d) = self.dofs.iter().zip(&state.v).position(too_fast)
+        {
+            return Some(Violation::Speed(d));
         }
         self.self_pairs
             .iter()
@@ -385,6 +422,11 @@ impl UrdfArm {
             })
             .map(|&(a, b)| Violation::Contact(a, b))
     }
+}
+
+/// A degree of freedom faster than its speed limit.
+fn too_fast((d, v): (&Dof, &f64)) -> bool {
+    d.speed_limit.is_some_and(|s| v.abs() > s)
 }
 
 /// Probe pairs on links that are neither the same rigid group (links joined by fixed or
@@ -498,6 +540,12 @@ impl Plant for UrdfArm {
                     self.dof_names[d], state.q[d]
                 )
             }
+            Violation::Speed(d) => format!(
+                "joint `{}` moved at {:.4}, beyond its speed limit {}",
+                self.dof_names[d],
+                state.v[d],
+                self.dofs[d].speed_limit.unwrap_or_default()
+            ),
             Violation::Contact(a, b) => format!(
                 "links `{}` and `{}` touch",
                 model.links[self.probe_links[a].0], model.links[self.probe_links[b].0]
@@ -513,7 +561,13 @@ impl Plant for UrdfArm {
                     .iter()
                     .zip(&state.q)
                     .filter(|(d, q)| d.limits.is_some_and(|(lo, hi)| **q < lo || **q > hi))
-                    .count();
+                    .count()
+                    + self
+                        .dofs
+                        .iter()
+                        .zip(&state.v)
+                        .filter(|&(d, v)| too_fast((d, v)))
+                        .count();
                 rate * outside as f64
             }
             _ => 0.0,
@@ -526,6 +580,27 @@ impl Plant for UrdfArm {
 
     fn first_order(&self) -> bool {
         self.options.control == ArmControl::Velocity
+    }
+
+    /// The URDF's `<limit velocity>` of every degree of freedom (whether or not the control
+    /// mode enforces it: see [`ArmOptions::limits`]).
+    fn speed_limits(&self) -> Vec<Option<f64>> {
+        self.dofs
+            .iter()
+            .map(|d| self.model.joints[d.joint].velocity_limit)
+            .collect()
+    }
+
+    /// In torque control, the URDF's `<limit effort>` of the actuated joints.
+    fn effort_limits(&self) -> Vec<Option<f64>> {
+        match self.options.control {
+            ArmControl::Torque => self
+                .actuated
+                .iter()
+                .map(|&a| self.model.joints[self.dofs[a].joint].effort_limit)
+                .collect(),
+            _ => Vec::new(),
+        }
     }
 
     fn batch(&self, capacity: usize, dt: f64) -> ArmBatch {
@@ -578,7 +653,7 @@ pub struct ArmBatch {
     prismatic: Vec<bool>,
     control: ArmControl,
     /// Every moving joint follows its commanded velocity (velocity control without passive
-    /// joints): a step is `q += v dt` and forward kinematics, the same integration Rapier's
+    /// joints, acceleration control): a step is `q += v dt` and forward kinematics, the same integration Rapier's
     /// pipeline applies to kinematic multibody joints, without the dynamics (mass matrix,
     /// solver) that cannot change the motion of such a chain.
     kinematic: bool,
@@ -609,7 +684,7 @@ impl ArmBatch {
             ..IntegrationParameters::default()
         };
         let model = &arm.model;
-        let velocity = arm.options.control == ArmControl::Velocity;
+        let velocity = arm.options.control.kinematic();
         let kinematic: Vec<bool> = {
             let mut k = vec![false; model.joints.len()];
             for &l in &arm.locked {
@@ -832,6 +907,23 @@ impl RolloutBatch for ArmBatch {
                 let mut v = mb.generalized_velocity_mut();
                 for (&a, u) in self.actuated.iter().zip(input) {
                     v[r.dofs[a].assembly] = *u as Real;
+                }
+                for m in &r.mimics {
+                    v[m.follower.assembly] = m.multiplier as Real * v[m.leader.assembly];
+                }
+            }
+            ArmControl::Acceleration => {
+                let Some(mb) = r
+                    .multibody
+                    .and_then(|m| self.world.multibody_joints.get_multibody_mut(m))
+                else {
+                    return;
+                };
+                // Semi-implicit Euler, as Rapier integrates: the velocity takes the step's
+                // acceleration first, and the step moves the joints by the new velocity.
+                let mut v = mb.generalized_velocity_mut();
+                for (&a, u) in self.actuated.iter().zip(input) {
+                    v[r.dofs[a].assembly] += *u as Real * self.dt;
                 }
                 for m in &r.mimics {
                     v[m.follower.assembly] = m.multiplier as Real * v[m.leader.assembly];

@@ -53,6 +53,7 @@ impl Context<'_> {
             &[
                 ("torque", ArmControl::Torque),
                 ("velocity", ArmControl::Velocity),
+                ("acceleration", ArmControl::Acceleration),
             ],
             ArmControl::Torque,
         )?;

@@ -69,6 +69,10 @@ pub struct JointInfo {
     pub origin: ([f64; 3], [f64; 3]),
     /// Position limits (`None` for continuous joints and for joints without a range).
     pub limits: Option<(f64, f64)>,
+    /// Speed limit `<limit velocity>` (rad/s or m/s); `None` when absent or 0.
+    pub velocity_limit: Option<f64>,
+    /// Effort limit `<limit effort>` (N m or N); `None` when absent or 0.
+    pub effort_limit: Option<f64>,
     /// Viscous damping `<dynamics damping>` (0 when absent).
     pub damping: f64,
     /// It follows another joint.
@@ -233,6 +237,8 @@ impl RobotModel {
                 axis,
                 origin: (j.origin.xyz.0, j.origin.rpy.0),
                 limits,
+                velocity_limit: positive(j.limit.velocity).filter(|_| kind != JointKind::Fixed),
+                effort_limit: positive(j.limit.effort).filter(|_| kind != JointKind::Fixed),
                 damping: j.dynamics.as_ref().map_or(0.0, |d| d.damping),
                 mimic: None,
             });
@@ -407,4 +413,9 @@ fn resolve_meshes(
         }
     }
     Ok(missing_visuals)
+}
+
+/// A URDF limit that is set: `velocity` and `effort` of 0 (their default) mean none.
+fn positive(x: f64) -> Option<f64> {
+    (x > 0.0).then_some(x)
 }

@@ -96,6 +96,12 @@ pub fn first_problem(robot: &urdf_rs::Robot) -> Option<String> {
         if lo.is_nan() || hi.is_nan() {
             return at(format!("limits [{lo}, {hi}] are not numbers"));
         }
+        let (speed, effort) = (j.limit.velocity, j.limit.effort);
+        if !(speed.is_finite() && speed >= 0.0 && effort.is_finite() && effort >= 0.0) {
+            return at(format!(
+                "limit velocity {speed} effort {effort} (must be finite and not negative)"
+            ));
+        }
     }
     None
 }
