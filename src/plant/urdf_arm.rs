@@ -669,20 +669,6 @@ pub struct ArmBatch {
 
 impl ArmBatch {
     fn new(arm: &UrdfArm, capacity: usize, dt: f64) -> Self {
-        let mut world = PhysicsWorld::new();
-        let g = arm.options.gravity;
-        world.gravity = Vector::new(g[0] as Real, g[1] as Real, g[2] as Real);
-        world.integration_parameters = IntegrationParameters {
-            dt: dt as Real,
-            num_solver_iterations: if arm.model.joints.iter().any(|j| j.mimic.is_some()) {
-                arm.options.solver_iterations.max(4)
-            } else {
-                arm.options.solver_iterations.max(1)
-            },
-            max_ccd_substeps: 0,
-            normalized_max_linear_velocity: Real::MAX,
-            ..IntegrationParameters::default()
-        };
         let model = &arm.model;
         let velocity = arm.options.control.kinematic();
         let kinematic: Vec<bool> = {
@@ -700,6 +686,28 @@ impl ArmBatch {
                 k[i] |= j.mimic.as_ref().is_some_and(|m| k[m.leader]);
             }
             k
+        };
+        // Mimics of kinematic leaders are kinematic themselves and carry no coupling.
+        let couplings = model
+            .joints
+            .iter()
+            .enumerate()
+            .any(|(i, j)| j.mimic.is_some() && !kinematic[i]);
+        let mut world = PhysicsWorld::new();
+        let g = arm.options.gravity;
+        world.gravity = Vector::new(g[0] as Real, g[1] as Real, g[2] as Real);
+        world.integration_parameters = IntegrationParameters {
+            dt: dt as Real,
+            // A Rapier solver iteration is a substep, with its own mass matrix: only a mimic
+            // coupling (a constraint) needs more than one.
+            num_solver_iterations: if couplings {
+                arm.options.solver_iterations.max(4)
+            } else {
+                arm.options.solver_iterations.max(1)
+            },
+            max_ccd_substeps: 0,
+            normalized_max_linear_velocity: Real::MAX,
+            ..IntegrationParameters::default()
         };
         let mut axes = Vec::new();
         let mut replicas = Vec::with_capacity(capacity);
