@@ -270,6 +270,38 @@ fn rigid_motion(from: &Pose, to: &Pose) -> NonlinearRigidMotion {
     )
 }
 
+/// A plant's probes with their bounding boxes in their own frames, computed once: a convex
+/// hull's box at a pose costs a pass over its vertices, a transformed box a 3x3 product.
+pub struct ProbeSet {
+    shapes: Vec<SharedShape>,
+    bounds: Vec<Aabb>,
+}
+
+impl ProbeSet {
+    /// The probes of a plant.
+    pub fn new(shapes: &[SharedShape]) -> Self {
+        Self {
+            shapes: shapes.to_vec(),
+            bounds: shapes.iter().map(|s| s.compute_local_aabb()).collect(),
+        }
+    }
+
+    /// Each probe with its own bounding box.
+    pub fn iter(&self) -> impl Iterator<Item = (&SharedShape, &Aabb)> {
+        self.shapes.iter().zip(&self.bounds)
+    }
+}
+
+/// A box bounding `probe` at `pose`, from its own box `bounds`: the box of the transformed
+/// box (looser than the probe's tightest for a rotated probe: the pre-filters pass more
+/// pairs, and the exact tests decide). A ball's own box is exact and as cheap.
+fn world_bounds(probe: &dyn Shape, bounds: &Aabb, pose: &Pose) -> Aabb {
+    match probe.as_ball() {
+        Some(_) => probe.compute_aabb(pose),
+        None => bounds.transform_by(pose),
+    }
+}
+
 /// Killing sets and finite potentials of a task.
 #[derive(Clone, Default)]
 pub struct Hazards {
@@ -282,49 +314,53 @@ pub struct Hazards {
 impl Hazards {
     /// Does the probe touch a killing set between two consecutive poses?
     pub fn kills(&self, probe: &dyn Shape, from: &Pose, to: &Pose) -> bool {
-        self.killer(probe, from, to).is_some()
+        self.killer(probe, &probe.compute_local_aabb(), from, to)
+            .is_some()
     }
 
-    /// The first killing set (index into `killing`) the probe touches between two poses.
-    pub fn killer(&self, probe: &dyn Shape, from: &Pose, to: &Pose) -> Option<usize> {
+    /// The first killing set (index into `killing`) the probe (whose own bounding box is
+    /// `bounds`) touches between two poses.
+    fn killer(&self, probe: &dyn Shape, bounds: &Aabb, from: &Pose, to: &Pose) -> Option<usize> {
         if self.killing.is_empty() {
             return None;
         }
-        let swept = probe.compute_aabb(from).merged(&probe.compute_aabb(to));
+        let swept = world_bounds(probe, bounds, from).merged(&world_bounds(probe, bounds, to));
         self.killing
             .iter()
             .position(|r| r.swept_hit(probe, from, to, &swept))
     }
 
-    /// Does any of a plant's probes (`shapes`, moving from poses `from` to `to`) touch a
+    /// Does any of a plant's probes (`probes`, moving from poses `from` to `to`) touch a
     /// killing set? Equal `from` and `to` test the poses themselves.
-    pub fn kills_any(&self, shapes: &[SharedShape], from: &[Pose], to: &[Pose]) -> bool {
-        self.first_kill(shapes, from, to).is_some()
+    pub fn kills_any(&self, probes: &ProbeSet, from: &[Pose], to: &[Pose]) -> bool {
+        self.first_kill(probes, from, to).is_some()
     }
 
     /// The first probe that touches a killing set, and that set: `(probe, killing index)`.
     pub fn first_kill(
         &self,
-        shapes: &[SharedShape],
+        probes: &ProbeSet,
         from: &[Pose],
         to: &[Pose],
     ) -> Option<(usize, usize)> {
-        shapes
-            .iter()
-            .zip(from.iter().zip(to))
-            .enumerate()
-            .find_map(|(i, (shape, (a, b)))| self.killer(&**shape, a, b).map(|k| (i, k)))
+        if self.killing.is_empty() {
+            return None;
+        }
+        probes.iter().zip(from.iter().zip(to)).enumerate().find_map(
+            |(i, ((shape, bounds), (a, b)))| self.killer(&**shape, bounds, a, b).map(|k| (i, k)),
+        )
     }
 
     /// Smallest clearance between the probes' swept volumes and the killing sets, capped at
     /// `far` (see [`Region::swept_clearance`]).
-    pub fn clearance(&self, shapes: &[SharedShape], from: &[Pose], to: &[Pose], far: f64) -> f64 {
+    pub fn clearance(&self, probes: &ProbeSet, from: &[Pose], to: &[Pose], far: f64) -> f64 {
         let mut best = far;
         if self.killing.is_empty() {
             return best;
         }
-        for (shape, (a, b)) in shapes.iter().zip(from.iter().zip(to)) {
-            let swept = shape.compute_aabb(a).merged(&shape.compute_aabb(b));
+        for ((shape, bounds), (a, b)) in probes.iter().zip(from.iter().zip(to)) {
+            let swept =
+                world_bounds(&**shape, bounds, a).merged(&world_bounds(&**shape, bounds, b));
             for r in &self.killing {
                 best = best.min(r.swept_clearance(&**shape, a, b, &swept, far));
             }
@@ -332,12 +368,13 @@ impl Hazards {
         best
     }
 
-    /// Sum of the potential rates whose region the probe overlaps at `at`.
-    pub fn potential_rate(&self, probe: &dyn Shape, at: &Pose) -> f64 {
+    /// Sum of the potential rates whose region the probe (with its own bounding box `bounds`)
+    /// overlaps at `at`.
+    pub fn potential_rate(&self, probe: &dyn Shape, bounds: &Aabb, at: &Pose) -> f64 {
         if self.potentials.is_empty() {
             return 0.0;
         }
-        let aabb = probe.compute_aabb(at);
+        let aabb = world_bounds(probe, bounds, at);
         self.potentials
             .iter()
             .filter(|(r, _)| r.contains(probe, at, &aabb))

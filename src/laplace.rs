@@ -18,7 +18,7 @@ use crate::estimator::log_sum_exp;
 use crate::plant::{Plant, PlantState, RolloutBatch};
 use crate::problem::Problem;
 use crate::rng::{Purpose, StreamKey};
-use crate::rollout::{BATCH, running_rate};
+use crate::rollout::running_rate;
 use parry3d::math::Pose;
 use rand::Rng;
 use rand_distr::StandardNormal;
@@ -115,12 +115,13 @@ fn simulate<P: Plant>(
     barrier_range: Option<f64>,
     keep_paths: bool,
 ) -> Vec<Trajectory> {
-    let chunks: Vec<&[Vec<f64>]> = sequences.chunks(BATCH).collect();
+    let size = problem.plant.batch_size(sequences.len());
+    let chunks: Vec<&[Vec<f64>]> = sequences.chunks(size).collect();
     chunks
         .par_iter()
         .map_init(
             // No larger than the request: a warm restart's one path needs one replica.
-            || problem.plant.batch(BATCH.min(sequences.len()), problem.dt),
+            || problem.plant.batch(size, problem.dt),
             |world, chunk| {
                 simulate_batch(
                     problem,
@@ -207,8 +208,10 @@ fn simulate_batch<P: Plant>(
                 out[s].action = f64::INFINITY;
                 world.retire(s);
             } else if let Some(range) = barrier_range {
-                out[s].barrier +=
-                    barrier(hazards.clearance(probes, &poses[s], &next, range), range);
+                out[s].barrier += barrier(
+                    hazards.clearance(problem.probes(), &poses[s], &next, range),
+                    range,
+                );
             }
             poses[s].copy_from_slice(&next);
             if keep_paths {

@@ -1,6 +1,6 @@
 //! A control problem: the plant, its noise, the task's costs and the time grid.
 
-use crate::cost::Costs;
+use crate::cost::{Costs, ProbeSet};
 use crate::error::{Error, Result};
 use crate::noise::NoiseModel;
 use crate::plant::{Plant, PlantState, RolloutBatch};
@@ -21,6 +21,8 @@ pub struct Problem<P: Plant> {
     pub dt: f64,
     /// The end time `t_f` (s); time starts at 0.
     pub final_time: f64,
+    /// The plant's probes with their bounding boxes, for the kill and potential queries.
+    probes: ProbeSet,
 }
 
 impl<P: Plant> Problem<P> {
@@ -50,6 +52,7 @@ impl<P: Plant> Problem<P> {
             )));
         }
         let problem = Self {
+            probes: ProbeSet::new(plant.probes()),
             plant,
             noise,
             costs,
@@ -100,19 +103,21 @@ impl<P: Plant> Problem<P> {
         })
     }
 
+    /// The plant's probes with their bounding boxes (for [`crate::cost::Hazards`] queries).
+    pub fn probes(&self) -> &ProbeSet {
+        &self.probes
+    }
+
     /// Does a replica die moving from probe poses `from` to `to`, ending at `state`: it
     /// touched a killing set on the way, or the plant forbids where it ended.
     pub fn dies(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> bool {
-        self.costs.hazards.kills_any(self.plant.probes(), from, to)
-            || self.plant.forbidden(state, to)
+        self.costs.hazards.kills_any(&self.probes, from, to) || self.plant.forbidden(state, to)
     }
 
     /// Why [`Problem::dies`] is true, in words (`None` when it is false): which probe touched
     /// which obstacle (numbered from 1 in the scenario's order), or what the plant forbids.
     pub fn death_reason(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> Option<String> {
-        if let Some((probe, obstacle)) =
-            self.costs.hazards.first_kill(self.plant.probes(), from, to)
-        {
+        if let Some((probe, obstacle)) = self.costs.hazards.first_kill(&self.probes, from, to) {
             return Some(format!(
                 "{} touched obstacle {}",
                 self.plant.probe_name(probe),

@@ -1,8 +1,8 @@
 //! Forking sampled rollouts of the plant: the diffusion process of the paper.
 //!
-//! Rollouts are simulated in batches of [`BATCH`] replicas per Rapier world, in parallel with
-//! rayon. Batch `b` always holds rollouts `b*BATCH ..`, and every rollout draws from its own
-//! stream, so the result does not depend on the thread count. A rollout that touches a killing
+//! Rollouts are simulated in batches of replicas per Rapier world ([`Plant::batch_size`], at
+//! most [`BATCH`]), in parallel with rayon. Batch `b` always holds the same rollouts, and every
+//! rollout draws from its own stream, so the result does not depend on the thread count. A rollout that touches a killing
 //! set dies there: it is retired from its world and stops costing time.
 
 use crate::plant::{Plant, PlantState, RolloutBatch};
@@ -12,8 +12,9 @@ use crate::sampler::{NoiseShaping, Proposal};
 use parry3d::math::Pose;
 use rayon::prelude::*;
 
-/// Replicas per Rapier world. Large enough to amortise the fixed cost of a pipeline step, small
-/// enough to balance work across threads.
+/// Replicas per Rapier world at most (and for plants whose world step has a fixed cost). Large
+/// enough to amortise the fixed cost of a pipeline step, small enough to balance work across
+/// threads.
 pub const BATCH: usize = 64;
 
 /// What to sample.
@@ -91,14 +92,15 @@ impl Rollout {
 
 /// Samples `request.samples` rollouts from `request.start`.
 pub fn sample<P: Plant>(problem: &Problem<P>, request: &RolloutRequest) -> Vec<Rollout> {
-    let batches = request.samples.div_ceil(BATCH);
+    let size = problem.plant.batch_size(request.samples);
+    let batches = request.samples.div_ceil(size);
     let counts = request.proposal.counts(request.samples);
     let per_batch: Vec<Vec<Rollout>> = (0..batches)
         .into_par_iter()
         .map_init(
             // A world no larger than the request: an arm's retired slots still cost a step.
-            || problem.plant.batch(BATCH.min(request.samples), problem.dt),
-            |world, b| simulate_batch(problem, request, &counts, world, b),
+            || problem.plant.batch(size, problem.dt),
+            |world, b| simulate_batch(problem, request, &counts, world, b * size),
         )
         .collect();
     per_batch.into_iter().flatten().collect()
@@ -129,10 +131,9 @@ fn simulate_batch<P: Plant>(
     request: &RolloutRequest,
     counts: &[usize],
     world: &mut P::Batch,
-    b: usize,
+    first: usize,
 ) -> Vec<Rollout> {
-    let first = b * BATCH;
-    let len = BATCH.min(request.samples - first).min(world.capacity());
+    let len = (request.samples - first).min(world.capacity());
     let m = problem.channels();
     let dt = problem.dt;
     let lambda = problem.noise.lambda();
@@ -374,8 +375,8 @@ pub(crate) fn running_rate<P: Plant>(
     let costs = &problem.costs;
     let mut rate = costs.running_rate(state) + problem.plant.penalty_rate(state);
     if !costs.hazards.potentials.is_empty() {
-        for (shape, pose) in problem.plant.probes().iter().zip(probes) {
-            rate += costs.hazards.potential_rate(&**shape, pose);
+        for ((shape, bounds), pose) in problem.probes().iter().zip(probes) {
+            rate += costs.hazards.potential_rate(&**shape, bounds, pose);
         }
     }
     rate

@@ -148,6 +148,15 @@ pub trait Plant: Send + Sync {
     /// A Rapier world with room for `capacity` replicas, stepping by `dt` seconds.
     fn batch(&self, capacity: usize, dt: f64) -> Self::Batch;
 
+    /// Replicas per world for a request of `samples` rollouts. A plant whose world step has a
+    /// fixed cost (a point mass: one pipeline step for the whole batch) wants large batches; a
+    /// plant whose step costs per replica (an arm) wants batches small enough that every core
+    /// gets several. Results do not depend on it: every rollout draws from its own stream and
+    /// starts from an exactly restored replica.
+    fn batch_size(&self, samples: usize) -> usize {
+        crate::rollout::BATCH.min(samples.max(1))
+    }
+
     /// World poses of the probes at `state`, read back from a Rapier world of one replica.
     fn probe_poses_at(&self, state: &PlantState) -> Vec<Pose> {
         let mut batch = self.batch(1, 1.0);

@@ -606,6 +606,16 @@ impl Plant for UrdfArm {
     fn batch(&self, capacity: usize, dt: f64) -> ArmBatch {
         ArmBatch::new(self, capacity, dt)
     }
+
+    /// An arm's step is forward kinematics (and dynamics) replica by replica, with little cost
+    /// per world: 32 batches or more keep 16 cores busy at N = 100 to 200, and a batch keeps at
+    /// least 4 replicas to amortise building its world.
+    fn batch_size(&self, samples: usize) -> usize {
+        samples
+            .div_ceil(32)
+            .clamp(4, crate::rollout::BATCH)
+            .min(samples.max(1))
+    }
 }
 
 /// Where a degree of freedom lives in one replica's multibody.
