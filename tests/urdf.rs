@@ -498,6 +498,47 @@ fn speed_limits_kill_in_acceleration_control() {
     assert_eq!(torque.effort_limits()[6], Some(12.0));
 }
 
+/// Gravity compensation (torque control): every link receives `-m g` at its centre of mass,
+/// whose joint-space image is `-G(q)`, so that with zero torques the arm holds any pose under
+/// gravity (velocities stay 0 to f32 rounding over 50 steps), while without it the same arm
+/// falls; the holding input is then zero (nothing left to hold). In velocity control it is
+/// refused.
+#[test]
+fn gravity_compensation_holds_the_arm_against_gravity() {
+    let arm = |compensation: bool, control: ArmControl| {
+        UrdfArm::new(
+            load(&repo("robots/arm7_description/urdf/arm7.urdf")),
+            ArmOptions {
+                control,
+                gravity_compensation: compensation,
+                ..ArmOptions::default()
+            },
+        )
+    };
+    let held = arm(true, ArmControl::Torque).unwrap();
+    let free = arm(false, ArmControl::Torque).unwrap();
+    let start = held
+        .state_at(&[("joint2".into(), -0.785), ("joint4".into(), -2.356)])
+        .unwrap();
+    let mut state = start.clone();
+    let mut speed = |plant: &UrdfArm| {
+        let mut batch = plant.batch(1, 0.02);
+        batch.restore(0, &start);
+        for _ in 0..50 {
+            batch.apply(0, &[0.0; 7]);
+            batch.step();
+        }
+        batch.read(0, &mut state);
+        state.v.iter().fold(0.0f64, |a, v| a.max(v.abs()))
+    };
+    assert!(speed(&held) < 1e-4, "{:?}", state.v);
+    assert!(speed(&free) > 0.5, "{:?}", state.v);
+    assert!(pathint::plant::holding_input(&held, &start, 0.02).is_none());
+    assert!(pathint::plant::holding_input(&free, &start, 0.02).is_some());
+    let err = arm(true, ArmControl::Velocity).err().expect("refused");
+    assert!(err.to_string().contains("torque control only"), "{err}");
+}
+
 /// A passive joint cannot follow a commanded acceleration: refused with a message.
 #[test]
 fn acceleration_control_refuses_passive_joints() {

@@ -71,6 +71,11 @@ pub struct ArmOptions {
     pub locked: Vec<String>,
     /// Gravity, m/s^2.
     pub gravity: [f64; 3],
+    /// Torque control: the joints also receive the torques that hold the arm against gravity
+    /// (`G(q)`, recomputed every step), as a robot's own torque interface adds them (the
+    /// Franka's does): the controller's torques, noise included, act on top. The dynamics are
+    /// then those of the arm without gravity; the torques the motors deliver are `u + G(q)`.
+    pub gravity_compensation: bool,
     /// Contact between non-adjacent links kills (adjacent links, and links rigidly joined, never
     /// count).
     pub self_collision: bool,
@@ -93,6 +98,7 @@ impl Default for ArmOptions {
             actuated: None,
             locked: Vec::new(),
             gravity: [0.0, 0.0, -9.81],
+            gravity_compensation: false,
             self_collision: true,
             self_collision_ignore: Vec::new(),
             limits: LimitHandling::Kill,
@@ -213,6 +219,13 @@ impl UrdfArm {
                 "joint `{}` is both actuated and locked",
                 dof_names[d]
             )));
+        }
+        if options.gravity_compensation && options.control != ArmControl::Torque {
+            return Err(bad(
+                "gravity compensation applies to torque control only (velocity- and \
+                 acceleration-controlled joints follow their commands whatever the load)"
+                    .to_string(),
+            ));
         }
         if options.control == ArmControl::Acceleration
             && let Some(d) = (0..dofs.len()).find(|d| !actuated.contains(d) && !locked.contains(d))
@@ -662,6 +675,10 @@ pub struct ArmBatch {
     locked: Vec<bool>,
     prismatic: Vec<bool>,
     control: ArmControl,
+    /// With gravity compensation: the force `-m g` that each link (by URDF link index)
+    /// receives at its centre of mass (their joint-space image is `-G(q)`, exactly, at every
+    /// state).
+    compensation: Option<Vec<Vector>>,
     /// Every moving joint follows its commanded velocity (velocity control without passive
     /// joints, acceleration control): a step is `q += v dt` and forward kinematics, the same integration Rapier's
     /// pipeline applies to kinematic multibody joints, without the dynamics (mass matrix,
@@ -705,7 +722,8 @@ impl ArmBatch {
             .any(|(i, j)| j.mimic.is_some() && !kinematic[i]);
         let mut world = PhysicsWorld::new();
         let g = arm.options.gravity;
-        world.gravity = Vector::new(g[0] as Real, g[1] as Real, g[2] as Real);
+        let world_gravity = Vector::new(g[0] as Real, g[1] as Real, g[2] as Real);
+        world.gravity = world_gravity;
         world.integration_parameters = IntegrationParameters {
             dt: dt as Real,
             // A Rapier solver iteration is a substep, with its own mass matrix: only a mimic
@@ -831,6 +849,19 @@ impl ArmBatch {
                 retired: false,
             });
         }
+        // A body's mass is computed from its mass properties at the first pipeline step: read
+        // it now, for the compensation forces.
+        let compensation = arm.options.gravity_compensation.then(|| {
+            let bodies = replicas.first().map_or(&[][..], |r| &r.bodies[..]);
+            bodies
+                .iter()
+                .map(|&b| {
+                    let body = &mut world.bodies[b];
+                    body.recompute_mass_properties_from_colliders(&world.colliders);
+                    -world_gravity * body.mass()
+                })
+                .collect()
+        });
         let ndofs = replicas
             .first()
             .and_then(|r| r.multibody)
@@ -845,6 +876,7 @@ impl ArmBatch {
                 .collect(),
             prismatic: arm.dofs.iter().map(|d| d.prismatic).collect(),
             control: arm.options.control,
+            compensation,
             kinematic: model
                 .joints
                 .iter()
@@ -949,8 +981,14 @@ impl RolloutBatch for ArmBatch {
             }
             ArmControl::Torque => {
                 for &b in &r.bodies {
-                    self.world.bodies[b].reset_forces(false);
-                    self.world.bodies[b].reset_torques(false);
+                    let body = &mut self.world.bodies[b];
+                    body.reset_forces(false);
+                    body.reset_torques(false);
+                }
+                if let Some(hold) = &self.compensation {
+                    for (&b, force) in r.bodies.iter().zip(hold) {
+                        self.world.bodies[b].add_force(*force, false);
+                    }
                 }
                 for (&a, u) in self.actuated.iter().zip(input) {
                     let (parent, child, axis, anchor) = self.axes[a];

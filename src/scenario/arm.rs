@@ -139,6 +139,10 @@ impl Context<'_> {
                 .as_ref()
                 .map_or_else(Vec::new, |l| l.get_ref().clone()),
             gravity,
+            gravity_compensation: raw
+                .gravity_compensation
+                .as_ref()
+                .is_some_and(|g| *g.get_ref()),
             self_collision,
             self_collision_ignore,
             limits,

@@ -407,6 +407,10 @@ impl Context<'_> {
             ),
             ("plant.gravity", raw.gravity.as_ref().map(|v| v.span())),
             (
+                "plant.gravity_compensation",
+                raw.gravity_compensation.as_ref().map(|v| v.span()),
+            ),
+            (
                 "plant.self_collision",
                 raw.self_collision.as_ref().map(|v| v.span()),
             ),
