@@ -17,15 +17,13 @@
 //! MuJoCo runs from `benches/mujoco_arms.py` in a virtualenv under `target/mujoco-venv`
 //! (created with pip on first use; `PATHINT_MUJOCO_PYTHON` names another interpreter).
 
+mod common;
+use common::time_sample;
 use pathint::plant::holding_input;
-use pathint::rng::{Purpose, StreamKey};
-use pathint::rollout::{RolloutRequest, sample};
 use pathint::sampler::Proposal;
 use pathint::scenario::Scenario;
-use std::hint::black_box;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::time::Instant;
 
 const N: usize = 1000;
 const STEPS: usize = 50;
@@ -83,44 +81,8 @@ fn time_pathint(scenario: &Scenario, threads: usize, repeats: usize) -> (f64, f6
     let hold = holding_input(&problem.plant, &start, problem.dt).expect("gravity to hold");
     let plan: Vec<f64> = (0..STEPS).flat_map(|_| hold.iter().copied()).collect();
     let proposal = Proposal::nominal(plan);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    pool.install(|| {
-        let run = |seed: u64| {
-            let request = RolloutRequest {
-                start: &start,
-                steps: STEPS,
-                proposal: &proposal,
-                samples: N,
-                key: StreamKey {
-                    seed,
-                    purpose: Purpose::Rollout,
-                    episode: 0,
-                    step: 0,
-                    index: 0,
-                },
-                kept_inputs: 1,
-                keep_paths: false,
-                keep_states: false,
-                noise_free: false,
-            };
-            let t0 = Instant::now();
-            let rollouts = black_box(sample(&problem, black_box(&request)));
-            let secs = t0.elapsed().as_secs_f64();
-            let simulated: usize = rollouts
-                .iter()
-                .map(|r| r.death_step.map_or(STEPS, |k| k + 1))
-                .sum();
-            (secs, simulated as f64 / (N * STEPS) as f64)
-        };
-        run(1_000_000);
-        let runs: Vec<(f64, f64)> = (0..repeats).map(|r| run(r as u64 + 1)).collect();
-        let secs = pathint::episode::median(&runs.iter().map(|r| r.0).collect::<Vec<_>>());
-        let simulated = runs.iter().map(|r| r.1).sum::<f64>() / repeats as f64;
-        (secs, simulated)
-    })
+    let t = time_sample(&problem, &start, &proposal, N, STEPS, threads, 1, repeats);
+    (t.secs, t.simulated / (N * STEPS) as f64)
 }
 
 /// The MuJoCo side's numbers: `robot -> threads -> contacts -> rollout-steps/s`.

@@ -2,8 +2,8 @@
 //!
 //! Run with `cargo bench --bench rollouts` (add `-- --quick` for fewer repeats).
 
-use pathint::rng::{Purpose, StreamKey};
-use pathint::rollout::{RolloutRequest, sample};
+mod common;
+use common::{Timing, time_sample};
 use pathint::sampler::Proposal;
 use pathint::scenario::Scenario;
 use rapier3d::prelude::*;
@@ -18,61 +18,16 @@ fn median(xs: Vec<f64>) -> f64 {
     pathint::episode::median(&xs)
 }
 
-/// One configuration of the rollout engine: median seconds per call, mean simulated steps.
-struct Row {
-    secs: f64,
-    simulated: f64,
-}
-
-fn bench_rollouts(file: &str, threads: usize, warmup: usize, repeats: usize) -> Row {
+fn bench_rollouts(file: &str, threads: usize, warmup: usize, repeats: usize) -> Timing {
     let path = format!("{}/scenarios/{file}", env!("CARGO_MANIFEST_DIR"));
     let scenario = Scenario::load(&path).unwrap_or_else(|e| panic!("{path}: {e}"));
     let problem = scenario.point_mass_problem().expect("problem");
     assert_eq!(problem.total_steps(), STEPS, "{file}");
     let start = scenario.start_state(None);
     let proposal = Proposal::naive();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    pool.install(|| {
-        let run = |seed: u64| {
-            let request = RolloutRequest {
-                start: &start,
-                steps: STEPS,
-                proposal: &proposal,
-                samples: N,
-                key: StreamKey {
-                    seed,
-                    purpose: Purpose::Rollout,
-                    episode: 0,
-                    step: 0,
-                    index: 0,
-                },
-                kept_inputs: 1,
-                keep_paths: false,
-                keep_states: false,
-                noise_free: false,
-            };
-            let t0 = Instant::now();
-            let rollouts = black_box(sample(&problem, black_box(&request)));
-            let secs = t0.elapsed().as_secs_f64();
-            assert_eq!(rollouts.len(), N);
-            let simulated: usize = rollouts
-                .iter()
-                .map(|r| r.death_step.map_or(STEPS, |k| k + 1))
-                .sum();
-            (secs, simulated)
-        };
-        for w in 0..warmup {
-            run(1_000_000 + w as u64);
-        }
-        let runs: Vec<(f64, usize)> = (0..repeats).map(|r| run(r as u64 + 1)).collect();
-        Row {
-            secs: median(runs.iter().map(|r| r.0).collect()),
-            simulated: runs.iter().map(|r| r.1 as f64).sum::<f64>() / repeats as f64,
-        }
-    })
+    time_sample(
+        &problem, &start, &proposal, N, STEPS, threads, warmup, repeats,
+    )
 }
 
 /// Bare Rapier: `BODIES` free bodies set up like the plant's, `STEPS` steps; median seconds.

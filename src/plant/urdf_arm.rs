@@ -947,33 +947,25 @@ impl RolloutBatch for ArmBatch {
     fn apply(&mut self, slot: usize, input: &[f64]) {
         let r = &self.replicas[slot];
         match self.control {
-            ArmControl::Velocity => {
+            ArmControl::Velocity | ArmControl::Acceleration => {
                 let Some(mb) = r
                     .multibody
                     .and_then(|m| self.world.multibody_joints.get_multibody_mut(m))
                 else {
                     return;
                 };
+                // Acceleration: semi-implicit Euler, as Rapier integrates: the velocity takes
+                // the step's acceleration first, and the step moves the joints by the new
+                // velocity.
+                let accelerate = self.control == ArmControl::Acceleration;
                 let mut v = mb.generalized_velocity_mut();
                 for (&a, u) in self.actuated.iter().zip(input) {
-                    v[r.dofs[a].assembly] = *u as Real;
-                }
-                for m in &r.mimics {
-                    v[m.follower.assembly] = m.multiplier as Real * v[m.leader.assembly];
-                }
-            }
-            ArmControl::Acceleration => {
-                let Some(mb) = r
-                    .multibody
-                    .and_then(|m| self.world.multibody_joints.get_multibody_mut(m))
-                else {
-                    return;
-                };
-                // Semi-implicit Euler, as Rapier integrates: the velocity takes the step's
-                // acceleration first, and the step moves the joints by the new velocity.
-                let mut v = mb.generalized_velocity_mut();
-                for (&a, u) in self.actuated.iter().zip(input) {
-                    v[r.dofs[a].assembly] += *u as Real * self.dt;
+                    let vi = &mut v[r.dofs[a].assembly];
+                    *vi = if accelerate {
+                        *vi + *u as Real * self.dt
+                    } else {
+                        *u as Real
+                    };
                 }
                 for m in &r.mimics {
                     v[m.follower.assembly] = m.multiplier as Real * v[m.leader.assembly];
