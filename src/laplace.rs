@@ -293,11 +293,27 @@ pub fn laplace<P: Plant>(
         settings.merge_distance,
     );
     let lambda = problem.noise.lambda();
+    // With warm modes (closed loop after the first step) the search refines them and the
+    // best fresh cluster only, each with the warm budget (one barrier stage): a new mode that
+    // appears is found within a few steps, becomes a warm start and is refined further
+    // there. Refining every fresh cluster fully, most of which merge into a known mode, was
+    // the search's cost on an arm (6.7 s of a 6.7 s control step).
+    let warm_step = !warm.is_empty();
+    let clusters: Vec<usize> = if warm_step {
+        let fresh = clusters.iter().copied().find(|&c| !warm_member[c]);
+        clusters
+            .iter()
+            .copied()
+            .filter(|&c| warm_member[c] || Some(c) == fresh)
+            .collect()
+    } else {
+        clusters
+    };
     let mut refined: Vec<Mode> = clusters
         .par_iter()
         .filter_map(|&c| {
             let x = candidates[alive[c].0].clone();
-            if warm_member[c] {
+            if warm_step {
                 refine_last_stage(problem, start, steps, x, settings)
             } else {
                 refine_fully(problem, start, steps, x, settings)
@@ -639,6 +655,11 @@ fn refine<P: Plant>(
 ) -> Option<Mode> {
     let lambda = problem.noise.lambda();
     let range = settings.barrier_range;
+    // Without killing sets the barrier is zero: every stage would minimise the same action.
+    let stages = match stages.split_last() {
+        Some((last, _)) if problem.costs.hazards.killing.is_empty() => std::slice::from_ref(last),
+        _ => stages,
+    };
     for mu in stages.iter().map(|f| f * lambda) {
         let objective = |xs: &[Vec<f64>]| -> Vec<f64> {
             simulate(problem, start, steps, xs, Some(range), false)

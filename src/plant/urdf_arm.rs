@@ -141,6 +141,10 @@ pub struct UrdfArm {
     /// Each probe's bounding sphere in its own frame: a pair whose spheres are apart cannot
     /// touch, and skips the exact (GJK) test.
     probe_spheres: Vec<parry3d::bounding_volume::BoundingSphere>,
+    /// Each probe's bounding box in its own frame (a cuboid and its centre): a pair whose boxes
+    /// are apart (a separating-axis test, 15 axes) cannot touch either, and a mesh hull's GJK
+    /// costs passes over its vertices.
+    probe_boxes: Vec<(parry3d::shape::Cuboid, Pose)>,
     frames: Vec<usize>,
 }
 
@@ -310,6 +314,19 @@ impl UrdfArm {
             .iter()
             .map(|p| p.compute_local_bounding_sphere())
             .collect();
+        let probe_boxes = probes
+            .iter()
+            .map(|p| {
+                let aabb = p.compute_local_aabb();
+                // f32 rounding of the transformed vertices must not leave the box.
+                let margin = 1e-6 + 1e-5 * aabb.half_extents().max_element();
+                let aabb = aabb.loosened(margin);
+                (
+                    parry3d::shape::Cuboid::new(aabb.half_extents()),
+                    Pose::from_translation(aabb.center()),
+                )
+            })
+            .collect();
         Ok(Self {
             model: Arc::new(model),
             template,
@@ -321,6 +338,7 @@ impl UrdfArm {
             channels,
             probes,
             probe_spheres,
+            probe_boxes,
             probe_links,
             self_pairs,
             frames,
@@ -423,6 +441,11 @@ impl UrdfArm {
                 let (sa, sb) = (&self.probe_spheres[a], &self.probe_spheres[b]);
                 let gap = (poses[a] * sa.center).distance(poses[b] * sb.center);
                 if gap > sa.radius + sb.radius {
+                    return false;
+                }
+                let ((ca, oa), (cb, ob)) = (&self.probe_boxes[a], &self.probe_boxes[b]);
+                let boxes = (poses[a] * *oa).inv_mul(&(poses[b] * *ob));
+                if !parry3d::query::details::intersection_test_cuboid_cuboid(&boxes, ca, cb) {
                     return false;
                 }
                 parry3d::query::intersection_test(
