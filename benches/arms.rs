@@ -151,10 +151,9 @@ fn main() {
     let panda = root().join("robots/example-robot-data/robots/panda_description/urdf/panda.urdf");
     let arm7 = root().join("robots/arm7_description/urdf/arm7.urdf");
     let panda_extra = "locked = [\"panda_finger_joint1\"]";
-    let robots: [(&str, &str, PathBuf, &str, &str); 2] = [
-        ("panda", "panda", panda, "panda_joint", panda_extra),
+    let robots: [(&str, PathBuf, &str, &str); 2] = [
+        ("panda", panda, "panda_joint", panda_extra),
         (
-            "arm7",
             "arm7",
             arm7,
             "joint",
@@ -177,7 +176,7 @@ fn main() {
         "| robot | threads | self-collision / contacts | pathint rollout-steps/s | steps simulated | MuJoCo rollout-steps/s | ratio |"
     );
     println!("| --- | --- | --- | --- | --- | --- | --- |");
-    for (name, mujoco_name, urdf, joint, extra) in &robots {
+    for (name, urdf, joint, extra) in &robots {
         for collision in [true, false] {
             let s = scenario(
                 &format!("bench_{name}_{collision}"),
@@ -191,7 +190,7 @@ fn main() {
                 let rate = (N * STEPS) as f64 / secs;
                 let theirs = reference
                     .as_ref()
-                    .and_then(|j| mujoco_rate(j, mujoco_name, threads, collision));
+                    .and_then(|j| mujoco_rate(j, name, threads, collision));
                 let (theirs_text, ratio) = match theirs {
                     Some(t) => (format!("{t:.0}"), format!("{:.2}", rate / t)),
                     None => ("-".into(), "-".into()),

@@ -602,7 +602,7 @@ impl Plant for UrdfArm {
                         .dofs
                         .iter()
                         .zip(&state.v)
-                        .filter(|&(d, v)| too_fast((d, v)))
+                        .filter(|p| too_fast(*p))
                         .count();
                 rate * outside as f64
             }
