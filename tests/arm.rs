@@ -90,6 +90,38 @@ fn acceleration_control_is_smoother_and_within_speed_limits() {
     );
 }
 
+/// `arm_reach_torque.toml`, the reach driven by joint torques under gravity on top of the
+/// arm's gravity compensation, torque noise `0.03 M^2`: at least 9 of 10 episodes within 2 cm
+/// of the target, the median ESS over each episode's control steps at least 5% of the
+/// rollouts, and the torques the URDF's effort limits allow.
+fn torque_reach_holds(seed: &str) {
+    let report = run_scenario(
+        "scenarios/arm_reach_torque.toml",
+        &["--episodes", "10", "--seed", seed],
+    );
+    assert!(reached(&report, 0.02, None) >= 9, "seed {seed}: {report}");
+    for e in report["episodes"].as_array().unwrap() {
+        assert!(e["median_ess_fraction"].as_f64().unwrap() >= 0.05, "{e}");
+        let effort = e["peak_effort_fraction"]
+            .as_f64()
+            .expect("arm7 has effort limits");
+        assert!(effort < 1.0, "{e}");
+    }
+}
+
+#[test]
+fn a_torque_driven_arm_under_gravity_reaches_within_2_cm() {
+    torque_reach_holds("1");
+}
+
+/// Seeds 2 and 3 of the same (3 minutes): `cargo test --release --test arm -- --ignored`.
+#[test]
+#[ignore]
+fn a_torque_driven_arm_under_gravity_reaches_for_other_seeds() {
+    torque_reach_holds("2");
+    torque_reach_holds("3");
+}
+
 /// `estimate scenarios/arm_reach.toml` with the default sampler: ESS at least 10% of N at
 /// N = 200, flagged reliable, and J at N = 200 and N = 2000 (other seeds) within 3 combined
 /// standard errors of each other. (The paper's naive and the nominal sampler give ESS 1 here,

@@ -351,6 +351,69 @@ fn a_constant_torque_gives_qd_equal_tau_over_i_t() {
     );
 }
 
+/// `nu = { acceleration = s }` is `s I^2` on a single hinge of inertia `I` (read from Rapier
+/// to its 1% dynamics; gravity does not enter), and is refused where the input is a velocity.
+#[test]
+fn acceleration_noise_is_the_variance_times_the_inertia_squared() {
+    let path = pendulum(&Path::new(env!("CARGO_TARGET_TMPDIR")).join("acceleration_noise"));
+    let state = PlantState {
+        q: vec![0.3],
+        v: vec![0.0],
+    };
+    for control in [ArmControl::Torque, ArmControl::Velocity] {
+        let arm = UrdfArm::new(
+            load(&path),
+            ArmOptions {
+                control,
+                ..ArmOptions::default()
+            },
+        )
+        .unwrap();
+        let nu = pathint::plant::acceleration_noise(&arm, &state, 0.02, 0.03);
+        if control == ArmControl::Velocity {
+            assert!(nu.is_none(), "{nu:?}");
+            continue;
+        }
+        let nu = nu.expect("a torque plant has an acceleration response");
+        let want = 0.03 * PENDULUM_I * PENDULUM_I;
+        assert!((nu[(0, 0)] - want).abs() < 0.02 * want, "{nu} vs {want}");
+    }
+    // A scenario that asks for it: a force-driven 2 kg ball gets s m^2 on each actuated axis,
+    // and a velocity-driven arm gets a message, not a number in the wrong units.
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("acceleration_noise");
+    let ball = "name = \"ball\"\n[plant]\ntype = \"point_mass\"\nradius = 0.1\ncontrol = \"force\"\nmass = 2.0\n\
+                actuated = [\"x\", \"y\"]\n[noise]\nnu = { acceleration = 0.5 }\nlambda = 1.0\n\
+                [task]\nduration = 1.0\ndt = 0.1\n";
+    let scenario = pathint::scenario::Scenario::parse(ball, &dir.join("ball.toml")).unwrap();
+    let nu = scenario.noise.nu();
+    for i in 0..2 {
+        for j in 0..2 {
+            let want = if i == j { 0.5 * 4.0 } else { 0.0 };
+            // Rapier steps in f32: a velocity change of 0.05 m/s is read to about 1e-8.
+            assert!((nu[(i, j)] - want).abs() < 1e-4 * 2.0, "{nu}");
+        }
+    }
+    let arm = format!(
+        "name = \"hinge\"\n[plant]\ntype = \"urdf\"\nurdf = \"{}\"\ncontrol = \"velocity\"\n\
+         [noise]\nnu = {{ acceleration = 0.5 }}\nlambda = 1.0\n[task]\nduration = 1.0\ndt = 0.1\n",
+        path.display()
+    );
+    let err = pathint::scenario::Scenario::parse(&arm, &dir.join("arm.toml"))
+        .err()
+        .expect("velocity control has no acceleration noise")
+        .to_string();
+    assert!(
+        err.contains("noise.nu") && err.contains("velocity"),
+        "{err}"
+    );
+    let typo = ball.replace("acceleration", "accel");
+    let err = pathint::scenario::Scenario::parse(&typo, &dir.join("typo.toml"))
+        .err()
+        .expect("an unknown key")
+        .to_string();
+    assert!(err.contains("{ acceleration = s }"), "{err}");
+}
+
 #[test]
 fn a_pendulum_swings_with_the_period_of_theory() {
     let path = pendulum(&Path::new(env!("CARGO_TARGET_TMPDIR")).join("period"));

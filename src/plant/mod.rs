@@ -197,14 +197,15 @@ pub trait RolloutBatch: Send {
     }
 }
 
-/// The input that keeps a second-order plant's velocities unchanged over one step of `dt` from
-/// `state`: for an arm under gravity, the gravity (and Coriolis) compensation a holding
-/// controller applies. Read from Rapier, not from a model of it: one step with no input gives
-/// the drift's velocity change `a0`, one step per channel with a unit input the response `B`
-/// (one step of semi-implicit Euler is linear in the input), and the input is the
-/// least-squares solution of `B u = -a0`. `None` for a first-order plant, and where no input
-/// is needed (the drift changes no velocity, as for a free point mass).
-pub fn holding_input<P: Plant>(plant: &P, state: &PlantState, dt: f64) -> Option<Vec<f64>> {
+/// One step of `dt` from `state`, read from Rapier: the velocity change with no input (the
+/// drift) and the change per unit input on each channel (the columns of `B`; one step of
+/// semi-implicit Euler is linear in the input). `None` for a first-order plant, whose input is
+/// its velocity.
+fn input_response<P: Plant>(
+    plant: &P,
+    state: &PlantState,
+    dt: f64,
+) -> Option<(Vec<f64>, nalgebra::DMatrix<f64>)> {
     if plant.first_order() || state.v.is_empty() {
         return None;
     }
@@ -222,14 +223,7 @@ pub fn holding_input<P: Plant>(plant: &P, state: &PlantState, dt: f64) -> Option
         after.v.iter().zip(&state.v).map(|(a, b)| a - b).collect()
     };
     let drift = change(&vec![0.0; m]);
-    let scale = drift.iter().fold(0.0f64, |a, d| a.max(d.abs()));
-    // Below f32 rounding of the velocities nothing needs holding.
-    let resolution = 1e-6 * (1.0 + state.v.iter().fold(0.0f64, |a, v| a.max(v.abs())));
-    if !scale.is_finite() || scale <= resolution {
-        return None;
-    }
-    let nv = state.v.len();
-    let mut response = nalgebra::DMatrix::<f64>::zeros(nv, m);
+    let mut response = nalgebra::DMatrix::<f64>::zeros(state.v.len(), m);
     let mut unit = vec![0.0; m];
     for c in 0..m {
         unit.fill(0.0);
@@ -239,10 +233,54 @@ pub fn holding_input<P: Plant>(plant: &P, state: &PlantState, dt: f64) -> Option
             response[(i, c)] = a - d;
         }
     }
+    Some((drift, response))
+}
+
+/// The input that keeps a second-order plant's velocities unchanged over one step of `dt` from
+/// `state`: for an arm under gravity, the gravity (and Coriolis) compensation a holding
+/// controller applies. Read from Rapier, not from a model of it ([`input_response`]): the
+/// least-squares solution of `B u = -a0`, `a0` the drift's velocity change. `None` for a
+/// first-order plant, and where no input is needed (the drift changes no velocity, as for a
+/// free point mass).
+pub fn holding_input<P: Plant>(plant: &P, state: &PlantState, dt: f64) -> Option<Vec<f64>> {
+    let (drift, response) = input_response(plant, state, dt)?;
+    let scale = drift.iter().fold(0.0f64, |a, d| a.max(d.abs()));
+    // Below f32 rounding of the velocities nothing needs holding.
+    let resolution = 1e-6 * (1.0 + state.v.iter().fold(0.0f64, |a, v| a.max(v.abs())));
+    if !scale.is_finite() || scale <= resolution {
+        return None;
+    }
     let target = -nalgebra::DVector::from_column_slice(&drift);
     let input = response.svd(true, true).solve(&target, 1e-9).ok()?;
     input
         .iter()
         .all(|u| u.is_finite())
         .then(|| input.iter().copied().collect())
+}
+
+/// The input noise covariance `nu` whose effect on the accelerations at `state` is
+/// `variance` on every coordinate: with `A = B / dt` the acceleration per unit input
+/// ([`input_response`]; `M^-1` for a torque-driven arm, `1/m` for a force-driven mass), the
+/// accelerations' covariance `A nu A^T` is `variance I` for `nu = variance (A^T A)^-1`. For an
+/// arm that is `variance M^2`: torque noise scaled to each joint's inertia and its couplings,
+/// so that light wrist joints are not swamped by the noise the shoulder needs. `None` for a
+/// first-order plant, or when some input moves nothing (`A` of lower rank than the channels).
+pub fn acceleration_noise<P: Plant>(
+    plant: &P,
+    state: &PlantState,
+    dt: f64,
+    variance: f64,
+) -> Option<nalgebra::DMatrix<f64>> {
+    let (_, response) = input_response(plant, state, dt)?;
+    let a = response / dt;
+    let singular = a.singular_values();
+    let largest = singular.max();
+    if !(largest.is_finite() && singular.min() > 1e-6 * largest) {
+        return None;
+    }
+    let gram = a.transpose() * &a;
+    let inverse = gram.cholesky()?.inverse();
+    // Symmetric to rounding, and exactly so for the noise model's Cholesky factor.
+    let nu = (&inverse + inverse.transpose()) * (0.5 * variance);
+    nu.iter().all(|x| x.is_finite()).then_some(nu)
 }

@@ -312,7 +312,6 @@ impl Context<'_> {
             PlantSpec::PointMass { plant, .. } => plant.channels().len(),
             PlantSpec::Urdf { arm, .. } => arm.channels().len(),
         };
-        let noise = self.noise(raw.noise.into_inner(), channels)?;
         let duration = self.positive(&task.duration, "task.duration")?;
         let dt = self.positive(&task.dt, "task.dt")?;
         let steps = duration / dt;
@@ -323,6 +322,7 @@ impl Context<'_> {
                 format!("task.duration = {duration} must be a whole number of steps of dt = {dt}"),
             ));
         }
+        let noise = self.noise(raw.noise.into_inner(), channels, &plant, dt)?;
         let killing = raw
             .obstacle
             .iter()
@@ -504,9 +504,12 @@ impl Context<'_> {
         Ok((plant, start))
     }
 
-    /// `nu` (scalar, per-channel list or matrix) and `lambda` or `R`.
-    fn noise(&self, raw: RawNoise, m: usize) -> Result<NoiseModel> {
-        let nu = self.channel_matrix(&raw.nu, "noise.nu", m)?;
+    /// `nu` (scalar, per-channel list, matrix or `{ acceleration = s }`) and `lambda` or `R`.
+    fn noise(&self, raw: RawNoise, m: usize, plant: &PlantSpec, dt: f64) -> Result<NoiseModel> {
+        let nu = match raw.nu.get_ref().as_table() {
+            Some(table) => self.acceleration_noise(&raw.nu, table, plant, dt)?,
+            None => self.channel_matrix(&raw.nu, "noise.nu", m)?,
+        };
         match (&raw.lambda, &raw.r) {
             (Some(l), None) => {
                 let lambda = self.positive(l, "noise.lambda")?;
@@ -541,6 +544,51 @@ impl Context<'_> {
                 "give `lambda` (or `R` with R nu = lambda I)",
             )),
         }
+    }
+
+    /// `nu = { acceleration = s }`: the input noise whose accelerations at the start have
+    /// variance `s` on every coordinate ([`crate::plant::acceleration_noise`]).
+    fn acceleration_noise(
+        &self,
+        v: &Spanned<toml::Value>,
+        table: &toml::Table,
+        plant: &PlantSpec,
+        dt: f64,
+    ) -> Result<DMatrix<f64>> {
+        let bad = |msg: String| self.err(v.span(), "noise.nu", msg);
+        let variance = match (table.len(), table.get("acceleration").and_then(toml_number)) {
+            (1, Some(s)) if s.is_finite() && s > 0.0 => s,
+            _ => {
+                return Err(bad(
+                    "a table here is `{ acceleration = s }`: the variance s > 0 of the noise on \
+                     every acceleration at the start"
+                        .into(),
+                ));
+            }
+        };
+        let nu = match plant {
+            PlantSpec::PointMass { plant, start } => {
+                crate::plant::acceleration_noise(plant, &plant.state_at(*start), dt, variance)
+            }
+            PlantSpec::Urdf { arm, start } => {
+                crate::plant::acceleration_noise(&**arm, start, dt, variance)
+            }
+        };
+        let first_order = match plant {
+            PlantSpec::PointMass { plant, .. } => plant.first_order(),
+            PlantSpec::Urdf { arm, .. } => arm.first_order(),
+        };
+        nu.ok_or_else(|| {
+            bad(if first_order {
+                "`{ acceleration = s }` is for plants driven by forces, torques or \
+                 accelerations; this plant's input is a velocity: give nu in its units"
+                    .into()
+            } else {
+                "some input moves no coordinate at the start (the response to it is singular): \
+                 give nu as a number, a list or a matrix"
+                    .into()
+            })
+        })
     }
 
     /// A scalar (times the identity), a list (diagonal) or a full `m x m` matrix.
