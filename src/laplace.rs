@@ -93,6 +93,22 @@ struct Trajectory {
     path: Vec<PlantState>,
     /// The first probe's world positions along `path`.
     trace: Vec<[f32; 3]>,
+    /// `(action, barrier)` accumulated after each step along `path`: where a rollout that
+    /// differs from this one only from step `k` on can resume ([`Resume`]).
+    sums: Vec<(f64, f64)>,
+}
+
+/// Where a noise-free rollout starts: step `step` of a known path, in `state`, with the
+/// action and barrier that path had accumulated by then. A finite-difference perturbation of
+/// step `k`'s input leaves the first `k` steps unchanged, so its rollout resumes there: the
+/// same operations in the same order from a restored state (restores are exact), hence the
+/// same numbers as a rollout from the start, at about half the cost of a gradient.
+#[derive(Clone, Copy)]
+struct Resume<'a> {
+    step: usize,
+    state: &'a PlantState,
+    action: f64,
+    barrier: f64,
 }
 
 /// `b(d) = -log(d/r) + d/r - 1` for `d < r`: zero with zero slope at the range `r`.
@@ -115,19 +131,47 @@ fn simulate<P: Plant>(
     barrier_range: Option<f64>,
     keep_paths: bool,
 ) -> Vec<Trajectory> {
+    let from_start = Resume {
+        step: 0,
+        state: start,
+        action: 0.0,
+        barrier: 0.0,
+    };
+    let resumes = vec![from_start; sequences.len()];
+    simulate_from(
+        problem,
+        steps,
+        sequences,
+        &resumes,
+        barrier_range,
+        keep_paths,
+    )
+}
+
+/// [`simulate`] with each sequence resuming where `resumes` says (paths, when kept, begin
+/// there).
+fn simulate_from<P: Plant>(
+    problem: &Problem<P>,
+    steps: usize,
+    sequences: &[Vec<f64>],
+    resumes: &[Resume],
+    barrier_range: Option<f64>,
+    keep_paths: bool,
+) -> Vec<Trajectory> {
     let size = problem.plant.batch_size(sequences.len());
-    let chunks: Vec<&[Vec<f64>]> = sequences.chunks(size).collect();
+    let chunks: Vec<(&[Vec<f64>], &[Resume])> =
+        sequences.chunks(size).zip(resumes.chunks(size)).collect();
     chunks
         .par_iter()
         .map_init(
             // No larger than the request: a warm restart's one path needs one replica.
             || problem.plant.batch(size, problem.dt),
-            |world, chunk| {
+            |world, (chunk, resumes)| {
                 simulate_batch(
                     problem,
-                    start,
                     steps,
                     chunk,
+                    resumes,
                     barrier_range,
                     keep_paths,
                     world,
@@ -140,9 +184,9 @@ fn simulate<P: Plant>(
 
 fn simulate_batch<P: Plant>(
     problem: &Problem<P>,
-    start: &PlantState,
     steps: usize,
     chunk: &[Vec<f64>],
+    resumes: &[Resume],
     barrier_range: Option<f64>,
     keep_paths: bool,
     world: &mut P::Batch,
@@ -152,27 +196,39 @@ fn simulate_batch<P: Plant>(
     let probes = problem.plant.probes();
     let hazards = &problem.costs.hazards;
     let n = chunk.len();
-    let mut states = vec![start.clone(); n];
+    let mut states: Vec<PlantState> = resumes.iter().map(|r| r.state.clone()).collect();
     let mut poses = vec![vec![Pose::IDENTITY; probes.len()]; n];
     let mut next = vec![Pose::IDENTITY; probes.len()];
     let mut out: Vec<Trajectory> = Vec::with_capacity(n);
-    for (s, pose) in poses.iter_mut().enumerate() {
-        world.restore(s, start);
-        world.probe_poses(s, pose);
-        let dead = problem.dies(start, pose, pose);
-        if dead {
+    // Replicas wait (retired, costing nothing) until their resume step.
+    let mut waiting = vec![false; n];
+    for (s, (pose, resume)) in poses.iter_mut().zip(resumes).enumerate() {
+        let dead = if resume.step == 0 {
+            world.restore(s, resume.state);
+            world.probe_poses(s, pose);
+            problem.dies(resume.state, pose, pose)
+        } else {
+            waiting[s] = true;
+            false
+        };
+        if dead || waiting[s] {
             world.retire(s);
         }
         out.push(Trajectory {
-            action: if dead { f64::INFINITY } else { 0.0 },
-            barrier: 0.0,
+            action: if dead { f64::INFINITY } else { resume.action },
+            barrier: resume.barrier,
             path: if keep_paths {
-                vec![start.clone()]
+                vec![resume.state.clone()]
             } else {
                 Vec::new()
             },
-            trace: if keep_paths {
+            trace: if keep_paths && !waiting[s] {
                 vec![world.trace_point(s, pose)]
+            } else {
+                Vec::new()
+            },
+            sums: if keep_paths {
+                vec![(resume.action, resume.barrier)]
             } else {
                 Vec::new()
             },
@@ -182,24 +238,41 @@ fn simulate_batch<P: Plant>(
         world.retire(s);
     }
     for k in 0..steps {
-        let mut any = false;
+        let (mut active, mut pending) = (false, false);
         for s in 0..n {
+            if waiting[s] && resumes[s].step == k {
+                waiting[s] = false;
+                world.restore(s, resumes[s].state);
+                world.probe_poses(s, &mut poses[s]);
+                if keep_paths {
+                    out[s].trace.push(world.trace_point(s, &poses[s]));
+                }
+            }
+            if waiting[s] {
+                pending = true;
+                continue;
+            }
             if out[s].action.is_infinite() {
                 continue;
             }
-            any = true;
+            active = true;
             let u = &chunk[s][k * m..(k + 1) * m];
             out[s].action += (problem.noise.control_cost_rate(u)
                 + running_rate(problem, &states[s], &poses[s]))
                 * dt;
             world.apply(s, u);
         }
-        if !any {
+        if !active {
+            if pending {
+                // Nothing to simulate until the next resume (a dynamic world would step its
+                // waiting replicas for nothing).
+                continue;
+            }
             break;
         }
         world.step();
         for s in 0..n {
-            if out[s].action.is_infinite() {
+            if waiting[s] || out[s].action.is_infinite() {
                 continue;
             }
             world.read(s, &mut states[s]);
@@ -217,6 +290,8 @@ fn simulate_batch<P: Plant>(
             if keep_paths {
                 out[s].path.push(states[s].clone());
                 out[s].trace.push(world.trace_point(s, &next));
+                let sum = (out[s].action, out[s].barrier);
+                out[s].sums.push(sum);
             }
         }
     }
@@ -661,11 +736,12 @@ fn refine<P: Plant>(
         _ => stages,
     };
     for mu in stages.iter().map(|f| f * lambda) {
-        let objective = |xs: &[Vec<f64>]| -> Vec<f64> {
-            simulate(problem, start, steps, xs, Some(range), false)
-                .into_iter()
-                .map(|t| t.action + mu * t.barrier)
-                .collect()
+        let objective = Objective {
+            problem,
+            start,
+            steps,
+            range,
+            mu,
         };
         x = lbfgs(&objective, x, iterations);
     }
@@ -678,36 +754,97 @@ fn refine<P: Plant>(
     })
 }
 
-/// Forward-difference gradient (backward where the forward point is infeasible), all
-/// perturbed sequences evaluated as one batch.
-fn gradient(f: &dyn Fn(&[Vec<f64>]) -> Vec<f64>, x: &[f64], fx: f64) -> Vec<f64> {
-    let h = 1e-3 * (1.0 + x.iter().fold(0.0f64, |a, v| a.max(v.abs())));
-    let shifted = |sign: f64| -> Vec<Vec<f64>> {
-        (0..x.len())
-            .map(|i| {
-                let mut y = x.to_vec();
-                y[i] += sign * h;
-                y
-            })
-            .collect()
-    };
-    let forward = f(&shifted(1.0));
-    let mut g: Vec<f64> = forward.iter().map(|fi| (fi - fx) / h).collect();
-    let blocked: Vec<usize> = (0..x.len()).filter(|&i| !forward[i].is_finite()).collect();
-    if !blocked.is_empty() {
-        let back: Vec<Vec<f64>> = blocked
-            .iter()
-            .map(|&i| {
-                let mut y = x.to_vec();
-                y[i] -= h;
-                y
-            })
-            .collect();
-        for (&i, fb) in blocked.iter().zip(f(&back)) {
-            g[i] = if fb.is_finite() { (fx - fb) / h } else { 0.0 };
-        }
+/// `S + mu B` of control sequences, by noise-free rollouts.
+struct Objective<'a, P: Plant> {
+    problem: &'a Problem<P>,
+    start: &'a PlantState,
+    steps: usize,
+    range: f64,
+    mu: f64,
+}
+
+impl<P: Plant> Objective<'_, P> {
+    fn value(&self, t: &Trajectory) -> f64 {
+        t.action + self.mu * t.barrier
     }
-    g
+
+    /// The values of `xs`, all rolled out as one batch.
+    fn values(&self, xs: &[Vec<f64>]) -> Vec<f64> {
+        simulate(
+            self.problem,
+            self.start,
+            self.steps,
+            xs,
+            Some(self.range),
+            false,
+        )
+        .iter()
+        .map(|t| self.value(t))
+        .collect()
+    }
+
+    /// Forward-difference gradient at `x` (value `fx`; backward where the forward point is
+    /// infeasible), all perturbed sequences one batch, each resumed at the step it perturbs
+    /// from `x`'s own path ([`Resume`]).
+    fn gradient(&self, x: &[f64], fx: f64) -> Vec<f64> {
+        let m = self.problem.channels();
+        let base = simulate(
+            self.problem,
+            self.start,
+            self.steps,
+            std::slice::from_ref(&x.to_vec()),
+            Some(self.range),
+            true,
+        )
+        .pop()
+        .expect("one sequence");
+        let h = 1e-3 * (1.0 + x.iter().fold(0.0f64, |a, v| a.max(v.abs())));
+        let evaluate = |indices: &[usize], sign: f64| -> Vec<f64> {
+            let sequences: Vec<Vec<f64>> = indices
+                .iter()
+                .map(|&i| {
+                    let mut y = x.to_vec();
+                    y[i] += sign * h;
+                    y
+                })
+                .collect();
+            let resumes: Vec<Resume> = indices
+                .iter()
+                .map(|&i| {
+                    // A path killed before the perturbed step is rolled out whole.
+                    let step = (i / m).min(base.path.len() - 1);
+                    let (action, barrier) = base.sums[step];
+                    Resume {
+                        step,
+                        state: &base.path[step],
+                        action,
+                        barrier,
+                    }
+                })
+                .collect();
+            simulate_from(
+                self.problem,
+                self.steps,
+                &sequences,
+                &resumes,
+                Some(self.range),
+                false,
+            )
+            .iter()
+            .map(|t| self.value(t))
+            .collect()
+        };
+        let all: Vec<usize> = (0..x.len()).collect();
+        let forward = evaluate(&all, 1.0);
+        let mut g: Vec<f64> = forward.iter().map(|fi| (fi - fx) / h).collect();
+        let blocked: Vec<usize> = (0..x.len()).filter(|&i| !forward[i].is_finite()).collect();
+        if !blocked.is_empty() {
+            for (&i, fb) in blocked.iter().zip(evaluate(&blocked, -1.0)) {
+                g[i] = if fb.is_finite() { (fx - fb) / h } else { 0.0 };
+            }
+        }
+        g
+    }
 }
 
 fn dot(a: &[f64], b: &[f64]) -> f64 {
@@ -715,13 +852,13 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// Limited-memory BFGS with a backtracking line search whose trial points are one batch.
-fn lbfgs(f: &dyn Fn(&[Vec<f64>]) -> Vec<f64>, mut x: Vec<f64>, iterations: usize) -> Vec<f64> {
+fn lbfgs<P: Plant>(f: &Objective<P>, mut x: Vec<f64>, iterations: usize) -> Vec<f64> {
     const MEMORY: usize = 8;
-    let mut fx = f(std::slice::from_ref(&x))[0];
+    let mut fx = f.values(std::slice::from_ref(&x))[0];
     if !fx.is_finite() {
         return x;
     }
-    let mut g = gradient(f, &x, fx);
+    let mut g = f.gradient(&x, fx);
     let mut history: Vec<(Vec<f64>, Vec<f64>, f64)> = Vec::new();
     for _ in 0..iterations {
         // Two-loop recursion: d = -H g.
@@ -758,7 +895,7 @@ fn lbfgs(f: &dyn Fn(&[Vec<f64>]) -> Vec<f64>, mut x: Vec<f64>, iterations: usize
                 x.iter().zip(&d).map(|(xi, di)| xi + step * di).collect()
             })
             .collect();
-        let values = f(&trials);
+        let values = f.values(&trials);
         let accepted =
             (0..trials.len()).find(|&j| values[j] <= fx + 1e-4 * 0.5f64.powi(j as i32) * slope);
         let Some(j) = accepted else {
@@ -771,7 +908,7 @@ fn lbfgs(f: &dyn Fn(&[Vec<f64>]) -> Vec<f64>, mut x: Vec<f64>, iterations: usize
         };
         let x_new = trials[j].clone();
         let f_new = values[j];
-        let g_new = gradient(f, &x_new, f_new);
+        let g_new = f.gradient(&x_new, f_new);
         let s: Vec<f64> = x_new.iter().zip(&x).map(|(a, b)| a - b).collect();
         let y: Vec<f64> = g_new.iter().zip(&g).map(|(a, b)| a - b).collect();
         let sy = dot(&s, &y);
