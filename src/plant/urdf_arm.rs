@@ -715,6 +715,23 @@ pub struct ArmBatch {
     disp: Vec<Real>,
     target: Vec<Real>,
     velocities: Vec<Real>,
+    /// The kinematic step's link poses, by multibody link.
+    poses: Vec<Pose>,
+}
+
+/// Forward kinematics of a kinematic chain: the link poses from the joint coordinates, written
+/// to the links' bodies. Rapier's `forward_kinematics` also computes every link's body jacobian
+/// and mass shifts, which a chain that only follows its commands never reads (they were half
+/// of a kinematic step). The same products in the same order as Rapier's, so the poses are
+/// Rapier's to the bit.
+fn place_links(mb: &Multibody, bodies: &mut RigidBodySet, poses: &mut Vec<Pose>) {
+    poses.clear();
+    for link in mb.links() {
+        let local = link.joint.body_to_parent();
+        let pose = link.parent_id().map_or(local, |p| poses[p] * local);
+        poses.push(pose);
+        bodies[link.rigid_body_handle()].set_position(pose, false);
+    }
 }
 
 impl ArmBatch {
@@ -911,6 +928,7 @@ impl ArmBatch {
             disp: vec![0.0; ndofs],
             target: vec![0.0; ndofs],
             velocities: vec![0.0; ndofs],
+            poses: Vec::new(),
         }
     }
 
@@ -959,8 +977,12 @@ impl RolloutBatch for ArmBatch {
         mb.apply_displacements(&self.target);
         mb.generalized_velocity_mut()
             .copy_from_slice(&self.velocities);
-        mb.forward_kinematics(&world.bodies, false);
-        mb.update_rigid_bodies(&mut world.bodies, true);
+        if self.kinematic {
+            place_links(mb, &mut world.bodies, &mut self.poses);
+        } else {
+            mb.forward_kinematics(&world.bodies, false);
+            mb.update_rigid_bodies(&mut world.bodies, true);
+        }
         for &b in &r.bodies {
             world.bodies[b].reset_forces(false);
             world.bodies[b].reset_torques(false);
@@ -1043,8 +1065,7 @@ impl RolloutBatch for ArmBatch {
             self.disp
                 .extend(mb.generalized_velocity().iter().map(|v| v * self.dt));
             mb.apply_displacements(&self.disp);
-            mb.forward_kinematics(&world.bodies, false);
-            mb.update_rigid_bodies(&mut world.bodies, false);
+            place_links(mb, &mut world.bodies, &mut self.poses);
         }
     }
 
