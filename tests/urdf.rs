@@ -467,6 +467,61 @@ fn arm7(control: ArmControl, limits: pathint::plant::LimitHandling) -> UrdfArm {
     .unwrap()
 }
 
+/// A plant lends the worlds earlier calls returned. A lent world has simulated other rollouts
+/// (here: every replica driven hard for 20 steps, some retired), yet a restored replica follows
+/// the same path to the bit as in a new world, in every control mode.
+#[test]
+fn a_reused_world_gives_the_same_rollout_as_a_new_one() {
+    use pathint::plant::LimitHandling;
+    for control in [
+        ArmControl::Torque,
+        ArmControl::Velocity,
+        ArmControl::Acceleration,
+    ] {
+        let start = arm7(control, LimitHandling::Ignore)
+            .state_at(&[("joint4".into(), -2.356), ("joint2".into(), -0.785)])
+            .unwrap();
+        let m = 7;
+        let path = |batch: &mut <UrdfArm as Plant>::Batch| -> Vec<f64> {
+            batch.restore(1, &start);
+            for s in [0, 2, 3] {
+                batch.retire(s);
+            }
+            let mut state = start.clone();
+            let mut out = Vec::new();
+            for k in 0..30 {
+                let u: Vec<f64> = (0..m).map(|c| 0.3 * ((k * m + c) as f64).sin()).collect();
+                batch.apply(1, &u);
+                batch.step();
+                batch.read(1, &mut state);
+                out.extend(state.q.iter().chain(&state.v));
+            }
+            out
+        };
+        let reused = arm7(control, LimitHandling::Ignore);
+        {
+            let mut batch = reused.batch(4, 0.02);
+            let mut rng = rand::rngs::StdRng::seed_from_u64(3);
+            for s in 0..4 {
+                batch.restore(s, &start);
+            }
+            for k in 0..20 {
+                for s in 0..4 {
+                    let u: Vec<f64> = (0..m).map(|_| rng.random_range(-5.0..5.0)).collect();
+                    batch.apply(s, &u);
+                }
+                batch.step();
+                if k == 10 {
+                    batch.retire(2);
+                }
+            }
+        }
+        let again = path(&mut reused.batch(4, 0.02));
+        let fresh = path(&mut arm7(control, LimitHandling::Ignore).batch(4, 0.02));
+        assert_eq!(again, fresh, "{control:?}");
+    }
+}
+
 /// Acceleration control is semi-implicit Euler on the commanded acceleration, as Rapier
 /// integrates: after n steps from rest `v = a n dt` and `q = q0 + a dt^2 n (n + 1) / 2`;
 /// gravity moves nothing (the joints follow their commands) and a replica at zero input keeps

@@ -8,6 +8,7 @@
 //! of one.
 
 pub mod point_mass;
+pub mod pool;
 pub mod urdf_arm;
 
 pub use point_mass::{ControlMode, PointMass};

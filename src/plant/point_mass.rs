@@ -26,6 +26,8 @@ pub struct PointMass {
     drift: [f64; 3],
     channels: Vec<String>,
     probes: Vec<SharedShape>,
+    /// Worlds returned by earlier calls (see [`super::pool`]).
+    worlds: super::pool::WorldPool<PointMassBatch>,
 }
 
 impl PointMass {
@@ -65,6 +67,7 @@ impl PointMass {
             drift,
             channels,
             probes,
+            worlds: Default::default(),
         })
     }
 
@@ -96,7 +99,7 @@ impl PointMass {
 }
 
 impl Plant for PointMass {
-    type Batch = PointMassBatch;
+    type Batch = super::pool::Pooled<PointMassBatch>;
 
     fn channels(&self) -> &[String] {
         &self.channels
@@ -132,8 +135,9 @@ impl Plant for PointMass {
         super::check_representable(state, &names, &names)
     }
 
-    fn batch(&self, capacity: usize, dt: f64) -> PointMassBatch {
-        PointMassBatch::new(self, capacity, dt)
+    fn batch(&self, capacity: usize, dt: f64) -> Self::Batch {
+        self.worlds
+            .take(capacity, dt, || PointMassBatch::new(self, capacity, dt))
     }
 }
 

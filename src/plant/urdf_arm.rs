@@ -146,6 +146,8 @@ pub struct UrdfArm {
     /// costs passes over its vertices.
     probe_boxes: Vec<(parry3d::shape::Cuboid, Pose)>,
     frames: Vec<usize>,
+    /// Worlds returned by earlier calls (see [`super::pool`]).
+    worlds: super::pool::WorldPool<ArmBatch>,
 }
 
 fn loader_options() -> UrdfLoaderOptions {
@@ -342,6 +344,7 @@ impl UrdfArm {
             probe_links,
             self_pairs,
             frames,
+            worlds: Default::default(),
         })
     }
 
@@ -517,7 +520,7 @@ fn self_collision_pairs(
 }
 
 impl Plant for UrdfArm {
-    type Batch = ArmBatch;
+    type Batch = super::pool::Pooled<ArmBatch>;
 
     fn channels(&self) -> &[String] {
         &self.channels
@@ -639,8 +642,9 @@ impl Plant for UrdfArm {
         }
     }
 
-    fn batch(&self, capacity: usize, dt: f64) -> ArmBatch {
-        ArmBatch::new(self, capacity, dt)
+    fn batch(&self, capacity: usize, dt: f64) -> Self::Batch {
+        self.worlds
+            .take(capacity, dt, || ArmBatch::new(self, capacity, dt))
     }
 
     /// An arm's step is forward kinematics (and dynamics) replica by replica, with little cost
