@@ -468,8 +468,8 @@ fn arm7(control: ArmControl, limits: pathint::plant::LimitHandling) -> UrdfArm {
 }
 
 /// A plant lends the worlds earlier calls returned. A lent world has simulated other rollouts
-/// (here: every replica driven hard for 20 steps, some retired), yet a restored replica follows
-/// the same path to the bit as in a new world, in every control mode.
+/// (here: every replica driven hard for 20 steps, the one used next retired half-way), yet a
+/// restored replica follows the same path to the bit as in a new world, in every control mode.
 #[test]
 fn a_reused_world_gives_the_same_rollout_as_a_new_one() {
     use pathint::plant::LimitHandling;
@@ -512,7 +512,7 @@ fn a_reused_world_gives_the_same_rollout_as_a_new_one() {
                 }
                 batch.step();
                 if k == 10 {
-                    batch.retire(2);
+                    batch.retire(1);
                 }
             }
         }

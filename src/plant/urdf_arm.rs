@@ -949,7 +949,12 @@ impl RolloutBatch for ArmBatch {
     }
 
     fn restore(&mut self, slot: usize, state: &PlantState) {
-        self.replicas[slot].retired = false;
+        let r = &mut self.replicas[slot];
+        if std::mem::replace(&mut r.retired, false) && !self.kinematic {
+            for &b in &r.bodies {
+                self.world.bodies[b].set_enabled(true);
+            }
+        }
         let r = &self.replicas[slot];
         let Some(multibody) = r.multibody else {
             return;
@@ -1074,9 +1079,18 @@ impl RolloutBatch for ArmBatch {
     }
 
     fn retire(&mut self, slot: usize) {
-        // A kinematic step skips it; a dynamic world keeps simulating it (a multibody's links
-        // cannot be switched off one by one) but it is no longer read.
-        self.replicas[slot].retired = true;
+        // A kinematic step skips it; a dynamic world leaves its links out of the islands it
+        // solves (disabled bodies), so that a dead rollout costs nothing either.
+        let r = &mut self.replicas[slot];
+        if r.retired {
+            return;
+        }
+        r.retired = true;
+        if !self.kinematic {
+            for &b in &r.bodies {
+                self.world.bodies[b].set_enabled(false);
+            }
+        }
     }
 
     fn read(&self, slot: usize, out: &mut PlantState) {
