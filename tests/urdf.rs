@@ -389,8 +389,9 @@ fn acceleration_noise_is_the_variance_times_the_inertia_squared() {
     for i in 0..2 {
         for j in 0..2 {
             let want = if i == j { 0.5 * 4.0 } else { 0.0 };
-            // Rapier steps in f32: a velocity change of 0.05 m/s is read to about 1e-8.
-            assert!((nu[(i, j)] - want).abs() < 1e-4 * 2.0, "{nu}");
+            // Rapier steps in f32: a velocity change of 0.05 m/s is read to about 1e-8, 2e-7
+            // of itself; 1e-4 of the variance 2 is far above that and far below any error.
+            assert!((nu[(i, j)] - want).abs() < 2e-4, "{nu}");
         }
     }
     let arm = format!(

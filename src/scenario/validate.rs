@@ -566,17 +566,15 @@ impl Context<'_> {
                 ));
             }
         };
-        let nu = match plant {
-            PlantSpec::PointMass { plant, start } => {
-                crate::plant::acceleration_noise(plant, &plant.state_at(*start), dt, variance)
-            }
-            PlantSpec::Urdf { arm, start } => {
-                crate::plant::acceleration_noise(&**arm, start, dt, variance)
-            }
-        };
-        let first_order = match plant {
-            PlantSpec::PointMass { plant, .. } => plant.first_order(),
-            PlantSpec::Urdf { arm, .. } => arm.first_order(),
+        let (nu, first_order) = match plant {
+            PlantSpec::PointMass { plant, start } => (
+                crate::plant::acceleration_noise(plant, &plant.state_at(*start), dt, variance),
+                plant.first_order(),
+            ),
+            PlantSpec::Urdf { arm, start } => (
+                crate::plant::acceleration_noise(&**arm, start, dt, variance),
+                arm.first_order(),
+            ),
         };
         nu.ok_or_else(|| {
             bad(if first_order {
