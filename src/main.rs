@@ -495,7 +495,7 @@ fn estimate_with<P: Plant>(
     println!("alive_fraction  {:.6}", e.alive_fraction);
     if outcome.draws > 1 {
         println!(
-            "draws           {} (the estimate is the last; earlier ones fitted its proposal)",
+            "draws           {} (the estimate combines the draws of fitted laws, see README)",
             outcome.draws
         );
     }

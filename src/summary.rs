@@ -36,7 +36,7 @@ pub struct EstimateReport<'a> {
     /// Every rollout of the proposal died and the estimate is from rollouts drawn again from
     /// the uncontrolled diffusion.
     pub fallback: bool,
-    /// Draws of rollouts made; the estimate is the last.
+    /// Draws of rollouts made (the adaptive sampler's estimate combines those of fitted laws).
     pub draws: usize,
     /// The control window in steps.
     pub control_window: usize,

@@ -9,12 +9,13 @@
 //! weight variance in every step). The closer the law is to the optimal control, the nearer
 //! the weights are to uniform (the optimal control is the zero-variance proposal).
 //!
-//! **Which draw is the estimate.** Whether a draw is the last of its step is decided before it
-//! is drawn: it is the last when the draw before it (in this step, or the previous control
+//! **Which draws are the estimate.** Whether a draw is the last of its step is decided before
+//! it is drawn: it is the last when the draw before it (in this step, or the previous control
 //! step's last draw) reached the target effective sample size, or when the budget is spent.
-//! Its proposal is then a function of earlier draws only, so its `psi` is unbiased given them;
-//! the earlier draws only fit the proposal and are not mixed into the estimate (weighting draws
-//! by their own effective sample size would bias it).
+//! Every draw's proposal is a function of earlier draws only, so its `psi` is unbiased given
+//! them. The estimate combines the draws of fitted laws with coefficients fixed before each
+//! draw and summing to one (`combine`), which keeps it unbiased; the last draw draws from its
+//! own streams, so that estimates at nearby states share their noise.
 //!
 //! **Modes.** Where the killing sets decide the weights (a start four standard deviations
 //! from the openings), a mode search finds the problem's modes (paths through different
@@ -28,6 +29,7 @@
 //! say where the openings are; the law fitted to them is sampled with the plant's own noise
 //! again.
 
+use super::combine::Combination;
 use super::{Component, NoiseShaping, Proposal, Sampler, SamplerKind, StepContext, aligned};
 use crate::controller::StepOutcome;
 use crate::error::Result;
@@ -41,7 +43,7 @@ use nalgebra::{DMatrix, DVector};
 #[derive(Clone, Debug, PartialEq)]
 pub struct AdaptiveSettings {
     /// A draw whose effective sample size reaches this fraction of the samples ends the
-    /// adaptation: the next draw is the estimate.
+    /// adaptation: the next draw is the last.
     pub target_ess: f64,
     /// Draws per control step at most, the estimate included.
     pub iterations: usize,
@@ -65,6 +67,11 @@ const SEARCH_MIN: usize = 256;
 const MAX_EXPLORE: f64 = 256.0;
 /// Widening factor per all-dead draw.
 const EXPLORE_FACTOR: f64 = 4.0;
+/// The streams of the estimate's draw, whichever draw of its step it is: estimates at nearby
+/// states (a grid of `J`, or a finite difference of it) then share their noise when their
+/// laws agree, as a fixed sampler's do. No adaptation draw uses them (a draw's index is below
+/// the iteration budget), so the estimate stays independent of the draws its law was fitted to.
+const ESTIMATE_STREAM: u64 = u32::MAX as u64;
 
 /// The feedback law of a proposal, over `steps` steps.
 #[derive(Clone, Debug)]
@@ -233,6 +240,8 @@ pub struct Adaptive {
     /// One law per mode (empty: none carried).
     carried: Vec<Policy>,
     good: bool,
+    /// The effective sample size of the draw the carried laws were fitted to.
+    carried_ess: f64,
 }
 
 /// Half-width (steps) of the kernel that pools the fit over neighbouring steps: a sixteenth
@@ -618,6 +627,7 @@ impl<P: Plant> Sampler<P> for Adaptive {
     fn reset(&mut self) {
         self.carried.clear();
         self.good = false;
+        self.carried_ess = 0.0;
     }
 
     /// The drift of the law with the largest share.
@@ -633,6 +643,7 @@ impl<P: Plant> Sampler<P> for Adaptive {
         // The state dimension is not known here; an open-loop law has no feedback rows.
         self.carried = vec![Policy::open_loop(plan, 0, 1.0)];
         self.good = false;
+        self.carried_ess = 0.0;
     }
 
     fn optimise(&self, ctx: &StepContext<P>) -> Result<StepOutcome> {
@@ -652,6 +663,11 @@ impl<P: Plant> Sampler<P> for Adaptive {
         let mut pool: Vec<Rollout> = Vec::new();
         let mut searched = false;
         let mut u0 = vec![0.0; m];
+        // The estimate combines the draws whose laws were fitted to an earlier draw
+        // (`combine`); `lineage` counts the sets of laws, whose components are numbered anew.
+        let mut combination = Combination::new();
+        let mut predicted = (!self.carried.is_empty()).then_some(self.carried_ess);
+        let mut lineage = 0;
         for draw in 0..budget {
             let last = decided_last || draw + 1 == budget;
             let proposal = proposal(&laws, ctx.steps, m);
@@ -663,15 +679,23 @@ impl<P: Plant> Sampler<P> for Adaptive {
                 proposal.drift_at(main, 0, ctx.state, &mut u0);
             }
             let key = StreamKey {
-                index: (draw as u64) << 32,
+                index: if last { ESTIMATE_STREAM } else { draw as u64 } << 32,
                 ..ctx.key
             };
+            let coefficient = combination.coefficient(last, predicted, target);
             let (rollouts, estimate) = ctx.draw(&proposal, key, true, &u0);
+            combination.keep(&rollouts, coefficient, lineage);
             if last {
+                let (pooled, own) = combination.pooled(lineage);
+                let estimate = if pooled.len() == rollouts.len() {
+                    estimate
+                } else {
+                    crate::estimator::estimate(&pooled, ctx.problem.noise.lambda(), &u0, ctx.window)
+                };
                 return Ok(StepOutcome {
                     all_dead: !estimate.cost_to_go.is_finite(),
                     estimate,
-                    rollouts,
+                    rollouts: own,
                     rollout_steps: ctx.steps,
                     fallback: false,
                     laplace: None,
@@ -714,6 +738,8 @@ impl<P: Plant> Sampler<P> for Adaptive {
             match fitted {
                 None => {
                     decided_last = false;
+                    predicted = None;
+                    lineage += 1;
                     searched = true;
                     laws = search_modes(ctx, draw);
                     // Where no sequence survives either, the next draw widens the
@@ -730,6 +756,10 @@ impl<P: Plant> Sampler<P> for Adaptive {
                         && estimate.ess >= crate::estimator::RELIABLE_ESS;
                     decided_last = own_noise && (estimate.ess >= target || plateau);
                     previous = own_noise.then_some(estimate.ess);
+                    predicted = own_noise.then_some(estimate.ess);
+                    if next.len() != laws.len() {
+                        lineage += 1;
+                    }
                     explore = 1.0;
                     laws = next;
                 }
@@ -741,13 +771,22 @@ impl<P: Plant> Sampler<P> for Adaptive {
     fn advance(&mut self, ctx: &StepContext<P>, outcome: &StepOutcome) {
         let m = ctx.problem.channels();
         let fitted = fit_mixture(ctx, &outcome.rollouts, Self::target(ctx), false);
-        self.good = fitted.is_some()
-            && outcome
-                .proposal
-                .components()
-                .iter()
-                .all(|c| c.noise_scale == 1.0)
-            && outcome.estimate.ess >= Self::target(ctx);
+        // The last draw's own effective sample size (its rollouts come last): whether the
+        // carried law, drawn once, is expected to reach the target.
+        let last = &outcome.rollouts[outcome.rollouts.len().saturating_sub(ctx.settings.samples)..];
+        let ess = crate::estimator::normalized_weights(last)
+            .map_or(0.0, |w| 1.0 / w.iter().map(|x| x * x).sum::<f64>());
+        let own_noise = outcome
+            .proposal
+            .components()
+            .iter()
+            .all(|c| c.noise_scale == 1.0);
+        self.good = fitted.is_some() && own_noise && ess >= Self::target(ctx);
+        self.carried_ess = if fitted.is_some() && own_noise {
+            ess
+        } else {
+            0.0
+        };
         self.carried = fitted
             .unwrap_or_default()
             .into_iter()

@@ -11,6 +11,7 @@
 //! Every sampler implements one interface, [`Sampler`]; the controller only calls it.
 
 mod adaptive;
+mod combine;
 mod deterministic;
 mod exact;
 mod guided;

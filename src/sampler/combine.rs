@@ -1,0 +1,137 @@
+//! One estimate from several draws of a control step, unbiased.
+//!
+//! Each draw `d` gives an unbiased `psi_d` given the draws before it (its proposal is a
+//! function of them). Any combination `sum_d c_d psi_d` whose coefficients are fixed before
+//! their draw is made, and sum to one, is then unbiased too: `E[c_d psi_d] = E[c_d] psi`
+//! step by step. The coefficients here follow the draws' expected effective sample sizes:
+//! a draw whose law was fitted to a draw of effective sample size `e` (its expected own)
+//! takes the fraction `e / (e + max(e, target))` of the weight not yet given, as if one more
+//! draw, at least at the target, were to follow; a draw whose law is a guess (the rest law, a
+//! mode search, widened noise) gets none; the last draw, known to be the last before it is
+//! made, takes what is left. Weighting draws by their own
+//! effective sample size would bias the estimate: a draw that missed the heavy weights looks
+//! better than one that found them.
+
+use crate::rollout::Rollout;
+
+/// The draws kept for the estimate so far.
+#[derive(Debug)]
+pub(super) struct Combination {
+    remaining: f64,
+    draws: Vec<(Vec<Rollout>, f64, usize)>,
+}
+
+impl Combination {
+    pub(super) fn new() -> Self {
+        Self {
+            remaining: 1.0,
+            draws: Vec::new(),
+        }
+    }
+
+    /// The coefficient of the next draw, decided before it is made. `predicted`: the
+    /// effective sample size of the draw its law was fitted to (`None` for a law that was
+    /// not fitted); `target`: the effective sample size the last draw is expected to reach.
+    pub(super) fn coefficient(&self, last: bool, predicted: Option<f64>, target: f64) -> f64 {
+        match predicted {
+            _ if last => self.remaining,
+            Some(e) if e > 0.0 => self.remaining * e / (e + e.max(target)),
+            _ => 0.0,
+        }
+    }
+
+    /// Keeps a draw made with `coefficient`; `lineage` names the set of laws it was drawn
+    /// from (rollouts of different sets number their mixture components differently).
+    pub(super) fn keep(&mut self, rollouts: &[Rollout], coefficient: f64, lineage: usize) {
+        if coefficient > 0.0 {
+            self.remaining -= coefficient;
+            self.draws.push((rollouts.to_vec(), coefficient, lineage));
+        }
+    }
+
+    /// The pooled rollouts, each weight scaled so that their plain mean is
+    /// `sum_d c_d psi_d` (every draw has the same number of rollouts), and the part of them
+    /// drawn from the laws of `lineage` (for fitting the next law). A single draw is returned
+    /// as it was.
+    pub(super) fn pooled(mut self, lineage: usize) -> (Vec<Rollout>, Vec<Rollout>) {
+        if self.draws.len() == 1 {
+            let (rollouts, _, _) = self.draws.pop().expect("one draw");
+            return (rollouts.clone(), rollouts);
+        }
+        let k = self.draws.len() as f64;
+        let mut all = Vec::new();
+        let mut own = Vec::new();
+        for (rollouts, c, l) in self.draws {
+            let offset = (c * k).ln();
+            for mut r in rollouts {
+                r.log_weight += offset;
+                if l == lineage {
+                    own.push(r.clone());
+                }
+                all.push(r);
+            }
+        }
+        (all, own)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn draw(weights: &[f64]) -> Vec<Rollout> {
+        weights
+            .iter()
+            .map(|w| Rollout {
+                log_weight: w.ln(),
+                state_cost: 0.0,
+                death_step: (*w == 0.0).then_some(0),
+                diverged: false,
+                inputs: Vec::new(),
+                noise: Vec::new(),
+                states: Vec::new(),
+                path: Vec::new(),
+                component: None,
+                log_ratios: Vec::new(),
+            })
+            .collect()
+    }
+
+    /// The pooled plain mean of the weights is `sum_d c_d psi_d`, the coefficients sum to
+    /// one, a guessed law's draw is left out, and only the last set of laws is kept for
+    /// fitting.
+    #[test]
+    fn pooled_mean_is_the_combination_of_the_draws() {
+        let mut c = Combination::new();
+        let target = 20.0;
+        let first = c.coefficient(false, None, target);
+        assert_eq!(first, 0.0);
+        c.keep(&draw(&[5.0, 0.0]), first, 0);
+        let second = c.coefficient(false, Some(5.0), target);
+        assert!((second - 0.2).abs() < 1e-12);
+        c.keep(&draw(&[1.0, 3.0]), second, 1);
+        let third = c.coefficient(false, Some(40.0), target);
+        assert!((third - 0.4).abs() < 1e-12);
+        c.keep(&draw(&[2.0, 2.0]), third, 2);
+        let last = c.coefficient(true, Some(1.0), target);
+        assert!((last - 0.4).abs() < 1e-12);
+        assert!((second + third + last - 1.0).abs() < 1e-12);
+        c.keep(&draw(&[4.0, 0.0]), last, 2);
+        let (all, own) = c.pooled(2);
+        assert_eq!((all.len(), own.len()), (6, 4));
+        let mean: f64 = all.iter().map(|r| r.log_weight.exp()).sum::<f64>() / all.len() as f64;
+        let expected = 0.2 * 2.0 + 0.4 * 2.0 + 0.4 * 2.0;
+        assert!((mean - expected).abs() < 1e-12, "{mean} vs {expected}");
+    }
+
+    /// One draw is returned unchanged.
+    #[test]
+    fn a_single_draw_is_its_own_estimate() {
+        let mut c = Combination::new();
+        c.keep(&draw(&[1.5, 2.5]), c.coefficient(true, None, 20.0), 0);
+        let (all, own) = c.pooled(0);
+        assert_eq!(all.len(), 2);
+        assert_eq!(own.len(), 2);
+        assert_eq!(all[0].log_weight, 1.5f64.ln());
+    }
+}
