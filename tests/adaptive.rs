@@ -94,35 +94,41 @@ fn psi_is_unbiased_over_seeds() {
     assert!(se < 0.05, "the test has power: se {se}");
 }
 
-/// Fig. 2's grid (y from -10 to 10 by 0.5) on the bundled scenario with the default sampler
-/// at N = 100: the largest |J - J_exact| at most 0.05 for seed 1, and its mean over seeds 1 to
-/// 10 at most 0.05 (the Laplace-guided sampler's was 0.041, its worst seed 0.093).
-///
-/// Not met yet, so ignored: between the openings (y from 0.5 to 3.5) both modes carry weight,
-/// the optimal paths cross the wall within a tenth of an opening's edge, and a proposal with
-/// the plant's noise at the wall gets an ESS of 10-20 of 100 there; J comes out 0.05-0.12 too
-/// high (README, Adaptive sampling).
-#[test]
-#[ignore = "the goal of an open issue; the README quotes where it stands"]
-fn fig2_grid_at_100_samples() {
-    let scenario = bundled("double_slit.toml");
+/// The largest |J - J_exact| over Fig. 2's grid (y from -10 to 10 by 0.5) on the bundled
+/// scenario with the default sampler at N = 100, and where it is.
+fn fig2_largest_error(scenario: &pathint::scenario::Scenario, seed: u64) -> (f64, f64) {
     let exact = |y: f64| -0.1 * slit_log_psi(y, 0.1, 1.0, 1.0, 1.0, &OPENINGS, 1.0);
-    let worst: Vec<(f64, f64)> = (1..=10)
-        .map(|seed| {
-            let c = adaptive(scenario.clone(), 100, seed);
-            (0..=40)
-                .map(|i| {
-                    let y = -10.0 + 0.5 * i as f64;
-                    let e = c.estimate(&state(&scenario, [0.0, y, 0.0]), 0.0).unwrap();
-                    ((e.estimate.cost_to_go - exact(y)).abs(), y)
-                })
-                .fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a })
+    let c = adaptive(scenario.clone(), 100, seed);
+    (0..=40)
+        .map(|i| {
+            let y = -10.0 + 0.5 * i as f64;
+            let e = c.estimate(&state(scenario, [0.0, y, 0.0]), 0.0).unwrap();
+            ((e.estimate.cost_to_go - exact(y)).abs(), y)
         })
+        .fold((0.0, 0.0), |a, b| if b.0 > a.0 { b } else { a })
+}
+
+/// Fig. 2's grid at N = 100, seed 1: the largest error at most 0.05 (the goal; the
+/// Laplace-guided sampler's mean over ten seeds was 0.041).
+#[test]
+fn fig2_grid_at_100_samples_seed_1() {
+    let (worst, y) = fig2_largest_error(&bundled("double_slit.toml"), 1);
+    println!("largest error {worst:.4} at y = {y}");
+    assert!(worst <= 0.05, "seed 1: {worst} at y = {y}");
+}
+
+/// The same over seeds 1 to 10: the mean of the largest errors at most 0.05 (ten minutes,
+/// so not in the default run; README quotes it).
+#[test]
+#[ignore = "ten minutes; README quotes the result"]
+fn fig2_grid_at_100_samples_over_ten_seeds() {
+    let scenario = bundled("double_slit.toml");
+    let worst: Vec<(f64, f64)> = (1..=10)
+        .map(|seed| fig2_largest_error(&scenario, seed))
         .collect();
     println!("(largest error, at y) per seed: {worst:.3?}");
     let worst: Vec<f64> = worst.into_iter().map(|w| w.0).collect();
     let mean = worst.iter().sum::<f64>() / worst.len() as f64;
     println!("largest error per seed {worst:.3?}, mean {mean:.4}");
-    assert!(worst[0] <= 0.05, "seed 1: {}", worst[0]);
     assert!(mean <= 0.05, "mean over seeds: {mean}");
 }

@@ -134,7 +134,7 @@ fn a_plan_that_kills_every_rollout_falls_back_to_the_uncontrolled_diffusion() {
     );
 }
 
-/// The closed form itself against the reference table (shared/double_slit_reference.md).
+/// The closed form itself against reference values of the paper's double slit (four decimals).
 #[test]
 fn slit_closed_form_reproduces_reference_values() {
     let openings = [(-6.0, -4.0), (6.0, 8.0)];
