@@ -72,6 +72,26 @@ pub struct Rollout {
     pub log_ratios: Vec<f64>,
 }
 
+#[cfg(test)]
+impl Rollout {
+    /// A rollout that carries only its weight (for unit tests of what reads weights); dead
+    /// when the weight is zero.
+    pub(crate) fn weighted(log_weight: f64) -> Self {
+        Self {
+            log_weight,
+            state_cost: 0.0,
+            death_step: (log_weight == f64::NEG_INFINITY).then_some(0),
+            diverged: false,
+            inputs: Vec::new(),
+            noise: Vec::new(),
+            states: Vec::new(),
+            path: Vec::new(),
+            component: None,
+            log_ratios: Vec::new(),
+        }
+    }
+}
+
 impl Rollout {
     /// The rollout never touched a killing set.
     pub fn alive(&self) -> bool {

@@ -884,21 +884,7 @@ mod tests {
     use super::*;
 
     fn rollouts(log_weights: &[f64]) -> Vec<Rollout> {
-        log_weights
-            .iter()
-            .map(|&w| Rollout {
-                log_weight: w,
-                state_cost: 0.0,
-                death_step: w.is_infinite().then_some(3),
-                diverged: false,
-                inputs: Vec::new(),
-                noise: Vec::new(),
-                states: Vec::new(),
-                path: Vec::new(),
-                component: None,
-                log_ratios: Vec::new(),
-            })
-            .collect()
+        log_weights.iter().map(|&w| Rollout::weighted(w)).collect()
     }
 
     fn key(step: u64) -> StreamKey {

@@ -80,21 +80,7 @@ mod tests {
     use super::*;
 
     fn draw(weights: &[f64]) -> Vec<Rollout> {
-        weights
-            .iter()
-            .map(|w| Rollout {
-                log_weight: w.ln(),
-                state_cost: 0.0,
-                death_step: (*w == 0.0).then_some(0),
-                diverged: false,
-                inputs: Vec::new(),
-                noise: Vec::new(),
-                states: Vec::new(),
-                path: Vec::new(),
-                component: None,
-                log_ratios: Vec::new(),
-            })
-            .collect()
+        weights.iter().map(|w| Rollout::weighted(w.ln())).collect()
     }
 
     /// The pooled plain mean of the weights is `sum_d c_d psi_d`, the coefficients sum to
