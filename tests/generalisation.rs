@@ -115,11 +115,29 @@ fn random_slit_scenarios_with_default_settings() {
         let exact_cost = exact["mean_cost_survivors"]
             .as_f64()
             .unwrap_or(f64::INFINITY);
+        // The episodes both controllers survived (same plant noise): their survivors differ
+        // where one survives more, and the harder paths it keeps cost more.
+        let (mut paired_ours, mut paired_exact, mut both) = (0.0, 0.0, 0usize);
+        for (a, b) in out["episodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .zip(out["exact"]["episodes"].as_array().unwrap())
+        {
+            if a["survived"].as_bool().unwrap() && b["survived"].as_bool().unwrap() {
+                paired_ours += a["cost"].as_f64().unwrap();
+                paired_exact += b["cost"].as_f64().unwrap();
+                both += 1;
+            }
+        }
         let line = format!(
             "{i}: {}\n   survival {survival:.3} (exact control {exact_survival:.3}), survivor cost {cost:.4} \
-             (exact control {exact_cost:.4}, J {:.4}), median ESS {:.1}%, {:.2} draws/step, {} ms/step",
+             (exact control {exact_cost:.4}, J {:.4}); on the {both} episodes both survived {:.4} \
+             against {:.4}; median ESS {:.1}%, {:.2} draws/step, {} ms/step",
             d.summary,
             d.exact_j,
+            paired_ours / both.max(1) as f64,
+            paired_exact / both.max(1) as f64,
             100.0 * ours["median_ess_fraction"].as_f64().unwrap(),
             ours["mean_draws"].as_f64().unwrap(),
             ours["median_step_ms"],
