@@ -360,12 +360,14 @@ pub fn laplace<P: Plant>(
     let paths: Vec<&[PlantState]> = alive.iter().map(|(_, t)| &t.path[..]).collect();
     let actions: Vec<f64> = alive.iter().map(|(_, t)| t.action).collect();
     let warm_member: Vec<bool> = alive.iter().map(|(i, _)| *i < warm.len()).collect();
+    let alive_sequences: Vec<&[f64]> = alive.iter().map(|(i, _)| &candidates[*i][..]).collect();
     let (clusters, cut) = cluster_starts(
         &paths,
         &actions,
         &warm_member,
         2 * settings.max_modes,
         settings.merge_distance,
+        |pairs| killed_between(problem, start, steps, &alive_sequences, pairs),
     );
     let lambda = problem.noise.lambda();
     // With warm modes (closed loop after the first step) the search refines them and the
@@ -404,7 +406,7 @@ pub fn laplace<P: Plant>(
         if modes.len() < settings.max_modes
             && modes
                 .iter()
-                .all(|k| path_distance(&k.states, &mode.states) > merge)
+                .all(|k| !same_mode(problem, start, k, &mode, merge))
         {
             modes.push(mode);
         }
@@ -517,12 +519,14 @@ pub fn distinct_random_sequences<P: Plant>(
     }
     let paths: Vec<&[PlantState]> = alive.iter().map(|&i| &tried[i].path[..]).collect();
     let actions: Vec<f64> = alive.iter().map(|&i| tried[i].action).collect();
+    let alive_sequences: Vec<&[f64]> = alive.iter().map(|&i| &candidates[i][..]).collect();
     let (leaders, cut) = cluster_starts(
         &paths,
         &actions,
         &vec![false; alive.len()],
         settings.max_modes,
         settings.merge_distance,
+        |pairs| killed_between(problem, start, steps, &alive_sequences, pairs),
     );
     let sequences = leaders
         .into_iter()
@@ -531,10 +535,52 @@ pub fn distinct_random_sequences<P: Plant>(
     (sequences, settings.merge_distance.max(0.25 * cut))
 }
 
-/// Whether two modes' paths are one mode: no coordinate of their states differs by more than
-/// `merge` anywhere along them.
-pub fn same_mode(a: &Mode, b: &Mode, merge: f64) -> bool {
-    path_distance(&a.states, &b.states) <= merge
+/// For each pair of candidate sequences (indices into `sequences`), whether the sequence
+/// halfway between them dies noise-free: a killing set lies between their paths, so they
+/// are two modes however close the paths run.
+fn killed_between<P: Plant>(
+    problem: &Problem<P>,
+    start: &PlantState,
+    steps: usize,
+    sequences: &[&[f64]],
+    pairs: &[(usize, usize)],
+) -> Vec<bool> {
+    if pairs.is_empty() {
+        return Vec::new();
+    }
+    let midpoints: Vec<Vec<f64>> = pairs
+        .iter()
+        .map(|&(a, b)| {
+            sequences[a]
+                .iter()
+                .zip(sequences[b])
+                .map(|(x, y)| 0.5 * (x + y))
+                .collect()
+        })
+        .collect();
+    simulate(problem, start, steps, &midpoints, None, false)
+        .iter()
+        .map(|t| !t.action.is_finite())
+        .collect()
+}
+
+/// Whether two refined paths from `start` are one mode: no coordinate of their states
+/// differs by more than `merge` anywhere along them, and no killing set lies between them
+/// (the control sequence halfway between survives). `merge` grows with the spread of the
+/// search's candidates; two openings closer than that are still two modes.
+pub fn same_mode<P: Plant>(
+    problem: &Problem<P>,
+    start: &PlantState,
+    a: &Mode,
+    b: &Mode,
+    merge: f64,
+) -> bool {
+    if path_distance(&a.states, &b.states) > merge {
+        return false;
+    }
+    let steps = a.controls.len() / problem.channels().max(1);
+    let sequences = [&a.controls[..], &b.controls[..]];
+    !killed_between(problem, start, steps, &sequences, &[(0, 1)])[0]
 }
 
 fn resized(w: &[f64], len: usize) -> Vec<f64> {
@@ -548,14 +594,19 @@ fn resized(w: &[f64], len: usize) -> Vec<f64> {
 /// `max`, with the separation used. The regions
 /// are single-linkage clusters: the minimum spanning tree of the paths (distance: largest
 /// coordinate difference, on about 20 points per path) cut at its edges longer than half its
-/// longest edge. Paths through different openings of a wall form clusters separated by about
-/// the wall between them; paths through one opening link up in small steps.
+/// longest edge, and at every edge longer than `min_cut` whose two ends `separated` says a
+/// killing set lies between. Paths through different openings of a wall form clusters
+/// separated by about the wall between them; paths through one opening link up in small
+/// steps. The length rule alone merged two adjacent openings whenever a third, farther one
+/// made the longest edge: a search from one start found one, two or three of three openings
+/// depending on its seed.
 fn cluster_starts(
     paths: &[&[PlantState]],
     actions: &[f64],
     warm: &[bool],
     max: usize,
     min_cut: f64,
+    separated: impl Fn(&[(usize, usize)]) -> Vec<bool>,
 ) -> (Vec<usize>, f64) {
     let n = paths.len();
     let stride = (paths[0].len() / 20).max(1);
@@ -597,6 +648,14 @@ fn cluster_starts(
     }
     let longest = edges.iter().map(|e| e.2).fold(0.0, f64::max);
     let cut = min_cut.max(0.5 * longest);
+    let tested: Vec<usize> = (0..edges.len())
+        .filter(|&e| edges[e].2 > min_cut && edges[e].2 <= cut)
+        .collect();
+    let pairs: Vec<(usize, usize)> = tested.iter().map(|&e| (edges[e].0, edges[e].1)).collect();
+    let mut apart = vec![false; edges.len()];
+    for (&e, split) in tested.iter().zip(separated(&pairs)) {
+        apart[e] = split;
+    }
     let mut root: Vec<usize> = (0..n).collect();
     fn find(root: &mut [usize], i: usize) -> usize {
         let mut r = i;
@@ -606,8 +665,8 @@ fn cluster_starts(
         root[i] = r;
         r
     }
-    for &(a, b, d) in &edges {
-        if d <= cut {
+    for (&(a, b, d), apart) in edges.iter().zip(apart) {
+        if d <= cut && !apart {
             let (ra, rb) = (find(&mut root, a), find(&mut root, b));
             root[ra] = rb;
         }
@@ -783,6 +842,31 @@ impl<P: Plant> Objective<'_, P> {
         .collect()
     }
 
+    /// Whether each trial is reached from `x` without crossing a killing set: the sequence
+    /// halfway between them survives. A quasi-Newton step towards the action's unconstrained
+    /// minimum otherwise jumps a thin wall into the next opening, and a search started in one
+    /// opening ends in another (three leaders in three openings refined into one mode).
+    fn connected(&self, x: &[f64], trials: &[Vec<f64>]) -> Vec<bool> {
+        if self.problem.costs.hazards.killing.is_empty() {
+            return vec![true; trials.len()];
+        }
+        let midpoints: Vec<Vec<f64>> = trials
+            .iter()
+            .map(|t| t.iter().zip(x).map(|(a, b)| 0.5 * (a + b)).collect())
+            .collect();
+        simulate(
+            self.problem,
+            self.start,
+            self.steps,
+            &midpoints,
+            None,
+            false,
+        )
+        .iter()
+        .map(|t| t.action.is_finite())
+        .collect()
+    }
+
     /// Forward-difference gradient at `x` (value `fx`; backward where the forward point is
     /// infeasible), all perturbed sequences one batch, each resumed at the step it perturbs
     /// from `x`'s own path ([`Resume`]).
@@ -896,8 +980,9 @@ fn lbfgs<P: Plant>(f: &Objective<P>, mut x: Vec<f64>, iterations: usize) -> Vec<
             })
             .collect();
         let values = f.values(&trials);
-        let accepted =
-            (0..trials.len()).find(|&j| values[j] <= fx + 1e-4 * 0.5f64.powi(j as i32) * slope);
+        let connected = f.connected(&x, &trials);
+        let accepted = (0..trials.len())
+            .find(|&j| values[j] <= fx + 1e-4 * 0.5f64.powi(j as i32) * slope && connected[j]);
         let Some(j) = accepted else {
             if history.is_empty() {
                 break;

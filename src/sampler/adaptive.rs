@@ -587,7 +587,7 @@ fn search_modes<P: Plant>(ctx: &StepContext<P>, draw: usize) -> Vec<Policy> {
         if let Some(mode) = refined
             && !modes
                 .iter()
-                .any(|k| crate::laplace::same_mode(k, &mode, merge))
+                .any(|k| crate::laplace::same_mode(problem, state, k, &mode, merge))
         {
             modes.push(mode);
         }
@@ -651,21 +651,33 @@ impl<P: Plant> Sampler<P> for Adaptive {
         let n = ctx.state.q.len() + ctx.state.v.len();
         let target = Self::target(ctx);
         let budget = ctx.settings.adaptive.iterations.max(1);
-        let mut laws = if self.carried.is_empty() {
-            vec![rest_law(ctx, 1.0, n)]
-        } else {
+        // A cold start among killing sets searches for the modes first: a single law fitted
+        // to rollouts that pass on both sides of an obstacle averages the two, and follows
+        // whichever side its next draws favour, never to see the other again.
+        let mut searched = false;
+        let mut laws = if !self.carried.is_empty() {
             self.carried.clone()
+        } else if !ctx.problem.costs.hazards.killing.is_empty() {
+            searched = true;
+            let found = search_modes(ctx, 0);
+            if found.is_empty() {
+                vec![rest_law(ctx, 1.0, n)]
+            } else {
+                found
+            }
+        } else {
+            vec![rest_law(ctx, 1.0, n)]
         };
         let mut decided_last = self.good && !self.carried.is_empty();
         let mut explore = 1.0;
-        let mut previous: Option<f64> = None;
         // The rollouts of this step's draws from the current set of laws (see `fit_mixture`).
         let mut pool: Vec<Rollout> = Vec::new();
-        let mut searched = false;
         let mut u0 = vec![0.0; m];
         // The estimate combines the draws whose laws were fitted to an earlier draw
         // (`combine`); `lineage` counts the sets of laws, whose components are numbered anew.
         let mut combination = Combination::new();
+        // The effective sample size of the draw the current laws were fitted to (`None`: the
+        // laws are a guess): the coefficient of their draw, and the bar a plateau is judged by.
         let mut predicted = (!self.carried.is_empty()).then_some(self.carried_ess);
         let mut lineage = 0;
         for draw in 0..budget {
@@ -687,10 +699,14 @@ impl<P: Plant> Sampler<P> for Adaptive {
             combination.keep(&rollouts, coefficient, lineage);
             if last {
                 let (pooled, own) = combination.pooled(lineage);
-                let estimate = if pooled.len() == rollouts.len() {
-                    estimate
-                } else {
-                    crate::estimator::estimate(&pooled, ctx.problem.noise.lambda(), &u0, ctx.window)
+                let estimate = match pooled {
+                    None => estimate,
+                    Some(all) => crate::estimator::estimate(
+                        &all,
+                        ctx.problem.noise.lambda(),
+                        &u0,
+                        ctx.window,
+                    ),
                 };
                 return Ok(StepOutcome {
                     all_dead: !estimate.cost_to_go.is_finite(),
@@ -752,10 +768,9 @@ impl<P: Plant> Sampler<P> for Adaptive {
                 Some(next) => {
                     // Enough, or no longer improving: the proposal has converged as far as
                     // this many samples can take it.
-                    let plateau = previous.is_some_and(|p| estimate.ess < PLATEAU * p)
+                    let plateau = predicted.is_some_and(|p| estimate.ess < PLATEAU * p)
                         && estimate.ess >= crate::estimator::RELIABLE_ESS;
                     decided_last = own_noise && (estimate.ess >= target || plateau);
-                    previous = own_noise.then_some(estimate.ess);
                     predicted = own_noise.then_some(estimate.ess);
                     if next.len() != laws.len() {
                         lineage += 1;

@@ -51,12 +51,12 @@ impl Combination {
 
     /// The pooled rollouts, each weight scaled so that their plain mean is
     /// `sum_d c_d psi_d` (every draw has the same number of rollouts), and the part of them
-    /// drawn from the laws of `lineage` (for fitting the next law). A single draw is returned
-    /// as it was.
-    pub(super) fn pooled(mut self, lineage: usize) -> (Vec<Rollout>, Vec<Rollout>) {
+    /// drawn from the laws of `lineage` (for fitting the next law). A single draw is its own
+    /// estimate: no pool (`None`), and its rollouts as they were.
+    pub(super) fn pooled(mut self, lineage: usize) -> (Option<Vec<Rollout>>, Vec<Rollout>) {
         if self.draws.len() == 1 {
             let (rollouts, _, _) = self.draws.pop().expect("one draw");
-            return (rollouts.clone(), rollouts);
+            return (None, rollouts);
         }
         let k = self.draws.len() as f64;
         let mut all = Vec::new();
@@ -71,7 +71,7 @@ impl Combination {
                 all.push(r);
             }
         }
-        (all, own)
+        (Some(all), own)
     }
 }
 
@@ -104,6 +104,7 @@ mod tests {
         assert!((second + third + last - 1.0).abs() < 1e-12);
         c.keep(&draw(&[4.0, 0.0]), last, 2);
         let (all, own) = c.pooled(2);
+        let all = all.expect("several draws are pooled");
         assert_eq!((all.len(), own.len()), (6, 4));
         let mean: f64 = all.iter().map(|r| r.log_weight.exp()).sum::<f64>() / all.len() as f64;
         let expected = 0.2 * 2.0 + 0.4 * 2.0 + 0.4 * 2.0;
@@ -116,8 +117,8 @@ mod tests {
         let mut c = Combination::new();
         c.keep(&draw(&[1.5, 2.5]), c.coefficient(true, None, 20.0), 0);
         let (all, own) = c.pooled(0);
-        assert_eq!(all.len(), 2);
+        assert!(all.is_none());
         assert_eq!(own.len(), 2);
-        assert_eq!(all[0].log_weight, 1.5f64.ln());
+        assert_eq!(own[0].log_weight, 1.5f64.ln());
     }
 }
