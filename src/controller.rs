@@ -71,6 +71,10 @@ pub struct StepOutcome {
     pub proposal: Proposal,
     /// Draws of rollouts the step made (the adaptive sampler's iterations, a fallback).
     pub draws: usize,
+    /// The effective sample size of the step's last draw alone: `estimate.ess` unless the
+    /// estimate pools several draws (the adaptive sampler), whose pooled ESS can exceed the
+    /// samples of one draw.
+    pub last_draw_ess: f64,
 }
 
 /// Path-integral controller for a [`Problem`]. Embed it in a simulation loop: call

@@ -132,6 +132,7 @@ fn check_rows(file: &Path, steps: usize) -> BTreeMap<(String, String), usize> {
     for path in [
         entity::COST_TO_GO,
         entity::ESS,
+        entity::ESS_LAST_DRAW,
         entity::ALIVE_FRACTION,
         entity::COST,
         "control/y",

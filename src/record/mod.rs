@@ -85,8 +85,11 @@ pub mod entity {
     pub const PLANT: &str = "world/plant";
     /// `J = -lambda log psi` at each step's state (a gap where every rollout died).
     pub const COST_TO_GO: &str = "metrics/cost_to_go";
-    /// Effective sample size of the step's weights.
+    /// Effective sample size of the step's weights (of every draw the estimate pools).
     pub const ESS: &str = "metrics/ess";
+    /// Effective sample size of the step's last draw alone (plotted with [`ESS`]: a step
+    /// that pools several draws can exceed the samples of one).
+    pub const ESS_LAST_DRAW: &str = "metrics/ess/last_draw";
     /// Fraction of the step's rollouts that survived.
     pub const ALIVE_FRACTION: &str = "metrics/alive_fraction";
     /// Cost accumulated by the episode so far.
@@ -223,8 +226,9 @@ struct Frame {
     rollouts: Option<DrawnRollouts>,
     /// Laplace modes and their labels.
     modes: Option<(Vec<Strip>, Vec<String>)>,
-    /// J, ESS, alive fraction and the cost so far (see [`Writer::draw`]).
-    metrics: Option<[f64; 4]>,
+    /// J, ESS, the last draw's ESS, alive fraction and the cost so far (see
+    /// [`Writer::draw`]).
+    metrics: Option<[f64; 5]>,
     /// The executed control, per channel.
     control: Vec<f64>,
 }
@@ -393,7 +397,13 @@ impl EpisodeObserver for Recorder {
             (traces, labels)
         });
         let e = &outcome.estimate;
-        let metrics = Some([e.cost_to_go, e.ess, e.alive_fraction, view.cost_so_far]);
+        let metrics = Some([
+            e.cost_to_go,
+            e.ess,
+            outcome.last_draw_ess,
+            e.alive_fraction,
+            view.cost_so_far,
+        ]);
         self.send(
             Frame {
                 step: view.step,
@@ -467,6 +477,11 @@ impl Writer {
         };
         series(entity::COST_TO_GO, "J = -lambda log psi", [31, 119, 180])?;
         series(entity::ESS, "effective sample size", [44, 160, 44])?;
+        series(
+            entity::ESS_LAST_DRAW,
+            "ESS of the last draw",
+            [188, 189, 34],
+        )?;
         series(entity::ALIVE_FRACTION, "alive fraction", [214, 39, 40])?;
         series(entity::COST, "cost so far", [148, 103, 189])?;
         for name in &self.scene.channels {
@@ -584,6 +599,7 @@ impl Writer {
         let metrics = [
             entity::COST_TO_GO,
             entity::ESS,
+            entity::ESS_LAST_DRAW,
             entity::ALIVE_FRACTION,
             entity::COST,
         ];

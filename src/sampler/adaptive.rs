@@ -699,6 +699,7 @@ impl<P: Plant> Sampler<P> for Adaptive {
             combination.keep(&rollouts, coefficient, lineage);
             if last {
                 let (pooled, own) = combination.pooled(lineage);
+                let last_draw_ess = estimate.ess;
                 let estimate = match pooled {
                     None => estimate,
                     Some(all) => crate::estimator::estimate(
@@ -717,6 +718,7 @@ impl<P: Plant> Sampler<P> for Adaptive {
                     laplace: None,
                     proposal,
                     draws: draw + 1,
+                    last_draw_ess,
                 });
             }
             // Where the killing sets decide the weights (most rollouts died, and the few

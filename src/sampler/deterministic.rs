@@ -61,6 +61,7 @@ impl<P: Plant> Sampler<P> for Deterministic {
         let alive = action.is_finite();
         let estimate = Estimate::without_rollouts(action, lambda, control);
         Ok(StepOutcome {
+            last_draw_ess: estimate.ess,
             estimate,
             rollouts: Vec::new(),
             rollout_steps: steps,

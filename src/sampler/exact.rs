@@ -44,6 +44,7 @@ impl<P: Plant> Sampler<P> for ExactSlit {
         };
         let estimate = Estimate::without_rollouts(j, self.slit.lambda, vec![u]);
         Ok(StepOutcome {
+            last_draw_ess: estimate.ess,
             estimate,
             rollouts: Vec::new(),
             rollout_steps: ctx.steps,

@@ -195,6 +195,7 @@ impl<P: Plant> StepContext<'_, P> {
         }
         StepOutcome {
             all_dead: !estimate.cost_to_go.is_finite(),
+            last_draw_ess: estimate.ess,
             estimate,
             rollouts,
             rollout_steps: self.steps,
