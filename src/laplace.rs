@@ -535,9 +535,29 @@ pub fn distinct_random_sequences<P: Plant>(
     (sequences, settings.merge_distance.max(0.25 * cut))
 }
 
-/// For each pair of candidate sequences (indices into `sequences`), whether the sequence
-/// halfway between them dies noise-free: a killing set lies between their paths, so they
-/// are two modes however close the paths run.
+/// For each pair of control sequences, whether the sequence halfway between them survives
+/// noise-free: no killing set lies between their paths (always, without killing sets).
+fn halfway_survives<P: Plant>(
+    problem: &Problem<P>,
+    start: &PlantState,
+    steps: usize,
+    pairs: &[(&[f64], &[f64])],
+) -> Vec<bool> {
+    if problem.costs.hazards.killing.is_empty() || pairs.is_empty() {
+        return vec![true; pairs.len()];
+    }
+    let midpoints: Vec<Vec<f64>> = pairs
+        .iter()
+        .map(|(a, b)| a.iter().zip(*b).map(|(x, y)| 0.5 * (x + y)).collect())
+        .collect();
+    simulate(problem, start, steps, &midpoints, None, false)
+        .iter()
+        .map(|t| t.action.is_finite())
+        .collect()
+}
+
+/// For each pair of candidates (indices into `sequences`), whether a killing set lies between
+/// them ([`halfway_survives`]): two modes however close their paths run.
 fn killed_between<P: Plant>(
     problem: &Problem<P>,
     start: &PlantState,
@@ -545,22 +565,13 @@ fn killed_between<P: Plant>(
     sequences: &[&[f64]],
     pairs: &[(usize, usize)],
 ) -> Vec<bool> {
-    if pairs.is_empty() {
-        return Vec::new();
-    }
-    let midpoints: Vec<Vec<f64>> = pairs
+    let pairs: Vec<(&[f64], &[f64])> = pairs
         .iter()
-        .map(|&(a, b)| {
-            sequences[a]
-                .iter()
-                .zip(sequences[b])
-                .map(|(x, y)| 0.5 * (x + y))
-                .collect()
-        })
+        .map(|&(a, b)| (sequences[a], sequences[b]))
         .collect();
-    simulate(problem, start, steps, &midpoints, None, false)
-        .iter()
-        .map(|t| !t.action.is_finite())
+    halfway_survives(problem, start, steps, &pairs)
+        .into_iter()
+        .map(|alive| !alive)
         .collect()
 }
 
@@ -579,8 +590,7 @@ pub fn same_mode<P: Plant>(
         return false;
     }
     let steps = a.controls.len() / problem.channels().max(1);
-    let sequences = [&a.controls[..], &b.controls[..]];
-    !killed_between(problem, start, steps, &sequences, &[(0, 1)])[0]
+    halfway_survives(problem, start, steps, &[(&a.controls[..], &b.controls[..])])[0]
 }
 
 fn resized(w: &[f64], len: usize) -> Vec<f64> {
@@ -847,24 +857,8 @@ impl<P: Plant> Objective<'_, P> {
     /// minimum otherwise jumps a thin wall into the next opening, and a search started in one
     /// opening ends in another (three leaders in three openings refined into one mode).
     fn connected(&self, x: &[f64], trials: &[Vec<f64>]) -> Vec<bool> {
-        if self.problem.costs.hazards.killing.is_empty() {
-            return vec![true; trials.len()];
-        }
-        let midpoints: Vec<Vec<f64>> = trials
-            .iter()
-            .map(|t| t.iter().zip(x).map(|(a, b)| 0.5 * (a + b)).collect())
-            .collect();
-        simulate(
-            self.problem,
-            self.start,
-            self.steps,
-            &midpoints,
-            None,
-            false,
-        )
-        .iter()
-        .map(|t| t.action.is_finite())
-        .collect()
+        let pairs: Vec<(&[f64], &[f64])> = trials.iter().map(|t| (x, &t[..])).collect();
+        halfway_survives(self.problem, self.start, self.steps, &pairs)
     }
 
     /// Forward-difference gradient at `x` (value `fx`; backward where the forward point is

@@ -654,19 +654,20 @@ impl<P: Plant> Sampler<P> for Adaptive {
         // A cold start among killing sets searches for the modes first: a single law fitted
         // to rollouts that pass on both sides of an obstacle averages the two, and follows
         // whichever side its next draws favour, never to see the other again.
-        let mut searched = false;
-        let mut laws = if !self.carried.is_empty() {
-            self.carried.clone()
-        } else if !ctx.problem.costs.hazards.killing.is_empty() {
-            searched = true;
-            let found = search_modes(ctx, 0);
+        let mut searched = self.carried.is_empty() && !ctx.problem.costs.hazards.killing.is_empty();
+        let mut laws = if self.carried.is_empty() {
+            let found = if searched {
+                search_modes(ctx, 0)
+            } else {
+                Vec::new()
+            };
             if found.is_empty() {
                 vec![rest_law(ctx, 1.0, n)]
             } else {
                 found
             }
         } else {
-            vec![rest_law(ctx, 1.0, n)]
+            self.carried.clone()
         };
         let mut decided_last = self.good && !self.carried.is_empty();
         let mut explore = 1.0;
