@@ -173,19 +173,22 @@ fn main() {
         None
     };
     println!(
-        "| robot | threads | self-collision / contacts | pathint rollout-steps/s | steps simulated | MuJoCo rollout-steps/s | ratio |"
+        "| robot | threads | self-collision / contacts | pathint dynamics | pathint rollout-steps/s | steps simulated | MuJoCo rollout-steps/s | ratio |"
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
     for (name, urdf, joint, extra) in &robots {
         for collision in [true, false] {
-            let s = scenario(
-                &format!("bench_{name}_{collision}"),
-                urdf,
-                joint,
-                extra,
-                collision,
-            );
-            for threads in [1, 2] {
+            for (threads, dynamics) in [1, 2]
+                .into_iter()
+                .flat_map(|t| ["joint_space", "rapier"].map(|d| (t, d)))
+            {
+                let s = scenario(
+                    &format!("bench_{name}_{collision}_{dynamics}"),
+                    urdf,
+                    joint,
+                    &format!("{extra}\ndynamics = \"{dynamics}\""),
+                    collision,
+                );
                 let (secs, simulated) = time_pathint(&s, threads, repeats);
                 let rate = (N * STEPS) as f64 / secs;
                 let theirs = reference
@@ -196,7 +199,7 @@ fn main() {
                     None => ("-".into(), "-".into()),
                 };
                 println!(
-                    "| {name} | {threads} | {} | {rate:.0} | {:.0}% | {theirs_text} | {ratio} |",
+                    "| {name} | {threads} | {} | {dynamics} | {rate:.0} | {:.0}% | {theirs_text} | {ratio} |",
                     if collision { "on" } else { "off" },
                     100.0 * simulated
                 );

@@ -1097,3 +1097,100 @@ fn collision_probes_keep_their_urdf_origin() {
         "{found:?}"
     );
 }
+
+/// The joint-space step against Rapier's multibody pipeline, an independent computation
+/// of the same dynamics (a dense mass matrix from body jacobians, factored): one step of `dt =
+/// 1e-3` from random states, velocities and torques, on arm7, the Panda (fingers locked, with
+/// and without gravity compensation) and a damped planar 3-link arm.
+///
+/// The two integrate differently in one respect: Rapier makes the Coriolis forces
+/// semi-implicit (`dt dC/dv` in its mass matrix). Their accelerations then differ by about
+/// `dt |dC/dv| / |M|`, `dt |v|` times a factor of order one: 1e-3 rad/s x 1 rad/s here. The
+/// bound 1% of the largest acceleration leaves that a margin of about 10, and f32 rounding
+/// of the velocity change (`1e-7 |v| / (a dt)`, 1e-4 relative) far below it; a wrong
+/// inertia, axis or sign, or a missing Coriolis term, is of order one.
+#[test]
+fn joint_space_dynamics_match_rapiers_multibody() {
+    use pathint::plant::ArmDynamics;
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("articulated");
+    std::fs::create_dir_all(&dir).unwrap();
+    let damped = dir.join("planar_3link_damped.urdf");
+    std::fs::write(
+        &damped,
+        std::fs::read_to_string(repo("robots/planar_3link/planar_3link.urdf"))
+            .unwrap()
+            .replace("damping=\"0.0\"", "damping=\"0.7\""),
+    )
+    .unwrap();
+    let panda = repo("robots/example-robot-data/robots/panda_description/urdf/panda.urdf");
+    let robots: [(&Path, Vec<String>, bool); 5] = [
+        (
+            &repo("robots/arm7_description/urdf/arm7.urdf"),
+            vec![],
+            false,
+        ),
+        (&panda, vec!["panda_finger_joint1".into()], false),
+        (&panda, vec!["panda_finger_joint1".into()], true),
+        (&damped, vec![], false),
+        (
+            &repo("robots/planar_2link/planar_2link.urdf"),
+            vec![],
+            false,
+        ),
+    ];
+    let dt = 1e-3;
+    let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+    for (path, locked, compensation) in robots {
+        let arm = |dynamics| {
+            UrdfArm::new(
+                load(path),
+                ArmOptions {
+                    control: ArmControl::Torque,
+                    locked: locked.clone(),
+                    gravity_compensation: compensation,
+                    limits: pathint::plant::LimitHandling::Ignore,
+                    dynamics,
+                    ..ArmOptions::default()
+                },
+            )
+            .unwrap()
+        };
+        let (ours, rapier) = (arm(ArmDynamics::JointSpace), arm(ArmDynamics::Rapier));
+        let n = ours.dof_names().len();
+        let m = ours.channels().len();
+        for trial in 0..5 {
+            let mut start = ours.state_at(&[]).unwrap();
+            for (i, name) in ours.dof_names().iter().enumerate() {
+                if locked.contains(name) {
+                    continue;
+                }
+                start.q[i] += rng.random_range(-1.0..1.0);
+                start.v[i] = rng.random_range(-1.0..1.0);
+            }
+            let tau: Vec<f64> = (0..m).map(|_| rng.random_range(-2.0..2.0)).collect();
+            let acceleration = |plant: &UrdfArm| -> Vec<f64> {
+                let mut batch = plant.batch(1, dt);
+                batch.restore(0, &start);
+                batch.apply(0, &tau);
+                batch.step();
+                let mut after = start.clone();
+                batch.read(0, &mut after);
+                (0..n).map(|i| (after.v[i] - start.v[i]) / dt).collect()
+            };
+            let (a, b) = (acceleration(&ours), acceleration(&rapier));
+            let scale = b.iter().fold(0.0f64, |s, x| s.max(x.abs()));
+            assert!(scale > 0.1, "{}: nothing moves: {b:?}", path.display());
+            for i in 0..n {
+                assert!(
+                    (a[i] - b[i]).abs() <= 0.01 * scale,
+                    "{} (trial {trial}, compensation {compensation}): joint {} \
+                     accelerates {} here, {} in Rapier\nours  {a:?}\nrapier {b:?}",
+                    path.display(),
+                    ours.dof_names()[i],
+                    a[i],
+                    b[i],
+                );
+            }
+        }
+    }
+}

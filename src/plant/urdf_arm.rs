@@ -16,6 +16,7 @@
 //! Replicas carry no Rapier colliders: the links' collision shapes are the probes, queried
 //! against the task's hazards (and against each other for self-collision) by parry.
 
+use super::joint_space::Tree;
 use crate::error::{Error, Result};
 use crate::plant::{Plant, PlantState, RolloutBatch};
 use crate::urdf::visual::Visual;
@@ -46,6 +47,22 @@ impl ArmControl {
     pub fn kinematic(self) -> bool {
         self != ArmControl::Torque
     }
+}
+
+/// What computes a torque-driven arm's motion.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum ArmDynamics {
+    /// The joint-space dynamics of [`super::joint_space`] on the links' world poses: `M(q)`,
+    /// the bias forces and their velocity Jacobian give each step's velocity change (linearly
+    /// implicit Euler, damping implicit), and the joints then move as Rapier integrates
+    /// multibody coordinates (`q += v dt`). An arm with a mimic coupling to solve (a dynamic
+    /// mimic joint) uses Rapier's pipeline whatever this says.
+    #[default]
+    JointSpace,
+    /// Rapier's multibody pipeline step: its dense mass matrix and constraint solver, with
+    /// Coriolis forces semi-implicit. Kept as the reference the joint-space step is tested
+    /// against, and for comparing speed.
+    Rapier,
 }
 
 /// What happens at a joint limit.
@@ -89,6 +106,9 @@ pub struct ArmOptions {
     pub frames: Vec<String>,
     /// Constraint solver iterations of the Rapier world.
     pub solver_iterations: usize,
+    /// What computes the motion under torque control (velocity and acceleration control
+    /// follow their commands without dynamics, unless some joint is passive).
+    pub dynamics: ArmDynamics,
 }
 
 impl Default for ArmOptions {
@@ -106,6 +126,7 @@ impl Default for ArmOptions {
             // Reduced coordinates without contacts or limit constraints need no solver
             // iterations beyond one; mimic couplings (constraints) get four.
             solver_iterations: 1,
+            dynamics: ArmDynamics::JointSpace,
         }
     }
 }
@@ -706,11 +727,8 @@ pub struct ArmBatch {
     /// receives at its centre of mass (their joint-space image is `-G(q)`, exactly, at every
     /// state).
     compensation: Option<Vec<Vector>>,
-    /// Every moving joint follows its commanded velocity (velocity control without passive
-    /// joints, acceleration control): a step is `q += v dt` and forward kinematics, the same integration Rapier's
-    /// pipeline applies to kinematic multibody joints, without the dynamics (mass matrix,
-    /// solver) that cannot change the motion of such a chain.
-    kinematic: bool,
+    /// How a step moves the replicas.
+    stepping: Stepping,
     dt: Real,
     probe_links: Vec<(usize, Pose)>,
     frames: Vec<usize>,
@@ -721,6 +739,153 @@ pub struct ArmBatch {
     velocities: Vec<Real>,
     /// The kinematic step's link poses, by multibody link.
     poses: Vec<Pose>,
+}
+
+/// How an arm batch advances its replicas.
+enum Stepping {
+    /// Every moving joint follows its commanded velocity (velocity control without passive
+    /// joints, acceleration control): a step is `q += v dt` and forward kinematics, the same
+    /// integration Rapier's pipeline applies to kinematic multibody joints, without the
+    /// dynamics (mass matrix, solver) that cannot change the motion of such a chain.
+    Kinematic,
+    /// Torque control: the joint-space step changes `v`, then the kinematic step moves `q`.
+    JointSpace(Box<JointSpace>),
+    /// Rapier's pipeline step (see [`ArmDynamics::Rapier`]).
+    Pipeline,
+}
+
+impl Stepping {
+    /// The links' poses follow the coordinates alone ([`place_links`]); Rapier's bodies carry
+    /// no velocities or forces that a step reads.
+    fn placed(&self) -> bool {
+        !matches!(self, Stepping::Pipeline)
+    }
+}
+
+/// The joint-space dynamics of one batch.
+struct JointSpace {
+    /// By multibody link; joints by multibody coordinate.
+    tree: Tree,
+    /// Gravity the links feel: none with gravity compensation (whose forces cancel it
+    /// exactly, link by link).
+    gravity: nalgebra::Vector3<f64>,
+    /// Each replica's generalised forces, `coordinates` per replica.
+    forces: Vec<f64>,
+    coordinates: usize,
+    /// A step's buffers: one replica's velocities and their change, and its link poses by
+    /// multibody link.
+    velocities: Vec<f64>,
+    changes: Vec<f64>,
+    poses: Vec<Pose>,
+}
+
+impl JointSpace {
+    /// The tree of replica `r`'s multibody, or `None` when a mimic coupling needs Rapier's
+    /// solver.
+    fn new(
+        arm: &UrdfArm,
+        world: &mut PhysicsWorld,
+        r: &Replica,
+        kinematic: &[bool],
+        axes: &[(usize, usize, Vector, Vector)],
+        gravity: nalgebra::Vector3<f64>,
+        capacity: usize,
+    ) -> Option<Self> {
+        let model = &arm.model;
+        let multibody = r.multibody?;
+        let handles: Vec<RigidBodyHandle> = world.multibody_joints[multibody]
+            .links()
+            .map(|l| l.rigid_body_handle())
+            .collect();
+        let mut links = Vec::with_capacity(handles.len());
+        for (id, handle) in handles.iter().enumerate() {
+            let urdf_link = r.bodies.iter().position(|b| b == handle)?;
+            let body = &mut world.bodies[*handle];
+            body.recompute_mass_properties_from_colliders(&world.colliders);
+            let mprops = &body.mass_properties().local_mprops;
+            let inertia = mprops.reconstruct_inertia_matrix();
+            let com = mprops.local_com;
+            let joint = model
+                .joints
+                .iter()
+                .position(|j| j.child == urdf_link)
+                .filter(|&j| model.joints[j].kind != JointKind::Fixed && !kinematic[j]);
+            let joint = match joint {
+                None => None,
+                // A dynamic mimic joint is a coupling constraint.
+                Some(j) if model.joints[j].mimic.is_some() => return None,
+                Some(j) => {
+                    let d = arm.dofs.iter().position(|d| d.joint == j)?;
+                    let (_, _, axis, anchor) = axes[d];
+                    Some(super::joint_space::Joint {
+                        axis: to_f64(axis),
+                        anchor: to_f64(anchor),
+                        prismatic: arm.dofs[d].prismatic,
+                        damping: model.joints[j].damping,
+                        coordinate: r.dofs[d].assembly,
+                    })
+                }
+            };
+            links.push(super::joint_space::Link {
+                parent: world.multibody_joints[multibody]
+                    .link(id)
+                    .and_then(|l| l.parent_id()),
+                joint,
+                mass: body.mass() as f64,
+                com: to_f64(com),
+                inertia: nalgebra::Matrix3::from_fn(|i, j| inertia.col(j)[i] as f64),
+            });
+        }
+        let coordinates = world.multibody_joints[multibody].ndofs();
+        Some(Self {
+            tree: Tree::new(links),
+            gravity,
+            forces: vec![0.0; capacity * coordinates],
+            coordinates,
+            velocities: vec![0.0; coordinates],
+            changes: vec![0.0; coordinates],
+            poses: Vec::with_capacity(handles.len()),
+        })
+    }
+}
+
+impl JointSpace {
+    fn forces_mut(&mut self, slot: usize) -> &mut [f64] {
+        let c = self.coordinates;
+        &mut self.forces[slot * c..(slot + 1) * c]
+    }
+
+    /// `v += qdd dt` for replica `slot`, its multibody `mb` (placed at the step's start).
+    /// One step's velocity change for replica `slot`, its multibody `mb` (placed at the
+    /// step's start).
+    fn accelerate(&mut self, slot: usize, mb: &mut Multibody, bodies: &RigidBodySet, dt: Real) {
+        self.poses.clear();
+        self.poses.extend(
+            mb.links()
+                .map(|l| *bodies[l.rigid_body_handle()].position()),
+        );
+        self.velocities.clear();
+        self.velocities
+            .extend(mb.generalized_velocity().iter().map(|&v| v as f64));
+        self.changes.fill(0.0);
+        let c = self.coordinates;
+        self.tree.velocity_change(
+            &self.poses,
+            &self.velocities,
+            &self.forces[slot * c..(slot + 1) * c],
+            &self.gravity,
+            dt as f64,
+            &mut self.changes,
+        );
+        let mut v = mb.generalized_velocity_mut();
+        for (v, change) in v.iter_mut().zip(&self.changes) {
+            *v = (*v as f64 + change) as Real;
+        }
+    }
+}
+
+fn to_f64(v: Vector) -> nalgebra::Vector3<f64> {
+    nalgebra::Vector3::new(v.x as f64, v.y as f64, v.z as f64)
 }
 
 /// Forward kinematics of a kinematic chain: the link poses from the joint coordinates, written
@@ -906,6 +1071,29 @@ impl ArmBatch {
                 })
                 .collect()
         });
+        let follows_commands = model
+            .joints
+            .iter()
+            .enumerate()
+            .all(|(i, j)| j.kind == JointKind::Fixed || kinematic[i]);
+        let joint_space = (!follows_commands
+            && arm.options.control == ArmControl::Torque
+            && arm.options.dynamics == ArmDynamics::JointSpace)
+            .then(|| {
+                let felt = if compensation.is_some() {
+                    nalgebra::Vector3::zeros()
+                } else {
+                    nalgebra::Vector3::new(g[0], g[1], g[2])
+                };
+                let r = replicas.first()?;
+                JointSpace::new(arm, &mut world, r, &kinematic, &axes, felt, capacity)
+            })
+            .flatten();
+        let stepping = match joint_space {
+            _ if follows_commands => Stepping::Kinematic,
+            Some(a) => Stepping::JointSpace(Box::new(a)),
+            None => Stepping::Pipeline,
+        };
         let ndofs = replicas
             .first()
             .and_then(|r| r.multibody)
@@ -921,11 +1109,7 @@ impl ArmBatch {
             prismatic: arm.dofs.iter().map(|d| d.prismatic).collect(),
             control: arm.options.control,
             compensation,
-            kinematic: model
-                .joints
-                .iter()
-                .enumerate()
-                .all(|(i, j)| j.kind == JointKind::Fixed || kinematic[i]),
+            stepping,
             dt: dt as Real,
             probe_links: arm.probe_links.clone(),
             frames: arm.frames.clone(),
@@ -950,7 +1134,7 @@ impl RolloutBatch for ArmBatch {
 
     fn restore(&mut self, slot: usize, state: &PlantState) {
         let r = &mut self.replicas[slot];
-        if std::mem::replace(&mut r.retired, false) && !self.kinematic {
+        if std::mem::replace(&mut r.retired, false) && !self.stepping.placed() {
             for &b in &r.bodies {
                 self.world.bodies[b].set_enabled(true);
             }
@@ -986,7 +1170,7 @@ impl RolloutBatch for ArmBatch {
         mb.apply_displacements(&self.target);
         mb.generalized_velocity_mut()
             .copy_from_slice(&self.velocities);
-        if self.kinematic {
+        if self.stepping.placed() {
             place_links(mb, &mut world.bodies, &mut self.poses);
         } else {
             mb.forward_kinematics(&world.bodies, false);
@@ -995,6 +1179,9 @@ impl RolloutBatch for ArmBatch {
         for &b in &r.bodies {
             world.bodies[b].reset_forces(false);
             world.bodies[b].reset_torques(false);
+        }
+        if let Stepping::JointSpace(a) = &mut self.stepping {
+            a.forces_mut(slot).fill(0.0);
         }
     }
 
@@ -1023,6 +1210,16 @@ impl RolloutBatch for ArmBatch {
                 }
                 for m in &r.mimics {
                     v[m.follower.assembly] = m.multiplier as Real * v[m.leader.assembly];
+                }
+            }
+            ArmControl::Torque if matches!(self.stepping, Stepping::JointSpace(_)) => {
+                let Stepping::JointSpace(a) = &mut self.stepping else {
+                    unreachable!("matched above")
+                };
+                let forces = a.forces_mut(slot);
+                forces.fill(0.0);
+                for (&d, u) in self.actuated.iter().zip(input) {
+                    forces[r.dofs[d].assembly] = *u;
                 }
             }
             ArmControl::Torque => {
@@ -1056,18 +1253,21 @@ impl RolloutBatch for ArmBatch {
     }
 
     fn step(&mut self) {
-        if !self.kinematic {
+        if !self.stepping.placed() {
             self.world.step();
             return;
         }
         let world = &mut self.world;
-        for r in self.replicas.iter().filter(|r| !r.retired) {
+        for (slot, r) in self.replicas.iter().enumerate().filter(|(_, r)| !r.retired) {
             let Some(mb) = r
                 .multibody
                 .and_then(|m| world.multibody_joints.get_multibody_mut(m))
             else {
                 continue;
             };
+            if let Stepping::JointSpace(a) = &mut self.stepping {
+                a.accelerate(slot, mb, &world.bodies, self.dt);
+            }
             // `apply_displacements(v dt)` is Rapier's own `integrate(dt)` (it integrates
             // with a step of 1), coordinate by coordinate.
             self.disp.clear();
@@ -1086,7 +1286,7 @@ impl RolloutBatch for ArmBatch {
             return;
         }
         r.retired = true;
-        if !self.kinematic {
+        if !self.stepping.placed() {
             for &b in &r.bodies {
                 self.world.bodies[b].set_enabled(false);
             }

@@ -5,7 +5,7 @@ use super::schema::{RawCost, RawPlant};
 use super::validate::Context;
 use crate::cost::{OrientationGoal, ReachCost};
 use crate::error::Result;
-use crate::plant::{ArmControl, ArmOptions, LimitHandling, PlantState, UrdfArm};
+use crate::plant::{ArmControl, ArmDynamics, ArmOptions, LimitHandling, PlantState, UrdfArm};
 use crate::urdf::srdf::Srdf;
 use crate::urdf::{PackagePaths, RobotModel};
 use std::ops::Range;
@@ -70,6 +70,16 @@ impl Context<'_> {
             Some(g) => self.vec3(g, "plant.gravity")?,
             None => [0.0, 0.0, -9.81],
         };
+        let dynamics = self.one_of(
+            raw.dynamics.as_ref(),
+            "plant.dynamics",
+            "value",
+            &[
+                ("joint_space", ArmDynamics::JointSpace),
+                ("rapier", ArmDynamics::Rapier),
+            ],
+            ArmDynamics::JointSpace,
+        )?;
         let self_collision = self.one_of(
             raw.self_collision.as_ref(),
             "plant.self_collision",
@@ -146,6 +156,7 @@ impl Context<'_> {
             self_collision,
             self_collision_ignore,
             limits,
+            dynamics,
             frames: reach.iter().map(|r| r.link.clone()).collect(),
             ..ArmOptions::default()
         };

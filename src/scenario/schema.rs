@@ -39,6 +39,7 @@ pub struct RawPlant {
     pub fixed_base: Option<Spanned<bool>>,
     pub gravity: Option<Spanned<Vec<f64>>>,
     pub gravity_compensation: Option<Spanned<bool>>,
+    pub dynamics: Option<Spanned<String>>,
     pub self_collision: Option<Spanned<String>>,
     pub self_collision_ignore: Option<Spanned<Vec<Vec<String>>>>,
     pub srdf: Option<Spanned<toml::Value>>,

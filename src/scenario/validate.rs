@@ -414,6 +414,7 @@ impl Context<'_> {
                 "plant.self_collision",
                 raw.self_collision.as_ref().map(|v| v.span()),
             ),
+            ("plant.dynamics", raw.dynamics.as_ref().map(|v| v.span())),
             (
                 "plant.self_collision_ignore",
                 raw.self_collision_ignore.as_ref().map(|v| v.span()),
