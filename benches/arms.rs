@@ -136,6 +136,61 @@ fn mujoco_rate(
     json["median_rollout_steps_per_s"][robot][threads.to_string()][setting].as_f64()
 }
 
+/// Speed-up of 2 threads over 1 at N = 200, against what this machine's two cores give two
+/// independent single-thread samplers side by side (the ceiling no code can pass: shared
+/// caches, memory bandwidth and clocks).
+fn parallel_efficiency(robots: &[(&str, PathBuf, &str, &str)], repeats: usize) {
+    const SAMPLES: usize = 200;
+    let repeats = 3 * repeats;
+    println!();
+    println!(
+        "Parallel efficiency, N = {SAMPLES} rollouts x {STEPS} steps, median of {repeats} calls:"
+    );
+    println!();
+    println!(
+        "| robot | 1 thread ms | 2 threads ms | speed-up | two 1-thread samplers side by side ms | ceiling |"
+    );
+    println!("| --- | --- | --- | --- | --- | --- |");
+    let arm_reach = Scenario::load(root().join("scenarios/arm_reach.toml")).expect("arm_reach");
+    let mut cases: Vec<(String, Scenario)> = robots
+        .iter()
+        .map(|(name, urdf, joint, extra)| {
+            let s = scenario(&format!("parallel_{name}"), urdf, joint, extra, true);
+            (format!("{name} (torque)"), s)
+        })
+        .collect();
+    cases.push(("arm_reach (arm7, velocity)".into(), arm_reach));
+    for (name, s) in &cases {
+        let problem = s.arm_problem().expect("an arm");
+        let start = s.start_state(None);
+        let proposal = match holding_input(&problem.plant, &start, problem.dt) {
+            Some(hold) => Proposal::nominal((0..STEPS).flat_map(|_| hold.clone()).collect()),
+            None => Proposal::naive(),
+        };
+        let time = |threads| {
+            time_sample(
+                &problem, &start, &proposal, SAMPLES, STEPS, threads, 2, repeats,
+            )
+            .secs
+        };
+        let one = time(1);
+        let two = time(2);
+        let side_by_side = std::thread::scope(|scope| {
+            let a = scope.spawn(|| time(1));
+            let b = scope.spawn(|| time(1));
+            0.5 * (a.join().expect("a sampler") + b.join().expect("a sampler"))
+        });
+        println!(
+            "| {name} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |",
+            1e3 * one,
+            1e3 * two,
+            one / two,
+            1e3 * side_by_side,
+            2.0 * one / side_by_side
+        );
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let quick = args.iter().any(|a| a == "--quick");
@@ -206,6 +261,7 @@ fn main() {
             }
         }
     }
+    parallel_efficiency(&robots, repeats);
     if let Some(json) = &reference {
         for (threads, contacts) in [(1, true), (2, true), (1, false), (2, false)] {
             if let Some(r) = mujoco_rate(json, "arm7-mesh", threads, contacts) {

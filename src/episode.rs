@@ -2,6 +2,7 @@
 //! driven by the controller from `t = 0` to `t_f`.
 
 use crate::controller::{Controller, StepOutcome};
+use crate::engine::{At, Fate};
 use crate::error::Result;
 use crate::plant::{Plant, PlantState, RolloutBatch};
 use crate::rng::{Purpose, StreamKey};
@@ -123,6 +124,105 @@ pub struct EpisodeEnd<'a> {
     pub trace: [f32; 3],
 }
 
+/// The true plant of an episode, as the replica engine drives it: each step's input is the
+/// controller's control for the plant's state plus the plant's own noise.
+struct TruePlant<'a, 'o, P: Plant> {
+    controller: &'a mut Controller<P>,
+    observer: Option<&'o mut dyn EpisodeObserver>,
+    rng: rand_chacha::ChaCha8Rng,
+    report: EpisodeReport,
+    eps: Vec<f64>,
+    efforts: Vec<Option<f64>>,
+    links: Vec<Pose>,
+    /// The probes' poses at the plant's current state.
+    poses: Vec<Pose>,
+    /// A control step failed: the episode stops with it.
+    error: Option<crate::error::Error>,
+}
+
+impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
+    fn problem(&self) -> &crate::problem::Problem<P> {
+        self.controller.problem()
+    }
+
+    fn input(&mut self, at: &At<P::Batch>, input: &mut [f64]) -> bool {
+        let (k, world, state, poses) = (at.step, at.world, at.state, at.poses);
+        let dt = self.controller.problem().dt;
+        let time = k as f64 * dt;
+        let clock = Instant::now();
+        let outcome = match self.controller.step(state, time) {
+            Ok(outcome) => outcome,
+            Err(e) => {
+                self.error = Some(e);
+                return false;
+            }
+        };
+        let report = &mut self.report;
+        report.step_ms.push(clock.elapsed().as_secs_f64() * 1e3);
+        let problem = self.controller.problem();
+        let u = outcome.estimate.control.clone();
+        report.dead_steps += outcome.all_dead as usize;
+        report.fallback_steps += outcome.fallback as usize;
+        report.ess.push(outcome.estimate.ess);
+        report.unreliable_steps += !outcome.estimate.reliable as usize;
+        report.mean_draws += outcome.draws as f64;
+        report.diverged_rollouts += outcome.estimate.diverged;
+        report.control_cost += problem.noise.control_cost_rate(&u) * dt;
+        report.running_cost += running_rate(problem, state, poses) * dt;
+        if let Some(obs) = self.observer.as_deref_mut() {
+            world.link_poses(0, &mut self.links);
+            let view = StepView {
+                step: k,
+                time,
+                state,
+                probe_poses: poses,
+                link_poses: &self.links,
+                trace: world.trace_point(0, poses),
+                outcome: &outcome,
+                cost_so_far: report.control_cost + report.running_cost,
+            };
+            if let Err(e) = obs.step(&view) {
+                self.error = Some(e);
+                return false;
+            }
+        }
+        problem.noise.sample(&mut self.rng, dt, &mut self.eps);
+        for ((x, u), e) in input.iter_mut().zip(&u).zip(&self.eps) {
+            *x = u + e;
+        }
+        if let Some(peak) = crate::motion::peak_fraction([&input[..]], &self.efforts) {
+            report.peak_effort_fraction =
+                Some(report.peak_effort_fraction.unwrap_or(0.0).max(peak));
+        }
+        report.controls.push(u);
+        true
+    }
+
+    fn stepped(&mut self, at: &At<P::Batch>, from: &[Pose], fate: Fate) {
+        let (k, state, to) = (at.step, at.state, at.poses);
+        if self.error.is_some() {
+            return;
+        }
+        let report = &mut self.report;
+        report.states.push(state.clone());
+        report.steps += 1;
+        self.poses.copy_from_slice(to);
+        let death = match fate {
+            Fate::Alive => return,
+            Fate::Killed => self
+                .controller
+                .problem()
+                .death_reason(state, from, to)
+                .unwrap_or_else(|| "it touched a killing set".to_string()),
+            Fate::Diverged => "the input or the state left the range the plant computes in \
+                               (the plant diverged)"
+                .to_string(),
+        };
+        report.survived = false;
+        report.death = Some(format!("{death} at step {k}"));
+    }
+}
+
 /// Runs one episode from `start` at time 0. The plant noise is drawn from the stream
 /// (seed, episode), independent of the rollouts' streams.
 pub fn run_episode<P: Plant>(
@@ -131,7 +231,6 @@ pub fn run_episode<P: Plant>(
     episode: u64,
     observer: Option<&mut dyn EpisodeObserver>,
 ) -> Result<EpisodeReport> {
-    let mut observer = observer;
     controller.reset(episode);
     let problem = controller.problem();
     problem.check_start(start)?;
@@ -141,10 +240,9 @@ pub fn run_episode<P: Plant>(
     let mut plant = problem.plant.batch(1, dt);
     plant.restore(0, start);
     let mut poses = vec![Pose::IDENTITY; problem.plant.probes().len()];
-    let mut next_poses = poses.clone();
-    let mut links = vec![Pose::IDENTITY; problem.plant.link_count()];
+    let links = vec![Pose::IDENTITY; problem.plant.link_count()];
     plant.probe_poses(0, &mut poses);
-    let mut rng = StreamKey {
+    let rng = StreamKey {
         seed: controller.settings().seed,
         purpose: Purpose::Plant,
         episode,
@@ -153,9 +251,8 @@ pub fn run_episode<P: Plant>(
     }
     .rng();
 
-    let mut state = start.clone();
     let start_death = problem.death_reason(start, &poses, &poses);
-    let mut report = EpisodeReport {
+    let report = EpisodeReport {
         survived: start_death.is_none(),
         cost: f64::INFINITY,
         control_cost: 0.0,
@@ -181,75 +278,45 @@ pub fn run_episode<P: Plant>(
         orientation_error: None,
         death: start_death.map(|why| format!("{why} at the start")),
     };
-    let mut eps = vec![0.0; m];
-    let mut input = vec![0.0; m];
     let efforts = problem.plant.effort_limits();
-
-    for k in 0..total_steps {
-        if !report.survived {
-            break;
-        }
-        let time = k as f64 * dt;
-        let clock = Instant::now();
-        let outcome = controller.step(&state, time)?;
-        report.step_ms.push(clock.elapsed().as_secs_f64() * 1e3);
-        let problem = controller.problem();
-        let u = outcome.estimate.control.clone();
-        report.dead_steps += outcome.all_dead as usize;
-        report.fallback_steps += outcome.fallback as usize;
-        report.ess.push(outcome.estimate.ess);
-        report.unreliable_steps += !outcome.estimate.reliable as usize;
-        report.mean_draws += outcome.draws as f64;
-        report.diverged_rollouts += outcome.estimate.diverged;
-        report.control_cost += problem.noise.control_cost_rate(&u) * dt;
-        report.running_cost += running_rate(problem, &state, &poses) * dt;
-        if let Some(obs) = observer.as_deref_mut() {
-            plant.link_poses(0, &mut links);
-            obs.step(&StepView {
-                step: k,
-                time,
-                state: &state,
-                probe_poses: &poses,
-                link_poses: &links,
-                trace: plant.trace_point(0, &poses),
-                outcome: &outcome,
-                cost_so_far: report.control_cost + report.running_cost,
-            })?;
-        }
-
-        problem.noise.sample(&mut rng, dt, &mut eps);
-        for i in 0..m {
-            input[i] = u[i] + eps[i];
-        }
-        if let Some(peak) = crate::motion::peak_fraction([&input[..]], &efforts) {
-            report.peak_effort_fraction =
-                Some(report.peak_effort_fraction.unwrap_or(0.0).max(peak));
-        }
-        let representable = crate::rollout::representable(&input);
-        if representable {
-            plant.apply(0, &input);
-            plant.step();
-            plant.read(0, &mut state);
-        }
-        let death = if representable && crate::rollout::finite(&state) {
-            plant.probe_poses(0, &mut next_poses);
-            let why = problem.death_reason(&state, &poses, &next_poses);
-            poses.copy_from_slice(&next_poses);
-            why
-        } else {
-            Some(
-                "the input or the state left the range the plant computes in (the plant diverged)"
-                    .to_string(),
-            )
-        };
-        report.states.push(state.clone());
-        report.controls.push(u);
-        report.steps += 1;
-        if let Some(why) = death {
-            report.survived = false;
-            report.death = Some(format!("{why} at step {k}"));
-        }
+    let mut driver = TruePlant {
+        controller,
+        observer,
+        rng,
+        report,
+        eps: vec![0.0; m],
+        efforts,
+        links,
+        poses: poses.clone(),
+        error: None,
+    };
+    let starts = [crate::engine::Start {
+        step: 0,
+        state: start,
+    }];
+    let steps = if driver.report.survived {
+        total_steps
+    } else {
+        0
+    };
+    let ended = crate::engine::run(&mut plant, &starts, steps, true, &mut driver);
+    let TruePlant {
+        controller,
+        observer,
+        mut report,
+        mut links,
+        poses,
+        error,
+        ..
+    } = driver;
+    if let Some(e) = error {
+        return Err(e);
     }
+    let state = ended
+        .states
+        .into_iter()
+        .next()
+        .unwrap_or_else(|| start.clone());
     if report.survived {
         report.terminal_cost = controller.problem().terminal_cost(&plant, 0, &state);
         report.cost = report.control_cost + report.running_cost + report.terminal_cost;

@@ -14,6 +14,7 @@
 //!    differences of rollouts, computed as one parallel batch;
 //! 3. refined paths that end up within `merge_distance` of a better one are merged.
 
+use crate::engine::{At, Driver, Fate, Start};
 use crate::estimator::log_sum_exp;
 use crate::plant::{Plant, PlantState, RolloutBatch};
 use crate::problem::Problem;
@@ -182,6 +183,62 @@ fn simulate_from<P: Plant>(
         .collect()
 }
 
+/// Noise-free rollouts of one batch, as the replica engine drives them.
+struct NoiseFree<'a, P: Plant> {
+    problem: &'a Problem<P>,
+    chunk: &'a [Vec<f64>],
+    barrier_range: Option<f64>,
+    keep_paths: bool,
+    out: Vec<Trajectory>,
+}
+
+impl<P: Plant> Driver<P> for NoiseFree<'_, P> {
+    fn problem(&self) -> &Problem<P> {
+        self.problem
+    }
+
+    fn started(&mut self, at: &At<P::Batch>, dead: bool) {
+        let t = &mut self.out[at.slot];
+        if dead {
+            t.action = f64::INFINITY;
+        }
+        if self.keep_paths {
+            t.trace.push(at.world.trace_point(at.slot, at.poses));
+        }
+    }
+
+    fn input(&mut self, at: &At<P::Batch>, input: &mut [f64]) -> bool {
+        let problem = self.problem;
+        let m = problem.channels();
+        let u = &self.chunk[at.slot][at.step * m..(at.step + 1) * m];
+        self.out[at.slot].action += (problem.noise.control_cost_rate(u)
+            + running_rate(problem, at.state, at.poses))
+            * problem.dt;
+        input.copy_from_slice(u);
+        true
+    }
+
+    fn stepped(&mut self, at: &At<P::Batch>, from: &[Pose], fate: Fate) {
+        let t = &mut self.out[at.slot];
+        if fate != Fate::Alive {
+            t.action = f64::INFINITY;
+        } else if let Some(range) = self.barrier_range {
+            let problem = self.problem;
+            let clearance =
+                problem
+                    .costs
+                    .hazards
+                    .clearance(problem.probes(), from, at.poses, range);
+            t.barrier += barrier(clearance, range);
+        }
+        if self.keep_paths {
+            t.path.push(at.state.clone());
+            t.trace.push(at.world.trace_point(at.slot, at.poses));
+            t.sums.push((t.action, t.barrier));
+        }
+    }
+}
+
 fn simulate_batch<P: Plant>(
     problem: &Problem<P>,
     steps: usize,
@@ -191,111 +248,41 @@ fn simulate_batch<P: Plant>(
     keep_paths: bool,
     world: &mut P::Batch,
 ) -> Vec<Trajectory> {
-    let m = problem.channels();
-    let dt = problem.dt;
-    let probes = problem.plant.probes();
-    let hazards = &problem.costs.hazards;
-    let n = chunk.len();
-    let mut states: Vec<PlantState> = resumes.iter().map(|r| r.state.clone()).collect();
-    let mut poses = vec![vec![Pose::IDENTITY; probes.len()]; n];
-    let mut next = vec![Pose::IDENTITY; probes.len()];
-    let mut out: Vec<Trajectory> = Vec::with_capacity(n);
-    // Replicas wait (retired, costing nothing) until their resume step.
-    let mut waiting = vec![false; n];
-    for (s, (pose, resume)) in poses.iter_mut().zip(resumes).enumerate() {
-        let dead = if resume.step == 0 {
-            world.restore(s, resume.state);
-            world.probe_poses(s, pose);
-            problem.dies(resume.state, pose, pose)
-        } else {
-            waiting[s] = true;
-            false
-        };
-        if dead || waiting[s] {
-            world.retire(s);
-        }
-        out.push(Trajectory {
-            action: if dead { f64::INFINITY } else { resume.action },
+    let out = resumes
+        .iter()
+        .map(|resume| Trajectory {
+            action: resume.action,
             barrier: resume.barrier,
             path: if keep_paths {
                 vec![resume.state.clone()]
             } else {
                 Vec::new()
             },
-            trace: if keep_paths && !waiting[s] {
-                vec![world.trace_point(s, pose)]
-            } else {
-                Vec::new()
-            },
+            trace: Vec::new(),
             sums: if keep_paths {
                 vec![(resume.action, resume.barrier)]
             } else {
                 Vec::new()
             },
-        });
-    }
-    for s in n..world.capacity() {
-        world.retire(s);
-    }
-    for k in 0..steps {
-        let (mut active, mut pending) = (false, false);
-        for s in 0..n {
-            if waiting[s] && resumes[s].step == k {
-                waiting[s] = false;
-                world.restore(s, resumes[s].state);
-                world.probe_poses(s, &mut poses[s]);
-                if keep_paths {
-                    out[s].trace.push(world.trace_point(s, &poses[s]));
-                }
-            }
-            if waiting[s] {
-                pending = true;
-                continue;
-            }
-            if out[s].action.is_infinite() {
-                continue;
-            }
-            active = true;
-            let u = &chunk[s][k * m..(k + 1) * m];
-            out[s].action += (problem.noise.control_cost_rate(u)
-                + running_rate(problem, &states[s], &poses[s]))
-                * dt;
-            world.apply(s, u);
-        }
-        if !active {
-            if pending {
-                // Nothing to simulate until the next resume (a dynamic world would step its
-                // waiting replicas for nothing).
-                continue;
-            }
-            break;
-        }
-        world.step();
-        for s in 0..n {
-            if waiting[s] || out[s].action.is_infinite() {
-                continue;
-            }
-            world.read(s, &mut states[s]);
-            world.probe_poses(s, &mut next);
-            if problem.dies(&states[s], &poses[s], &next) {
-                out[s].action = f64::INFINITY;
-                world.retire(s);
-            } else if let Some(range) = barrier_range {
-                out[s].barrier += barrier(
-                    hazards.clearance(problem.probes(), &poses[s], &next, range),
-                    range,
-                );
-            }
-            poses[s].copy_from_slice(&next);
-            if keep_paths {
-                out[s].path.push(states[s].clone());
-                out[s].trace.push(world.trace_point(s, &next));
-                let sum = (out[s].action, out[s].barrier);
-                out[s].sums.push(sum);
-            }
-        }
-    }
-    for (s, (t, state)) in out.iter_mut().zip(&states).enumerate() {
+        })
+        .collect();
+    let mut driver = NoiseFree {
+        problem,
+        chunk,
+        barrier_range,
+        keep_paths,
+        out,
+    };
+    let starts: Vec<Start> = resumes
+        .iter()
+        .map(|r| Start {
+            step: r.step,
+            state: r.state,
+        })
+        .collect();
+    let ended = crate::engine::run(world, &starts, steps, true, &mut driver);
+    let mut out = driver.out;
+    for (s, (t, state)) in out.iter_mut().zip(&ended.states).enumerate() {
         if t.action.is_finite() {
             t.action += problem.terminal_cost(world, s, state);
         }

@@ -27,6 +27,7 @@
 
 pub mod controller;
 pub mod cost;
+pub mod engine;
 pub mod episode;
 pub mod error;
 pub mod estimator;

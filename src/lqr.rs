@@ -10,6 +10,7 @@
 //! act (any adapted drift keeps the importance weights unbiased).
 
 use crate::cost::ReachCost;
+use crate::engine::{self, At, Driver, Start};
 use crate::plant::{Plant, PlantState, RolloutBatch};
 use crate::problem::Problem;
 use nalgebra::{DMatrix, DVector};
@@ -60,6 +61,20 @@ fn unflatten(x: &[f64], like: &PlantState) -> PlantState {
     }
 }
 
+/// Replicas driven by one fixed input each.
+struct Inputs<'a, P: Plant>(&'a Problem<P>, &'a [Vec<f64>]);
+
+impl<P: Plant> Driver<P> for Inputs<'_, P> {
+    fn problem(&self) -> &Problem<P> {
+        self.0
+    }
+
+    fn input(&mut self, at: &At<P::Batch>, input: &mut [f64]) -> bool {
+        input.copy_from_slice(&self.1[at.slot]);
+        true
+    }
+}
+
 /// `(A_k, B_k)` by forward differences of one step from each state of the path.
 fn linearise<P: Plant>(
     problem: &Problem<P>,
@@ -78,6 +93,8 @@ fn linearise<P: Plant>(
                 let u = &controls[k * m..(k + 1) * m];
                 let hx: Vec<f64> = x.iter().map(|v| 1e-2 * (1.0 + v.abs())).collect();
                 let hu: Vec<f64> = u.iter().map(|v| 1e-2 * (1.0 + v.abs())).collect();
+                let mut starts = Vec::with_capacity(n + m + 1);
+                let mut inputs = Vec::with_capacity(n + m + 1);
                 for slot in 0..=n + m {
                     let mut xs = x.clone();
                     let mut us = u.to_vec();
@@ -86,15 +103,17 @@ fn linearise<P: Plant>(
                     } else if slot < n + m {
                         us[slot - n] += hu[slot - n];
                     }
-                    world.restore(slot, &unflatten(&xs, &states[k]));
-                    world.apply(slot, &us);
+                    starts.push(unflatten(&xs, &states[k]));
+                    inputs.push(us);
                 }
-                world.step();
-                let mut out = states[k].clone();
-                let mut next = |slot: usize| {
-                    world.read(slot, &mut out);
-                    flatten(&out)
-                };
+                let starts: Vec<Start> = starts
+                    .iter()
+                    .map(|state| Start { step: 0, state })
+                    .collect();
+                // A model of the dynamics: no kill query (a perturbed state may sit inside a
+                // killing set).
+                let ended = engine::run(world, &starts, 1, false, &mut Inputs(problem, &inputs));
+                let next = |slot: usize| flatten(&ended.states[slot]);
                 let base = next(n + m);
                 let mut a = DMatrix::zeros(n, n);
                 let mut b = DMatrix::zeros(n, m);

@@ -5,6 +5,7 @@
 //! rollout draws from its own stream, so the result does not depend on the thread count. A rollout that touches a killing
 //! set dies there: it is retired from its world and stops costing time.
 
+use crate::engine::{At, Fate};
 use crate::plant::{Plant, PlantState, RolloutBatch};
 use crate::problem::Problem;
 use crate::rng::StreamKey;
@@ -129,21 +130,113 @@ pub fn sample<P: Plant>(problem: &Problem<P>, request: &RolloutRequest) -> Vec<R
 /// Per-slot bookkeeping of one batch.
 struct Slot {
     rng: rand_chacha::ChaCha8Rng,
-    state: PlantState,
-    probes: Vec<Pose>,
-    alive: bool,
     cost: f64,
     rollout: Rollout,
 }
 
-/// Whether every value is finite and within the f32 range the Rapier plant computes in.
-pub(crate) fn representable(values: &[f64]) -> bool {
-    values.iter().all(|x| x.abs() <= f32::MAX as f64)
+/// A batch of sampled rollouts, as the replica engine drives it.
+struct Sampling<'a, P: Plant> {
+    problem: &'a Problem<P>,
+    request: &'a RolloutRequest<'a>,
+    slots: Vec<Slot>,
+    /// Drifts of every component at the current step (`refreshed` says which: open-loop
+    /// drifts are shared by the batch, feedback drifts depend on each rollout).
+    drifts: Vec<f64>,
+    refreshed: Option<usize>,
+    eps: Vec<f64>,
+    scales: Vec<f64>,
+    kept: usize,
 }
 
-/// Whether every coordinate of a state is finite.
-pub(crate) fn finite(state: &PlantState) -> bool {
-    state.q.iter().chain(&state.v).all(|x| x.is_finite())
+impl<P: Plant> crate::engine::Driver<P> for Sampling<'_, P> {
+    fn problem(&self) -> &Problem<P> {
+        self.problem
+    }
+
+    fn started(&mut self, at: &At<P::Batch>, dead: bool) {
+        let rollout = &mut self.slots[at.slot].rollout;
+        if dead {
+            rollout.death_step = Some(0);
+        }
+        if self.request.keep_paths {
+            rollout.path.push(at.world.trace_point(at.slot, at.poses));
+        }
+    }
+
+    fn input(&mut self, at: &At<P::Batch>, input: &mut [f64]) -> bool {
+        let (s, k, state, poses) = (at.slot, at.step, at.state, at.poses);
+        let (problem, request) = (self.problem, self.request);
+        let proposal = request.proposal;
+        let m = problem.channels();
+        let ncomp = proposal.components().len();
+        let feedback = proposal.has_feedback();
+        if feedback || self.refreshed != Some(k) {
+            let at = if feedback { state } else { request.start };
+            for j in 0..ncomp {
+                proposal.drift_at(j, k, at, &mut self.drifts[j * m..(j + 1) * m]);
+            }
+            self.refreshed = Some(k);
+        }
+        let slot = &mut self.slots[s];
+        if request.keep_states {
+            let r = &mut slot.rollout.states;
+            r.extend_from_slice(&state.q);
+            r.extend_from_slice(&state.v);
+        }
+        let dt = problem.dt;
+        slot.cost += running_rate(problem, state, poses) * dt;
+        let eps = &mut self.eps;
+        if request.noise_free {
+            eps.fill(0.0);
+        } else {
+            problem.noise.sample(&mut slot.rng, dt, eps);
+        }
+        match slot.rollout.component {
+            Some(c) => {
+                let widen = self.scales[c].sqrt();
+                for e in eps.iter_mut() {
+                    *e *= widen;
+                }
+                if let Some(shaping) = &proposal.components()[c].shaping {
+                    shaping.transform(k, eps);
+                }
+                for i in 0..m {
+                    input[i] = self.drifts[c * m + i] + eps[i];
+                }
+            }
+            None => input.copy_from_slice(eps),
+        }
+        for j in 0..ncomp {
+            let d = &self.drifts[j * m..(j + 1) * m];
+            let shaping = proposal.components()[j].shaping.as_ref();
+            slot.rollout.log_ratios[j] +=
+                step_log_ratio(problem, d, self.scales[j], shaping.map(|s| (s, k)), input);
+        }
+        true
+    }
+
+    fn applied(&mut self, s: usize, k: usize, input: &[f64]) {
+        if k < self.kept {
+            let rollout = &mut self.slots[s].rollout;
+            rollout.inputs.extend_from_slice(input);
+            rollout.noise.extend_from_slice(&self.eps);
+        }
+    }
+
+    fn healthy(&self, s: usize) -> bool {
+        self.slots[s].cost.is_finite()
+    }
+
+    fn stepped(&mut self, at: &At<P::Batch>, _from: &[Pose], fate: Fate) {
+        let rollout = &mut self.slots[at.slot].rollout;
+        if fate != Fate::Diverged && self.request.keep_paths {
+            rollout.path.push(at.world.trace_point(at.slot, at.poses));
+        }
+        if fate != Fate::Alive {
+            rollout.death_step = Some(at.step);
+            rollout.diverged = fate == Fate::Diverged;
+        }
+    }
 }
 
 fn simulate_batch<P: Plant>(
@@ -155,43 +248,26 @@ fn simulate_batch<P: Plant>(
 ) -> Vec<Rollout> {
     let len = (request.samples - first).min(world.capacity());
     let m = problem.channels();
-    let dt = problem.dt;
     let lambda = problem.noise.lambda();
     let proposal = request.proposal;
     let ncomp = proposal.components().len();
-    let probes = problem.plant.probes();
     let kept = request.kept_inputs.min(request.steps);
     let n = request.start.q.len() + request.start.v.len();
 
-    let mut slots: Vec<Slot> = (0..len)
+    let slots: Vec<Slot> = (0..len)
         .map(|s| {
             let index = first + s;
-            world.restore(s, request.start);
-            let mut poses = vec![Pose::IDENTITY; probes.len()];
-            world.probe_poses(s, &mut poses);
-            let born_dead = problem.dies(request.start, &poses, &poses);
-            if born_dead {
-                world.retire(s);
-            }
-            let mut path = Vec::new();
-            if request.keep_paths {
-                path.reserve(request.steps + 1);
-                path.push(world.trace_point(s, &poses));
-            }
             Slot {
                 rng: StreamKey {
                     index: request.key.index + index as u64,
                     ..request.key
                 }
                 .rng(),
-                state: request.start.clone(),
-                probes: poses,
-                alive: !born_dead,
                 cost: 0.0,
                 rollout: Rollout {
                     log_weight: f64::NEG_INFINITY,
                     state_cost: f64::INFINITY,
-                    death_step: born_dead.then_some(0),
+                    death_step: None,
                     diverged: false,
                     inputs: Vec::with_capacity(kept * m),
                     noise: Vec::with_capacity(kept * m),
@@ -200,133 +276,49 @@ fn simulate_batch<P: Plant>(
                     } else {
                         Vec::new()
                     },
-                    path,
+                    path: if request.keep_paths {
+                        Vec::with_capacity(request.steps + 1)
+                    } else {
+                        Vec::new()
+                    },
                     component: proposal.component_of(index, request.samples),
                     log_ratios: vec![0.0; ncomp],
                 },
             }
         })
         .collect();
-    for s in len..world.capacity() {
-        world.retire(s);
-    }
-
-    // Drifts of every component at the current step.
-    let mut drifts = vec![0.0; ncomp * m];
-    let mut eps = vec![0.0; m];
-    let mut input = vec![0.0; m];
-    let mut poses = vec![Pose::IDENTITY; probes.len()];
-    let mut alive = slots.iter().filter(|s| s.alive).count();
-    let feedback = proposal.has_feedback();
-    let scales: Vec<f64> = proposal
-        .components()
-        .iter()
-        .map(|c| c.noise_scale)
-        .collect();
-
-    for k in 0..request.steps {
-        if alive == 0 {
-            break;
-        }
-        // Open-loop drifts are shared by the batch; feedback drifts depend on each rollout.
-        let refresh = |drifts: &mut [f64], state: &PlantState| {
-            for j in 0..ncomp {
-                proposal.drift_at(j, k, state, &mut drifts[j * m..(j + 1) * m]);
-            }
+    let mut sampling = Sampling {
+        problem,
+        request,
+        slots,
+        drifts: vec![0.0; ncomp * m],
+        refreshed: None,
+        eps: vec![0.0; m],
+        scales: proposal
+            .components()
+            .iter()
+            .map(|c| c.noise_scale)
+            .collect(),
+        kept,
+    };
+    let starts = vec![
+        crate::engine::Start {
+            step: 0,
+            state: request.start,
         };
-        if !feedback {
-            refresh(&mut drifts, request.start);
-        }
-        for (s, slot) in slots.iter_mut().enumerate() {
-            if !slot.alive {
-                continue;
-            }
-            if feedback {
-                refresh(&mut drifts, &slot.state);
-            }
-            if request.keep_states {
-                let r = &mut slot.rollout.states;
-                r.extend_from_slice(&slot.state.q);
-                r.extend_from_slice(&slot.state.v);
-            }
-            slot.cost += running_rate(problem, &slot.state, &slot.probes) * dt;
-            if request.noise_free {
-                eps.fill(0.0);
-            } else {
-                problem.noise.sample(&mut slot.rng, dt, &mut eps);
-            }
-            match slot.rollout.component {
-                Some(c) => {
-                    let widen = scales[c].sqrt();
-                    for e in eps.iter_mut() {
-                        *e *= widen;
-                    }
-                    if let Some(shaping) = &proposal.components()[c].shaping {
-                        shaping.transform(k, &mut eps);
-                    }
-                    for i in 0..m {
-                        input[i] = drifts[c * m + i] + eps[i];
-                    }
-                }
-                None => input.copy_from_slice(&eps),
-            }
-            for j in 0..ncomp {
-                let d = &drifts[j * m..(j + 1) * m];
-                let shaping = proposal.components()[j].shaping.as_ref();
-                slot.rollout.log_ratios[j] +=
-                    step_log_ratio(problem, d, scales[j], shaping.map(|s| (s, k)), &input);
-            }
-            if !representable(&input) {
-                // Rapier works in f32: an input beyond its range would be silently lost.
-                slot.alive = false;
-                slot.rollout.death_step = Some(k);
-                slot.rollout.diverged = true;
-                world.retire(s);
-                alive -= 1;
-                continue;
-            }
-            if k < kept {
-                slot.rollout.inputs.extend_from_slice(&input);
-                slot.rollout.noise.extend_from_slice(&eps);
-            }
-            world.apply(s, &input);
-        }
-        world.step();
-        for (s, slot) in slots.iter_mut().enumerate() {
-            if !slot.alive {
-                continue;
-            }
-            world.read(s, &mut slot.state);
-            // A diverging plant dies before its non-finite poses reach the kill queries (an
-            // AABB test with NaN bounds says "no contact").
-            let diverged = !finite(&slot.state) || !slot.cost.is_finite();
-            let killed = diverged || {
-                world.probe_poses(s, &mut poses);
-                problem.dies(&slot.state, &slot.probes, &poses)
-            };
-            if !diverged {
-                slot.probes.copy_from_slice(&poses);
-                if request.keep_paths {
-                    slot.rollout.path.push(world.trace_point(s, &poses));
-                }
-            }
-            if killed {
-                slot.alive = false;
-                slot.rollout.death_step = Some(k);
-                slot.rollout.diverged = diverged;
-                world.retire(s);
-                alive -= 1;
-            }
-        }
-    }
+        len
+    ];
+    let ended = crate::engine::run(world, &starts, request.steps, true, &mut sampling);
 
     let lambda_inv = 1.0 / lambda;
-    slots
+    sampling
+        .slots
         .into_iter()
+        .zip(ended.states.iter().zip(&ended.alive))
         .enumerate()
-        .map(|(s, mut slot)| {
-            if slot.alive {
-                let state_cost = slot.cost + problem.terminal_cost(world, s, &slot.state);
+        .map(|(s, (mut slot, (state, &alive)))| {
+            if alive {
+                let state_cost = slot.cost + problem.terminal_cost(world, s, state);
                 let log_weight = -state_cost * lambda_inv
                     - mixture_log_ratio(counts, request.samples, &slot.rollout.log_ratios);
                 if log_weight.is_finite() {
@@ -334,8 +326,8 @@ fn simulate_batch<P: Plant>(
                     slot.rollout.log_weight = log_weight;
                     if request.keep_states {
                         let r = &mut slot.rollout.states;
-                        r.extend_from_slice(&slot.state.q);
-                        r.extend_from_slice(&slot.state.v);
+                        r.extend_from_slice(&state.q);
+                        r.extend_from_slice(&state.v);
                     }
                 } else {
                     slot.rollout.death_step = Some(request.steps.saturating_sub(1));

@@ -404,14 +404,33 @@ mod tests {
     use super::*;
     use nalgebra::{Matrix2, Vector2};
 
-    fn hinge(axis: Vector3<f64>, anchor: Vector3<f64>, coordinate: usize) -> Option<Joint> {
-        Some(Joint {
-            axis,
-            anchor,
-            prismatic: false,
-            damping: 0.0,
-            coordinate,
-        })
+    /// The fixed base of the test trees.
+    fn base() -> Link {
+        Link {
+            parent: None,
+            joint: None,
+            mass: 1.0,
+            com: Vector3::zeros(),
+            inertia: Matrix3::identity(),
+        }
+    }
+
+    /// A point mass `mass` at distance `length` along x from a hinge about z at the origin of
+    /// the link's frame.
+    fn point_link(parent: usize, coordinate: usize, mass: f64, length: f64) -> Link {
+        Link {
+            parent: Some(parent),
+            joint: Some(Joint {
+                axis: Vector3::z(),
+                anchor: Vector3::zeros(),
+                prismatic: false,
+                damping: 0.0,
+                coordinate,
+            }),
+            mass,
+            com: Vector3::new(length, 0.0, 0.0),
+            inertia: Matrix3::zeros(),
+        }
     }
 
     /// A planar two-link arm about z with point masses `m1`, `m2` at the ends of links `l1`,
@@ -419,27 +438,9 @@ mod tests {
     /// along the link).
     fn two_link(m: [f64; 2], l: [f64; 2], q: [f64; 2]) -> (Tree, Vec<Pose>) {
         let tree = Tree::new(vec![
-            Link {
-                parent: None,
-                joint: None,
-                mass: 1.0,
-                com: Vector3::zeros(),
-                inertia: Matrix3::identity(),
-            },
-            Link {
-                parent: Some(0),
-                joint: hinge(Vector3::z(), Vector3::zeros(), 0),
-                mass: m[0],
-                com: Vector3::new(l[0], 0.0, 0.0),
-                inertia: Matrix3::zeros(),
-            },
-            Link {
-                parent: Some(1),
-                joint: hinge(Vector3::z(), Vector3::zeros(), 1),
-                mass: m[1],
-                com: Vector3::new(l[1], 0.0, 0.0),
-                inertia: Matrix3::zeros(),
-            },
+            base(),
+            point_link(0, 0, m[0], l[0]),
+            point_link(1, 1, m[1], l[1]),
         ]);
         let rot = |a: f64| parry3d::math::Rotation::from_rotation_z(a as f32);
         let elbow =
@@ -512,22 +513,7 @@ mod tests {
     #[test]
     fn a_point_pendulum_accelerates_as_theory() {
         let (m, l, g) = (2.0, 0.5, 9.81);
-        let mut tree = Tree::new(vec![
-            Link {
-                parent: None,
-                joint: None,
-                mass: 1.0,
-                com: Vector3::zeros(),
-                inertia: Matrix3::identity(),
-            },
-            Link {
-                parent: Some(0),
-                joint: hinge(Vector3::z(), Vector3::zeros(), 0),
-                mass: m,
-                com: Vector3::new(l, 0.0, 0.0),
-                inertia: Matrix3::zeros(),
-            },
-        ]);
+        let mut tree = Tree::new(vec![base(), point_link(0, 0, m, l)]);
         for q in [0.0f64, 0.4, -1.2] {
             let pose = Pose::from_rotation(parry3d::math::Rotation::from_rotation_z(q as f32));
             let (tau, dt) = (0.3, 1e-3);

@@ -1,0 +1,222 @@
+//! The one loop that steps replicas of the plant: sampled rollouts, the Laplace search's
+//! noise-free rollouts and the LQR linearisation all go through it.
+//!
+//! It restores each replica (at step 0 or, for a rollout that resumes a known path, at a later
+//! step; a waiting replica is retired and costs nothing), asks the caller's [`Driver`] for
+//! every live replica's input, steps the world, reads the states and probe poses back, kills
+//! the replicas that touched a killing set (or that the plant forbids) and those whose state
+//! stopped being finite, and retires the dead. What each caller accumulates (costs, weights,
+//! paths, barriers) is the driver's.
+
+use crate::plant::{Plant, PlantState, RolloutBatch};
+use crate::problem::Problem;
+use parry3d::math::Pose;
+
+/// Where a replica starts: `state` at step `step` (0 for a rollout from the start).
+#[derive(Clone, Copy)]
+pub struct Start<'a> {
+    /// The step at which it starts.
+    pub step: usize,
+    /// Its state then.
+    pub state: &'a PlantState,
+}
+
+/// How a replica came out of a step.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Fate {
+    /// Alive.
+    Alive,
+    /// It touched a killing set, or the plant forbids its state.
+    Killed,
+    /// Its input, state or the driver's bookkeeping stopped being finite (or its input left
+    /// the f32 range the plant computes in).
+    Diverged,
+}
+
+/// One replica as a driver sees it: its slot in the world, the step, its state and its
+/// probes' poses (before the step's input; after the step once it is stepped).
+pub struct At<'a, B> {
+    /// Slot of the replica in `world`.
+    pub slot: usize,
+    /// Step index.
+    pub step: usize,
+    /// The world it lives in (for trace points, link and frame poses).
+    pub world: &'a B,
+    /// Its state.
+    pub state: &'a PlantState,
+    /// World poses of its probes.
+    pub poses: &'a [Pose],
+}
+
+/// What a caller does with its replicas.
+pub trait Driver<P: Plant> {
+    /// The problem whose plant and killing sets the replicas live in.
+    fn problem(&self) -> &Problem<P>;
+
+    /// A replica starts (at its start step); `dead` if it starts inside a killing set (it is
+    /// then retired at once).
+    fn started(&mut self, _at: &At<P::Batch>, _dead: bool) {}
+
+    /// Writes a replica's input for the step; `false` if the replica cannot go on (it
+    /// diverged, or the caller stops it).
+    fn input(&mut self, at: &At<P::Batch>, input: &mut [f64]) -> bool;
+
+    /// Replica `slot`'s input for step `step` is being applied (it was finite and
+    /// representable).
+    fn applied(&mut self, _slot: usize, _step: usize, _input: &[f64]) {}
+
+    /// Whether replica `slot`'s own bookkeeping is finite (checked after every step).
+    fn healthy(&self, _slot: usize) -> bool {
+        true
+    }
+
+    /// A replica came out of a step (`at` is after it), its probes moved from `from`
+    /// (`at.poses` is `from` when it diverged: there are no finite poses to report).
+    fn stepped(&mut self, _at: &At<P::Batch>, _from: &[Pose], _fate: Fate) {}
+}
+
+/// Where the replicas ended: final states, and which are alive.
+pub struct Ended {
+    /// Each replica's last state (its start if it never started).
+    pub states: Vec<PlantState>,
+    /// Alive after the last step.
+    pub alive: Vec<bool>,
+}
+
+/// Whether every value is finite and within the f32 range the Rapier plant computes in.
+pub(crate) fn representable(values: &[f64]) -> bool {
+    values.iter().all(|x| x.abs() <= f32::MAX as f64)
+}
+
+/// Whether every coordinate of a state is finite.
+pub(crate) fn finite(state: &PlantState) -> bool {
+    state.q.iter().chain(&state.v).all(|x| x.is_finite())
+}
+
+/// Steps replicas `0..starts.len()` of `world` from `starts` for `steps` steps (fewer if
+/// every replica dies). With `kills` off no kill query runs (a linearisation's perturbed
+/// states may sit inside a killing set): only divergence ends a replica.
+pub fn run<P: Plant, D: Driver<P>>(
+    world: &mut P::Batch,
+    starts: &[Start],
+    steps: usize,
+    kills: bool,
+    driver: &mut D,
+) -> Ended {
+    let n = starts.len();
+    let probes = driver.problem().plant.probes().len();
+    let mut states: Vec<PlantState> = starts.iter().map(|s| s.state.clone()).collect();
+    let mut poses = vec![vec![Pose::IDENTITY; probes]; n];
+    let mut next = vec![Pose::IDENTITY; probes];
+    let mut alive = vec![true; n];
+    let mut waiting = vec![false; n];
+    let mut input = vec![0.0; driver.problem().channels()];
+    let start = |world: &mut P::Batch, s: usize, poses: &mut [Pose], driver: &mut D| {
+        world.restore(s, starts[s].state);
+        world.probe_poses(s, poses);
+        let dead = kills && driver.problem().dies(starts[s].state, poses, poses);
+        if dead {
+            world.retire(s);
+        }
+        let at = At {
+            slot: s,
+            step: starts[s].step,
+            world: &*world,
+            state: starts[s].state,
+            poses,
+        };
+        driver.started(&at, dead);
+        !dead
+    };
+    for s in 0..n {
+        if starts[s].step == 0 {
+            alive[s] = start(world, s, &mut poses[s], driver);
+        } else {
+            waiting[s] = true;
+            world.retire(s);
+        }
+    }
+    for s in n..world.capacity() {
+        world.retire(s);
+    }
+    for k in 0..steps {
+        let (mut active, mut pending) = (false, false);
+        for s in 0..n {
+            if waiting[s] && starts[s].step == k {
+                waiting[s] = false;
+                alive[s] = start(world, s, &mut poses[s], driver);
+            }
+            if waiting[s] {
+                pending = true;
+                continue;
+            }
+            if !alive[s] {
+                continue;
+            }
+            let at = At {
+                slot: s,
+                step: k,
+                world: &*world,
+                state: &states[s],
+                poses: &poses[s],
+            };
+            if !driver.input(&at, &mut input) || !representable(&input) {
+                // Rapier works in f32: an input beyond its range would be silently lost.
+                driver.stepped(&at, &poses[s], Fate::Diverged);
+                alive[s] = false;
+                world.retire(s);
+                continue;
+            }
+            active = true;
+            driver.applied(s, k, &input);
+            world.apply(s, &input);
+        }
+        if !active {
+            if pending {
+                // Nothing to simulate until the next resume (a dynamic world would step its
+                // waiting replicas for nothing).
+                continue;
+            }
+            break;
+        }
+        world.step();
+        for s in 0..n {
+            if waiting[s] || !alive[s] {
+                continue;
+            }
+            world.read(s, &mut states[s]);
+            // A diverging plant dies before its non-finite poses reach the kill queries (an
+            // AABB test with NaN bounds says "no contact").
+            let fate = if !finite(&states[s]) || !driver.healthy(s) {
+                Fate::Diverged
+            } else {
+                world.probe_poses(s, &mut next);
+                if kills && driver.problem().dies(&states[s], &poses[s], &next) {
+                    Fate::Killed
+                } else {
+                    Fate::Alive
+                }
+            };
+            let at = At {
+                slot: s,
+                step: k,
+                world: &*world,
+                state: &states[s],
+                poses: if fate == Fate::Diverged {
+                    &poses[s]
+                } else {
+                    &next
+                },
+            };
+            driver.stepped(&at, &poses[s], fate);
+            if fate != Fate::Diverged {
+                poses[s].copy_from_slice(&next);
+            }
+            if fate != Fate::Alive {
+                alive[s] = false;
+                world.retire(s);
+            }
+        }
+    }
+    Ended { states, alive }
+}
