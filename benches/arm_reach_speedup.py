@@ -4,7 +4,7 @@
 Usage: benches/arm_reach_speedup.py BASELINE_BIN NEW_BIN [--scenario FILE] [--baseline-scenario FILE]
        [--episodes 10] [--rounds 3]
 
-Each round runs `run SCENARIO --episodes N --json --quiet` with the baseline binary, then with the
+Each round runs `run SCENARIO --episodes N --json` with the baseline binary, then with the
 new one (alternating, so that both see the same machine load), and reads every episode's
 `median_step_ms`. It prints the median over the episodes of all rounds for each binary and their
 ratio. The baseline may need its own copy of the scenario (an older scenario format): pass it with
@@ -19,7 +19,7 @@ import sys
 
 def steps(binary, scenario, episodes):
     out = subprocess.run(
-        [binary, "--quiet", "run", scenario, "--episodes", str(episodes), "--json"],
+        [binary, "run", scenario, "--episodes", str(episodes), "--json"],
         check=True, capture_output=True, text=True).stdout
     report = json.loads(out)
     return [e["median_step_ms"] for e in report["episodes"]], [e.get("reach_error") for e in report["episodes"]]

@@ -199,10 +199,10 @@ pub trait RolloutBatch: Send {
     }
 }
 
-/// One step of `dt` from `state`, read from Rapier: the velocity change with no input (the
-/// drift) and the change per unit input on each channel (the columns of `B`; one step of
-/// semi-implicit Euler is linear in the input). `None` for a first-order plant, whose input is
-/// its velocity.
+/// One step of `dt` from `state`, read from the plant's own batch: the velocity change with no
+/// input (the drift) and the change per unit input on each channel (the columns of `B`; one step of
+/// semi-implicit Euler is linear in the input). `None` for a first-order plant, whose input is its
+/// velocity.
 fn input_response<P: Plant>(
     plant: &P,
     state: &PlantState,
@@ -239,11 +239,11 @@ fn input_response<P: Plant>(
 }
 
 /// The input that keeps a second-order plant's velocities unchanged over one step of `dt` from
-/// `state`: for an arm under gravity, the gravity (and Coriolis) compensation a holding
-/// controller applies. Read from Rapier, not from a model of it ([`input_response`]): the
+/// `state`: for an arm under gravity, the gravity (and Coriolis) compensation a holding controller
+/// applies. Read from the plant's step, not from a model of it ([`input_response`]): the
 /// least-squares solution of `B u = -a0`, `a0` the drift's velocity change. `None` for a
-/// first-order plant, and where no input is needed (the drift changes no velocity, as for a
-/// free point mass).
+/// first-order plant, and where no input is needed (the drift changes no velocity, as for a free
+/// point mass).
 pub fn holding_input<P: Plant>(plant: &P, state: &PlantState, dt: f64) -> Option<Vec<f64>> {
     let (drift, response) = input_response(plant, state, dt)?;
     let scale = drift.iter().fold(0.0f64, |a, d| a.max(d.abs()));

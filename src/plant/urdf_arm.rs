@@ -2,8 +2,9 @@
 //!
 //! The state is the positions and velocities of the joints that are degrees of freedom
 //! (moving, not mimicking another), in URDF order. Actuated joints carry control and noise:
-//! joint torques (forces on prismatic joints) applied as equal and opposite torques on the two
-//! links, which the multibody maps to exactly that generalised force; or, in velocity mode,
+//! joint torques (forces on prismatic joints), the generalised forces of the joint-space step
+//! ([`super::joint_space`]; with [`ArmDynamics::Rapier`], equal and opposite torques on the two
+//! links, which Rapier's multibody maps to exactly that generalised force); or, in velocity mode,
 //! the joint velocity itself (`qd = u + eps`) on a kinematic joint; or, in acceleration mode,
 //! the joint acceleration (`dv = u dt + dxi`, `dq = v dt`) on a kinematic joint whose velocity
 //! is a noise-free state. Passive joints follow the
