@@ -258,10 +258,17 @@ fn segment_distance(primitive: &Primitive, a: [f64; 3], b: [f64; 3], good_enough
     ends.min(f1).min(f2)
 }
 
-/// The rigid motion that takes `from` to `to` in unit time, rotating about the probe origin.
-fn rigid_motion(from: &Pose, to: &Pose) -> NonlinearRigidMotion {
+/// The rotation from `from` to `to` the short way (a quaternion and its negative are the
+/// same rotation: consecutive poses may carry either sign).
+fn rotation_between(from: &Pose, to: &Pose) -> parry3d::math::Rotation {
     let delta = to.rotation * from.rotation.inverse();
-    let (axis, angle) = delta.to_axis_angle();
+    if delta.w < 0.0 { -delta } else { delta }
+}
+
+/// The rigid motion that takes `from` to `to` in unit time, rotating about the probe origin
+/// the short way.
+fn rigid_motion(from: &Pose, to: &Pose) -> NonlinearRigidMotion {
+    let (axis, angle) = rotation_between(from, to).to_axis_angle();
     NonlinearRigidMotion::new(
         *from,
         Vector::ZERO,
@@ -571,6 +578,29 @@ mod tests {
 
     fn xyzw(q: &UnitQuaternion<f64>) -> [f64; 4] {
         [q.i, q.j, q.k, q.w]
+    }
+
+    /// A probe turning by 0.01 rad about z, its end pose written with the negated quaternion
+    /// (the same rotation): the swept motion turns 0.01 rad, not the long way round (2 pi -
+    /// 0.01), so it stays clear of a ball 0.4 m off its long axis that a full turn of its 1 m
+    /// length would sweep through.
+    #[test]
+    fn a_swept_probe_turns_the_short_way() {
+        let from = Pose::IDENTITY;
+        let turned = parry3d::math::Rotation::from_rotation_z(0.01);
+        let to = Pose::from_parts(Vector::ZERO, -turned);
+        let half = rigid_motion(&from, &to).position_at_time(0.5);
+        let angle = (half.rotation * from.rotation.inverse()).to_axis_angle().1;
+        let short = angle.min(std::f32::consts::TAU - angle);
+        assert!((short - 0.005).abs() < 1e-4, "half-way turn {angle}");
+        let probe = parry3d::shape::Cuboid::new(Vector::new(0.5, 0.05, 0.05));
+        let ball = Region::ball([0.0, 0.4, 0.0], 0.05);
+        // The box of a full turn, so that the bounding-box pre-filter leaves it to the cast.
+        let turn = Aabb::new(Vector::new(-0.5, -0.5, -0.05), Vector::new(0.5, 0.5, 0.05));
+        assert!(!ball.swept_hit(&probe, &from, &to, &turn));
+        // A turn that passes the ball does hit it.
+        let long = Pose::from_rotation(parry3d::math::Rotation::from_rotation_z(2.0));
+        assert!(ball.swept_hit(&probe, &from, &long, &turn));
     }
 
     /// The angle is that of the rotation between target and frame, whatever the target, and
