@@ -111,7 +111,8 @@ impl<P: Plant> Problem<P> {
     /// Does a replica die moving from probe poses `from` to `to`, ending at `state`: it
     /// touched a killing set on the way, or the plant forbids where it ended.
     pub fn dies(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> bool {
-        self.costs.hazards.kills_any(&self.probes, from, to) || self.plant.forbidden(state, to)
+        self.costs.hazards.kills_any(&self.probes, from, to)
+            || self.plant.forbidden(state, from, to)
     }
 
     /// Why [`Problem::dies`] is true, in words (`None` when it is false): which probe touched
@@ -124,7 +125,7 @@ impl<P: Plant> Problem<P> {
                 obstacle + 1
             ));
         }
-        self.plant.forbidden_reason(state, to)
+        self.plant.forbidden_reason(state, from, to)
     }
 
     /// End cost of replica `slot` of `batch`, at `state`.

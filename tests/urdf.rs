@@ -598,18 +598,20 @@ fn speed_limits_kill_in_acceleration_control() {
         .unwrap();
     let poses = kill.probe_poses_at(&state);
     state.v[2] = 1.99;
-    assert!(!kill.forbidden(&state, &poses));
+    assert!(!kill.forbidden(&state, &poses, &poses));
     state.v[2] = -2.01;
-    let why = kill.forbidden_reason(&state, &poses).expect("too fast");
+    let why = kill
+        .forbidden_reason(&state, &poses, &poses)
+        .expect("too fast");
     assert!(
         why.contains("joint3") && why.contains("speed limit"),
         "{why}"
     );
     let potential = arm7(ArmControl::Acceleration, LimitHandling::Potential(5.0));
-    assert!(!potential.forbidden(&state, &poses));
+    assert!(!potential.forbidden(&state, &poses, &poses));
     assert_eq!(potential.penalty_rate(&state), 5.0);
     let velocity = arm7(ArmControl::Velocity, LimitHandling::Kill);
-    assert!(!velocity.forbidden(&state, &poses));
+    assert!(!velocity.forbidden(&state, &poses, &poses));
     assert_eq!(velocity.speed_limits(), vec![Some(2.0); 7]);
     assert!(velocity.effort_limits().is_empty());
     let torque = arm7(ArmControl::Torque, LimitHandling::Kill);
@@ -1193,4 +1195,42 @@ fn joint_space_dynamics_match_rapiers_multibody() {
             }
         }
     }
+}
+
+/// Self-collision is swept, as obstacle kills are: the planar 3-link arm folded back over
+/// its first link (joint2 = 2.5) swings its last link across the first within one step
+/// (joint3 from 1.31 to 3.11 rad). At both ends the two links are apart; half-way, link3
+/// points straight down across link1. The step is forbidden, naming the two, while each end
+/// alone is not, nor a step that stops short of the crossing (1.31 to 1.5 rad), in which
+/// link3 passes over the base plate whose top face its underside rests on (touching, not
+/// overlapping).
+#[test]
+fn self_collision_is_swept_across_a_step() {
+    let arm = UrdfArm::new(
+        load(&repo("robots/planar_3link/planar_3link.urdf")),
+        ArmOptions {
+            control: ArmControl::Velocity,
+            limits: pathint::plant::LimitHandling::Ignore,
+            ..ArmOptions::default()
+        },
+    )
+    .unwrap();
+    let poses = |q3: f64| {
+        let state = arm
+            .state_at(&[("joint2".into(), 2.5), ("joint3".into(), q3)])
+            .unwrap();
+        (state.clone(), arm.probe_poses_at(&state))
+    };
+    let (from_state, from) = poses(1.31);
+    let (to_state, to) = poses(3.11);
+    let (short_state, short) = poses(1.5);
+    assert!(!arm.forbidden(&from_state, &from, &from));
+    assert!(!arm.forbidden(&to_state, &to, &to));
+    assert!(!arm.forbidden(&short_state, &short, &short));
+    assert!(!arm.forbidden(&short_state, &from, &short));
+    assert!(arm.forbidden(&to_state, &from, &to));
+    let why = arm
+        .forbidden_reason(&to_state, &from, &to)
+        .expect("a contact");
+    assert!(why.contains("`link1`") && why.contains("`link3`"), "{why}");
 }

@@ -92,14 +92,21 @@ pub trait Plant: Send + Sync {
         0
     }
 
-    /// States the plant itself forbids (a joint past a killing limit, links of an arm touching
-    /// each other), given the probes' poses: a rollout reaching one dies.
-    fn forbidden(&self, _state: &PlantState, _probe_poses: &[Pose]) -> bool {
+    /// States the plant itself forbids (a joint past a killing limit, links of an arm
+    /// overlapping each other on the way from the probes' poses `from` to `to`, moved as the
+    /// obstacles' swept test moves them): a rollout reaching one dies. A state alone is
+    /// `from = to`.
+    fn forbidden(&self, _state: &PlantState, _from: &[Pose], _to: &[Pose]) -> bool {
         false
     }
 
     /// Why [`Plant::forbidden`] holds, in words (for reports); `None` when it does not.
-    fn forbidden_reason(&self, _state: &PlantState, _probe_poses: &[Pose]) -> Option<String> {
+    fn forbidden_reason(
+        &self,
+        _state: &PlantState,
+        _from: &[Pose],
+        _to: &[Pose],
+    ) -> Option<String> {
         None
     }
 
