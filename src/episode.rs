@@ -145,6 +145,16 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
         self.controller.problem()
     }
 
+    fn started(&mut self, at: &At<P::Batch>, dead: bool) {
+        self.poses.copy_from_slice(at.poses);
+        if dead {
+            let problem = self.controller.problem();
+            let why = problem.death_reason(at.state, at.poses, at.poses);
+            self.report.survived = false;
+            self.report.death = why.map(|why| format!("{why} at the start"));
+        }
+    }
+
     fn input(&mut self, at: &At<P::Batch>, input: &mut [f64]) -> bool {
         let (k, world, state, poses) = (at.step, at.world, at.state, at.poses);
         let dt = self.controller.problem().dt;
@@ -238,10 +248,7 @@ pub fn run_episode<P: Plant>(
     let m = problem.channels();
     let total_steps = problem.total_steps();
     let mut plant = problem.plant.batch(1, dt);
-    plant.restore(0, start);
-    let mut poses = vec![Pose::IDENTITY; problem.plant.probes().len()];
     let links = vec![Pose::IDENTITY; problem.plant.link_count()];
-    plant.probe_poses(0, &mut poses);
     let rng = StreamKey {
         seed: controller.settings().seed,
         purpose: Purpose::Plant,
@@ -251,9 +258,8 @@ pub fn run_episode<P: Plant>(
     }
     .rng();
 
-    let start_death = problem.death_reason(start, &poses, &poses);
     let report = EpisodeReport {
-        survived: start_death.is_none(),
+        survived: true,
         cost: f64::INFINITY,
         control_cost: 0.0,
         running_cost: 0.0,
@@ -276,9 +282,10 @@ pub fn run_episode<P: Plant>(
         controls: Vec::with_capacity(total_steps),
         reach_error: None,
         orientation_error: None,
-        death: start_death.map(|why| format!("{why} at the start")),
+        death: None,
     };
     let efforts = problem.plant.effort_limits();
+    let poses = vec![Pose::IDENTITY; problem.plant.probes().len()];
     let mut driver = TruePlant {
         controller,
         observer,
@@ -287,19 +294,14 @@ pub fn run_episode<P: Plant>(
         eps: vec![0.0; m],
         efforts,
         links,
-        poses: poses.clone(),
+        poses,
         error: None,
     };
     let starts = [crate::engine::Start {
         step: 0,
         state: start,
     }];
-    let steps = if driver.report.survived {
-        total_steps
-    } else {
-        0
-    };
-    let ended = crate::engine::run(&mut plant, &starts, steps, true, &mut driver);
+    let ended = crate::engine::run(&mut plant, &starts, total_steps, true, &mut driver);
     let TruePlant {
         controller,
         observer,
