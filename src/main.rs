@@ -73,9 +73,40 @@ struct InspectArgs {
     /// [default: the last link of the file].
     #[arg(long)]
     link: Option<String>,
+    /// Vertex budget of mesh links' collision hulls, or `all` to keep them whole (as the
+    /// scenario key plant.hull_vertices); each hull cut down is listed with how far its
+    /// collision shape reaches beyond the mesh's hull.
+    #[arg(long, value_name = "N|all", default_value_t = HullBudget(Some(pathint::plant::DEFAULT_HULL_VERTICES)), value_parser = parse_hull_budget)]
+    hull_vertices: HullBudget,
     /// Print one JSON object on stdout.
     #[arg(long)]
     json: bool,
+}
+
+/// `--hull-vertices`: a budget, or `None` for whole hulls.
+#[derive(Clone, Copy)]
+struct HullBudget(Option<usize>);
+
+impl std::fmt::Display for HullBudget {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.0 {
+            Some(n) => write!(f, "{n}"),
+            None => write!(f, "all"),
+        }
+    }
+}
+
+fn parse_hull_budget(s: &str) -> std::result::Result<HullBudget, String> {
+    let least = pathint::plant::hull::MIN_VERTICES;
+    match s {
+        "all" => Ok(HullBudget(None)),
+        _ => match s.parse::<usize>() {
+            Ok(n) if n >= least => Ok(HullBudget(Some(n))),
+            _ => Err(format!(
+                "expected a vertex budget of at least {least} or `all`"
+            )),
+        },
+    }
 }
 
 fn parse_assignment(s: &str) -> std::result::Result<(String, f64), String> {
@@ -1126,8 +1157,13 @@ fn figure_symmetry(args: &SymmetryArgs) -> Result<()> {
 
 fn inspect(args: &InspectArgs) -> Result<()> {
     let packages = pathint::urdf::PackagePaths::with_environment(args.package_paths.clone());
-    let report =
-        pathint::urdf::inspect::inspect(&args.urdf, &packages, &args.q, args.link.as_deref())?;
+    let report = pathint::urdf::inspect::inspect(
+        &args.urdf,
+        &packages,
+        &args.q,
+        args.link.as_deref(),
+        args.hull_vertices.0,
+    )?;
     for w in &report.warnings {
         eprintln!("warning: {w}");
     }
@@ -1173,5 +1209,14 @@ fn inspect(args: &InspectArgs) -> Result<()> {
     println!("link    {}", report.link);
     println!("position [{x:.6}, {y:.6}, {z:.6}] m");
     println!("rotation [{qx:.6}, {qy:.6}, {qz:.6}, {qw:.6}] (x, y, z, w)");
+    for h in &report.hulls {
+        println!(
+            "hull    {}: {} of {} vertices, reaching at most {:.1} mm beyond the mesh's hull",
+            h.link,
+            h.cost.vertices,
+            h.cost.original_vertices,
+            1e3 * h.cost.error
+        );
+    }
     Ok(())
 }

@@ -104,3 +104,78 @@ fn the_srdf_makes_the_pandas_closed_ready_pose_valid() {
         }
     }
 }
+
+/// The Panda's and the UR5's mesh hulls (72 to 220 vertices) cut down to the default budget:
+/// each collision shape contains its mesh's hull and reaches at most its stated error beyond
+/// it. Checked on support functions (`max over the shape of d.p`) in 20 000 random directions:
+/// one convex set contains another where its support function is at least the other's in every
+/// direction, and their Hausdorff distance is the largest difference.
+#[test]
+fn mesh_hulls_cut_to_the_budget_contain_the_meshes_hulls() {
+    use parry3d::math::Vector;
+    use parry3d::shape::SupportMap;
+    use pathint::plant::{ArmOptions, DEFAULT_HULL_VERTICES, Plant, UrdfArm};
+    use pathint::urdf::{PackagePaths, RobotModel};
+    use rand::{Rng, SeedableRng};
+    fetch();
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("robots/example-robot-data/robots");
+    let mut rng = rand::rngs::StdRng::seed_from_u64(11);
+    for urdf in [
+        "panda_description/urdf/panda.urdf",
+        "ur_description/urdf/ur5_robot.urdf",
+    ] {
+        let arm = |hull_vertices| {
+            let model = RobotModel::load(&root.join(urdf), &PackagePaths::default()).unwrap();
+            let options = ArmOptions {
+                hull_vertices,
+                ..ArmOptions::default()
+            };
+            UrdfArm::new(model, options).unwrap()
+        };
+        let (whole, cut) = (arm(None), arm(Some(DEFAULT_HULL_VERTICES)));
+        assert!(whole.simplified_hulls().is_empty());
+        let costs = cut.simplified_hulls();
+        let meshes = whole
+            .probes()
+            .iter()
+            .filter(|p| p.as_convex_polyhedron().is_some())
+            .count();
+        assert_eq!(
+            costs.len(),
+            meshes,
+            "{urdf}: every mesh hull is over budget"
+        );
+        let mut cut_hulls = 0;
+        for (original, shape) in whole.probes().iter().zip(cut.probes()) {
+            let Some(original) = original.as_convex_polyhedron() else {
+                continue;
+            };
+            let (link, cost) = &costs[cut_hulls];
+            cut_hulls += 1;
+            let round = shape.as_round_convex_polyhedron().expect("a grown hull");
+            assert!(round.inner_shape.points().len() <= DEFAULT_HULL_VERTICES);
+            assert_eq!(cost.original_vertices, original.points().len());
+            let mut reach: f32 = 0.0;
+            for _ in 0..20_000 {
+                let d = Vector::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                )
+                .normalize();
+                let outer = round.local_support_point(d).dot(d);
+                let inner = original.local_support_point(d).dot(d);
+                assert!(
+                    outer >= inner,
+                    "{urdf} {link}: the mesh's hull sticks out along {d}"
+                );
+                reach = reach.max(outer - inner);
+            }
+            assert!(
+                (reach as f64) <= cost.error * (1.0 + 1e-4),
+                "{urdf} {link}: {reach} m beyond the mesh's hull, error {}",
+                cost.error
+            );
+        }
+    }
+}

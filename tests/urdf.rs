@@ -837,6 +837,57 @@ fn reach_cost_mistakes_are_input_errors() {
     assert!(err.contains("belongs to a `reach` cost"), "{err}");
 }
 
+/// `plant.hull_vertices`: a budget cuts the bundled arm7's 32-vertex mesh hulls down (the
+/// default, 32, leaves them whole, as does `"all"`); anything else is an input error that
+/// names the key.
+#[test]
+fn the_hull_budget_is_a_scenario_key() {
+    let urdf = repo("robots/arm7_description/urdf/arm7.urdf");
+    let path = repo("scenarios/hull_budget.toml");
+    let scenario = |line: &str| {
+        format!(
+            "name = \"h\"\n[plant]\ntype = \"urdf\"\nurdf = \"{}\"\ncontrol = \"velocity\"\njoint_limits = \"ignore\"\n{line}\n\
+             [noise]\nnu = 1.0\nlambda = 0.1\n[task]\nduration = 0.1\ndt = 0.02\n",
+            urdf.display()
+        )
+    };
+    let hulls = |line: &str| {
+        let s = pathint::scenario::Scenario::parse(&scenario(line), &path)
+            .unwrap_or_else(|e| panic!("{line}: {e}"));
+        s.arm_problem().unwrap().plant.simplified_hulls()
+    };
+    assert!(hulls("").is_empty());
+    assert!(hulls("hull_vertices = \"all\"").is_empty());
+    let cut = hulls("hull_vertices = 8");
+    assert_eq!(cut.len(), 8, "every link of arm7 is a mesh");
+    for (link, h) in &cut {
+        assert_eq!(h.original_vertices, 32, "{link}");
+        assert!(h.vertices <= 8 && h.error > 0.0, "{link}: {h:?}");
+    }
+    for bad in ["3", "-1", "2.5", "\"some\"", "[8]"] {
+        let err =
+            pathint::scenario::Scenario::parse(&scenario(&format!("hull_vertices = {bad}")), &path)
+                .err()
+                .unwrap_or_else(|| panic!("{bad} was accepted"))
+                .to_string();
+        assert!(
+            err.contains("plant.hull_vertices") && err.contains("at least 4"),
+            "{bad}: {err}"
+        );
+    }
+    let slit = std::fs::read_to_string(repo("scenarios/double_slit.toml"))
+        .unwrap()
+        .replace("[noise]", "hull_vertices = 8\n[noise]");
+    let err = pathint::scenario::Scenario::parse(&slit, &path)
+        .err()
+        .unwrap()
+        .to_string();
+    assert!(
+        err.contains("plant.hull_vertices") && err.contains("applies only to type = \"urdf\""),
+        "{err}"
+    );
+}
+
 /// Visuals keep their geometry, their pose in the link and the colour of their material
 /// (named at the robot level in planar_3link), and mesh visuals load as triangle meshes.
 #[test]

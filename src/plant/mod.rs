@@ -7,13 +7,17 @@
 //! trajectory is the same as if it ran alone. The true plant of a closed-loop episode is a batch
 //! of one.
 
+pub mod hull;
 mod joint_space;
 pub mod point_mass;
 pub mod pool;
 pub mod urdf_arm;
 
 pub use point_mass::{ControlMode, PointMass};
-pub use urdf_arm::{ArmControl, ArmDynamics, ArmOptions, LimitHandling, UrdfArm};
+pub use urdf_arm::{
+    ArmControl, ArmDynamics, ArmOptions, DEFAULT_HULL_VERTICES, HullSimplification, LimitHandling,
+    UrdfArm,
+};
 
 use crate::error::Result;
 use crate::urdf::visual::Visual;

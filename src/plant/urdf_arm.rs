@@ -110,7 +110,15 @@ pub struct ArmOptions {
     /// What computes the motion under torque control (velocity and acceleration control
     /// follow their commands without dynamics, unless some joint is passive).
     pub dynamics: ArmDynamics,
+    /// Vertex budget of a mesh link's collision hull (`None`: hulls kept whole). A hull with
+    /// more vertices is replaced by one of at most this many, grown to contain it (see
+    /// [`super::hull`]): every kill query scans a hull's vertices.
+    pub hull_vertices: Option<usize>,
 }
+
+/// The default hull budget: on the Panda's and the UR5's meshes (72 to 220 hull vertices) it
+/// costs 2.6 to 6.5 mm, and makes the kill queries 3 to 7 times fewer vertices to scan.
+pub const DEFAULT_HULL_VERTICES: usize = 32;
 
 impl Default for ArmOptions {
     fn default() -> Self {
@@ -128,8 +136,20 @@ impl Default for ArmOptions {
             // iterations beyond one; mimic couplings (constraints) get four.
             solver_iterations: 1,
             dynamics: ArmDynamics::JointSpace,
+            hull_vertices: Some(DEFAULT_HULL_VERTICES),
         }
     }
+}
+
+/// What cutting a link's collision hull down to the vertex budget cost.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct HullSimplification {
+    /// Vertices of the mesh's hull.
+    pub original_vertices: usize,
+    /// Vertices kept.
+    pub vertices: usize,
+    /// How far the collision shape reaches beyond the mesh's hull at most, m (it contains it).
+    pub error: f64,
 }
 
 /// One state coordinate: a joint that is a degree of freedom.
@@ -167,6 +187,8 @@ pub struct UrdfArm {
     /// are apart (a separating-axis test, 15 axes) cannot touch either, and a mesh hull's GJK
     /// costs passes over its vertices.
     probe_boxes: Vec<(parry3d::shape::Cuboid, Pose)>,
+    /// The hulls cut down to the vertex budget: probe index and what it cost.
+    simplified_hulls: Vec<(usize, HullSimplification)>,
     frames: Vec<usize>,
     /// Worlds returned by earlier calls (see [`super::pool`]).
     worlds: super::pool::WorldPool<ArmBatch>,
@@ -297,9 +319,25 @@ impl UrdfArm {
         // The collision shapes become probes; the replicas' bodies carry none (see ArmBatch).
         // A loaded collider is not attached to a body yet: its own position is its pose in the
         // link's frame (the URDF `<origin>`), and it has no pose relative to a parent.
+        let mut simplified_hulls = Vec::new();
         for (link, l) in template.links.iter_mut().enumerate() {
             for c in l.colliders.drain(..) {
-                probes.push(c.collider.shared_shape().clone());
+                let mut shape = c.collider.shared_shape().clone();
+                if let (Some(budget), Some(hull)) =
+                    (options.hull_vertices, shape.as_convex_polyhedron())
+                    && let Some(s) = super::hull::simplify(hull, budget)
+                {
+                    simplified_hulls.push((
+                        probes.len(),
+                        HullSimplification {
+                            original_vertices: s.original_vertices,
+                            vertices: s.vertices,
+                            error: s.error as f64,
+                        },
+                    ));
+                    shape = s.shape;
+                }
+                probes.push(shape);
                 probe_links.push((link, *c.collider.position()));
             }
         }
@@ -365,9 +403,18 @@ impl UrdfArm {
             probe_boxes,
             probe_links,
             self_pairs,
+            simplified_hulls,
             frames,
             worlds: Default::default(),
         })
+    }
+
+    /// The collision hulls cut down to the vertex budget, by link name.
+    pub fn simplified_hulls(&self) -> Vec<(String, HullSimplification)> {
+        self.simplified_hulls
+            .iter()
+            .map(|(p, h)| (self.model.links[self.probe_links[*p].0].clone(), *h))
+            .collect()
     }
 
     /// The loaded URDF.

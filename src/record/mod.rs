@@ -849,7 +849,11 @@ fn log_shape(
             ),
         );
     }
-    if let Some(c) = shape.as_convex_polyhedron() {
+    // A hull cut down to its vertex budget is drawn without its growth (a few millimetres).
+    let hull = shape
+        .as_convex_polyhedron()
+        .or_else(|| shape.as_round_convex_polyhedron().map(|r| &r.inner_shape));
+    if let Some(c) = hull {
         // A mesh link's collision hull: solid, or its edges as thin lines.
         if solid {
             let (vertices, triangles) = c.to_trimesh();

@@ -5,7 +5,10 @@ use super::schema::{RawCost, RawPlant};
 use super::validate::Context;
 use crate::cost::{OrientationGoal, ReachCost};
 use crate::error::Result;
-use crate::plant::{ArmControl, ArmDynamics, ArmOptions, LimitHandling, PlantState, UrdfArm};
+use crate::plant::{
+    ArmControl, ArmDynamics, ArmOptions, DEFAULT_HULL_VERTICES, LimitHandling, PlantState, UrdfArm,
+    hull,
+};
 use crate::urdf::srdf::Srdf;
 use crate::urdf::{PackagePaths, RobotModel};
 use std::ops::Range;
@@ -117,6 +120,23 @@ impl Context<'_> {
             },
         };
 
+        let hull_vertices = match &raw.hull_vertices {
+            None => Some(DEFAULT_HULL_VERTICES),
+            Some(v) => match v.get_ref() {
+                toml::Value::String(s) if s == "all" => None,
+                toml::Value::Integer(n) if *n >= hull::MIN_VERTICES as i64 => Some(*n as usize),
+                _ => {
+                    return Err(self.err(
+                        v.span(),
+                        "plant.hull_vertices",
+                        format!(
+                            "expected a vertex budget of at least {} or \"all\" (hulls kept whole)",
+                            hull::MIN_VERTICES
+                        ),
+                    ));
+                }
+            },
+        };
         let mut self_collision_ignore = Vec::new();
         if let Some(pairs) = &raw.self_collision_ignore {
             for pair in pairs.get_ref() {
@@ -157,6 +177,7 @@ impl Context<'_> {
             self_collision_ignore,
             limits,
             dynamics,
+            hull_vertices,
             frames: reach.iter().map(|r| r.link.clone()).collect(),
             ..ArmOptions::default()
         };

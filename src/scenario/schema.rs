@@ -45,6 +45,7 @@ pub struct RawPlant {
     pub srdf: Option<Spanned<toml::Value>>,
     pub locked: Option<Spanned<Vec<String>>>,
     pub joint_limits: Option<Spanned<toml::Value>>,
+    pub hull_vertices: Option<Spanned<toml::Value>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -425,6 +425,10 @@ impl Context<'_> {
             ),
             ("plant.srdf", raw.srdf.as_ref().map(|v| v.span())),
             ("plant.locked", raw.locked.as_ref().map(|v| v.span())),
+            (
+                "plant.hull_vertices",
+                raw.hull_vertices.as_ref().map(|v| v.span()),
+            ),
         ] {
             if let Some(s) = present {
                 return Err(self.err(s, key, "applies only to type = \"urdf\""));

@@ -2,7 +2,7 @@
 //! pose of a link at given joint values, read back from the Rapier multibody.
 
 use crate::error::{Error, Result};
-use crate::plant::{ArmOptions, UrdfArm};
+use crate::plant::{ArmOptions, HullSimplification, UrdfArm};
 use crate::urdf::{JointKind, PackagePaths, RobotModel};
 use serde::Serialize;
 use std::path::Path;
@@ -31,6 +31,16 @@ pub struct JointRow {
     pub child: String,
 }
 
+/// A collision hull cut down to the vertex budget.
+#[derive(Clone, Debug, Serialize)]
+pub struct HullRow {
+    /// Its link.
+    pub link: String,
+    /// Vertices, the budget, how far the collision shape reaches beyond the mesh's hull.
+    #[serde(flatten)]
+    pub cost: HullSimplification,
+}
+
 /// The report.
 #[derive(Clone, Debug, Serialize)]
 pub struct Inspection {
@@ -52,18 +62,22 @@ pub struct Inspection {
     pub rotation: [f64; 4],
     /// Joint values used (every degree of freedom).
     pub q: Vec<(String, f64)>,
+    /// Mesh links' collision hulls cut down to the vertex budget, and what that cost.
+    pub hulls: Vec<HullRow>,
     /// Accepted input that deserves attention (ignored extension elements, massless links,
     /// joint values outside their limits).
     pub warnings: Vec<String>,
 }
 
-/// Loads `urdf`, sets the named joints (others at 0) and reads back the pose of `link` (the
-/// last link of the file when `None`).
+/// Loads `urdf` with mesh hulls cut down to `hull_vertices` (`None`: whole), sets the named
+/// joints (others at 0) and reads back the pose of `link` (the last link of the file when
+/// `None`).
 pub fn inspect(
     urdf: &Path,
     packages: &PackagePaths,
     q: &[(String, f64)],
     link: Option<&str>,
+    hull_vertices: Option<usize>,
 ) -> Result<Inspection> {
     let model = RobotModel::load(urdf, packages)?;
     let link_index = match link {
@@ -115,6 +129,7 @@ pub fn inspect(
         model,
         ArmOptions {
             self_collision: false,
+            hull_vertices,
             ..ArmOptions::default()
         },
     )?;
@@ -144,6 +159,11 @@ pub fn inspect(
             .iter()
             .cloned()
             .zip(state.q.iter().copied())
+            .collect(),
+        hulls: arm
+            .simplified_hulls()
+            .into_iter()
+            .map(|(link, cost)| HullRow { link, cost })
             .collect(),
         warnings,
     })
