@@ -3,29 +3,10 @@
 //! (run here when they are missing; it needs pip and the package registry, as CI has).
 
 mod common;
-use common::{json, pathint};
+use common::{fetch_example_robot_data as fetch, json, pathint};
 use std::path::Path;
-use std::process::Command;
-use std::sync::Once;
 
 const PANDA_SRDF: &str = "../robots/example-robot-data/robots/panda_description/srdf/panda.srdf";
-
-fn fetch() {
-    static FETCH: Once = Once::new();
-    FETCH.call_once(|| {
-        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-        let out = Command::new("python3")
-            .arg(root.join("robots/tools/fetch_example_robot_data.py"))
-            .output()
-            .expect("python3 runs");
-        assert!(
-            out.status.success(),
-            "fetching example-robot-data failed: {}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        );
-    });
-}
 
 /// `run SCENARIO --episodes 10 --seed 1 --json`: every episode survives and ends within 2 cm.
 fn reaches_in_ten_of_ten(scenario: &str) {

@@ -17,6 +17,25 @@ pub fn pathint<S: AsRef<OsStr>>(args: &[S]) -> Output {
         .expect("the binary runs")
 }
 
+/// Fetches example-robot-data (the Panda, the UR5) with `robots/tools/fetch_example_robot_data.py`
+/// once per test binary; it needs pip and the package registry, as CI has.
+pub fn fetch_example_robot_data() {
+    static FETCH: std::sync::Once = std::sync::Once::new();
+    FETCH.call_once(|| {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let out = Command::new("python3")
+            .arg(root.join("robots/tools/fetch_example_robot_data.py"))
+            .output()
+            .expect("python3 runs");
+        assert!(
+            out.status.success(),
+            "fetching example-robot-data failed: {}{}",
+            String::from_utf8_lossy(&out.stdout),
+            String::from_utf8_lossy(&out.stderr)
+        );
+    });
+}
+
 /// The one JSON object a successful command printed; fails with its stderr otherwise.
 pub fn json(out: &Output) -> serde_json::Value {
     assert!(

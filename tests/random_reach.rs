@@ -1,0 +1,285 @@
+//! Reaching tasks nobody tuned: robot, control mode, start and target drawn at random (seeded),
+//! with every setting the scenario does not name at its default.
+//!
+//! A draw: one of arm7 (bundled), the Panda and the UR5 (example-robot-data, fetched as in
+//! tests/real_robots.rs); joint velocity or joint torque control (torque with the robot's
+//! gravity compensation); a start within 0.25 rad of each joint's ready value; a target
+//! configuration within 0.6 rad of the start's, whose tool point is 8 to 25 cm from the start's
+//! and at least 15 cm above the floor. Both configurations are inside the joint limits and free
+//! of self-collision, so the target is reachable within 1 s at the robots' speed limits (2 to
+//! 3.1 rad/s). The task: the tool point to the target in 1 s, `phi = 150 |p - target|^2`, with
+//! the bundled arm scenarios' noise (`nu = 0.003` on velocities, `0.03` on accelerations,
+//! `lambda = 0.0006`, so that the end spread `sqrt(lambda / weight)` is 1.4 mm).
+
+mod common;
+use common::{fetch_example_robot_data, pathint};
+use pathint::plant::PlantState;
+use pathint::scenario::Scenario;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::fmt::Write;
+use std::path::{Path, PathBuf};
+
+struct Robot {
+    name: &'static str,
+    urdf: &'static str,
+    joints: &'static [&'static str],
+    ready: &'static [f64],
+    tool: &'static str,
+    extra: &'static str,
+}
+
+const PANDA_READY: [f64; 7] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
+
+const ROBOTS: [Robot; 3] = [
+    Robot {
+        name: "arm7",
+        urdf: "robots/arm7_description/urdf/arm7.urdf",
+        joints: &[
+            "joint1", "joint2", "joint3", "joint4", "joint5", "joint6", "joint7",
+        ],
+        ready: &PANDA_READY,
+        tool: "arm7_tcp",
+        extra: "self_collision_ignore = [[\"link5\", \"link7\"]]",
+    },
+    Robot {
+        name: "panda",
+        urdf: "robots/example-robot-data/robots/panda_description/urdf/panda.urdf",
+        joints: &[
+            "panda_joint1",
+            "panda_joint2",
+            "panda_joint3",
+            "panda_joint4",
+            "panda_joint5",
+            "panda_joint6",
+            "panda_joint7",
+        ],
+        ready: &PANDA_READY,
+        tool: "panda_hand_tcp",
+        extra: "locked = [\"panda_finger_joint1\"]",
+    },
+    Robot {
+        name: "ur5",
+        urdf: "robots/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf",
+        joints: &[
+            "shoulder_pan_joint",
+            "shoulder_lift_joint",
+            "elbow_joint",
+            "wrist_1_joint",
+            "wrist_2_joint",
+            "wrist_3_joint",
+        ],
+        ready: &[0.0, -1.571, 1.571, -1.571, -1.571, 0.0],
+        tool: "tool0",
+        extra: "",
+    },
+];
+
+/// A drawn task: the scenario file written, and what it is, for the report.
+struct Drawn {
+    path: PathBuf,
+    summary: String,
+}
+
+fn scenario_text(
+    robot: &Robot,
+    torque: bool,
+    start: &[f64],
+    target: [f32; 3],
+    ball: Option<([f32; 3], f64)>,
+) -> String {
+    let start: Vec<String> = robot
+        .joints
+        .iter()
+        .zip(start)
+        .map(|(j, q)| format!("{j} = {q}"))
+        .collect();
+    let (control, nu) = if torque {
+        (
+            "control = \"torque\"\ngravity_compensation = true",
+            "{ acceleration = 0.03 }",
+        )
+    } else {
+        ("control = \"velocity\"", "0.003")
+    };
+    let mut text = format!(
+        "name = \"random_reach\"\n[plant]\ntype = \"urdf\"\nurdf = \"{urdf}\"\n{control}\n\
+         start = {{ {start} }}\n{extra}\n[noise]\nnu = {nu}\nlambda = 0.0006\n[task]\n\
+         duration = 1.0\ndt = 0.02\nterminal_cost = {{ type = \"reach\", link = \"{tool}\", \
+         target = [{x}, {y}, {z}], weight = 300.0 }}\n",
+        urdf = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join(robot.urdf)
+            .display(),
+        start = start.join(", "),
+        extra = robot.extra,
+        tool = robot.tool,
+        x = target[0],
+        y = target[1],
+        z = target[2],
+    );
+    if let Some((c, r)) = ball {
+        let _ = write!(
+            text,
+            "[[obstacle]]\nshape = \"ball\"\nradius = {r}\ncenter = [{}, {}, {}]\n",
+            c[0], c[1], c[2]
+        );
+    }
+    text
+}
+
+/// Draws tasks until one passes the checks above (and, with `ball_radius`, places a ball of
+/// that radius halfway along the straight line from the start's tool point to the target,
+/// clear of the arm by 3 cm at the start and at the target configuration).
+fn draw(rng: &mut ChaCha8Rng, index: usize, ball_radius: Option<f64>) -> Drawn {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+    let path = dir.join(format!("random_reach_{index}.toml"));
+    loop {
+        let robot = &ROBOTS[rng.random_range(0..ROBOTS.len())];
+        let torque = rng.random_bool(0.5);
+        let start: Vec<f64> = robot
+            .ready
+            .iter()
+            .map(|q| q + rng.random_range(-0.25..0.25))
+            .collect();
+        let goal: Vec<f64> = start
+            .iter()
+            .map(|q| q + rng.random_range(-0.6..0.6))
+            .collect();
+        let parse = |text: &str| Scenario::parse(text, &path).ok();
+        let Some(scenario) = parse(&scenario_text(robot, torque, &start, [0.4, 0.0, 0.4], None))
+        else {
+            continue; // the start is outside the joint limits
+        };
+        let problem = scenario.arm_problem().expect("an arm");
+        let arm = &problem.plant;
+        let state = |q: &[f64]| -> PlantState {
+            let named: Vec<(String, f64)> = robot
+                .joints
+                .iter()
+                .map(|j| j.to_string())
+                .zip(q.iter().copied())
+                .collect();
+            arm.state_at(&named).expect("the robot's joints")
+        };
+        let (s0, s1) = (state(&start), state(&goal));
+        // Inside the limits and free of self-collision, both.
+        if [&s0, &s1].iter().any(|s| problem.check_start(s).is_err()) {
+            continue;
+        }
+        let tool = arm.model().link_index(robot.tool).expect("the tool link");
+        let (p0, p1) = (
+            arm.link_poses(&s0)[tool].translation,
+            arm.link_poses(&s1)[tool].translation,
+        );
+        let distance = (p1 - p0).length();
+        if !(0.08..=0.25).contains(&distance) || p1.z < 0.15 {
+            continue;
+        }
+        let target = p1.to_array();
+        let ball = ball_radius.map(|r| (((p0 + p1) / 2.0).to_array(), r));
+        if let Some((centre, r)) = ball {
+            let margin = parse(&scenario_text(
+                robot,
+                torque,
+                &start,
+                target,
+                Some((centre, r + 0.03)),
+            ))
+            .expect("parsed before");
+            let margin = margin.arm_problem().expect("an arm");
+            if [&s0, &s1].iter().any(|s| margin.check_start(s).is_err()) {
+                continue;
+            }
+        }
+        std::fs::write(&path, scenario_text(robot, torque, &start, target, ball))
+            .expect("the test writes its scenario");
+        let summary = format!(
+            "{} {}, {:.0} cm",
+            robot.name,
+            if torque { "torque" } else { "velocity" },
+            100.0 * distance
+        );
+        return Drawn { path, summary };
+    }
+}
+
+/// `run DRAWN --episodes 1 --json` with its own seed: the episode's survival, end error (m),
+/// median ESS fraction and median control step (ms).
+fn run(drawn: &Drawn, seed: usize) -> (bool, f64, f64, f64) {
+    let out = pathint(&[
+        "run",
+        drawn.path.to_str().unwrap(),
+        "--episodes",
+        "1",
+        "--seed",
+        &seed.to_string(),
+        "--json",
+        "--quiet",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}: {}",
+        drawn.summary,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let e = &report["episodes"][0];
+    (
+        e["survived"] == true,
+        e["reach_error"].as_f64().unwrap_or(f64::INFINITY),
+        e["median_ess_fraction"].as_f64().unwrap(),
+        report["summary"]["median_step_ms"].as_f64().unwrap(),
+    )
+}
+
+/// Eight drawn reaches (seed 2026): each survives and ends within 2 cm, with the median ESS
+/// over its control steps at least 10% of the rollouts: what the bundled arm_reach,
+/// panda_reach and ur5_reach are held to.
+#[test]
+fn random_reaches_end_within_2_cm_with_healthy_weights() {
+    fetch_example_robot_data();
+    let mut rng = ChaCha8Rng::seed_from_u64(2026);
+    let mut table = String::new();
+    let mut failed = Vec::new();
+    for k in 0..8 {
+        let drawn = draw(&mut rng, k, None);
+        let (survived, error, ess, ms) = run(&drawn, k + 1);
+        let _ = writeln!(
+            table,
+            "{k}: {}: survived {survived}, error {:.1} mm, median ESS {:.0}%, {ms:.0} ms a step",
+            drawn.summary,
+            1e3 * error,
+            100.0 * ess
+        );
+        if !(survived && error < 0.02 && ess >= 0.1) {
+            failed.push(k);
+        }
+    }
+    println!("{table}");
+    assert!(failed.is_empty(), "draws {failed:?} failed:\n{table}");
+}
+
+/// The same draws with a ball of radius 2 cm in the straight way (halfway, 3 cm clear of the
+/// arm at both ends), twelve of them (seed 7): a study, not a pass mark, that README.md
+/// quotes (`cargo test --release --test random_reach -- --ignored --nocapture`).
+#[test]
+#[ignore = "a study of a few minutes; README.md quotes its last run"]
+fn random_reaches_around_a_ball() {
+    fetch_example_robot_data();
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    let mut reached = 0;
+    for k in 0..12 {
+        let drawn = draw(&mut rng, 100 + k, Some(0.02));
+        let started = std::time::Instant::now();
+        let (survived, error, ess, ms) = run(&drawn, k + 1);
+        reached += usize::from(survived && error < 0.02);
+        println!(
+            "{k}: {}: survived {survived}, error {:.1} mm, median ESS {:.0}%, {ms:.0} ms a step, {:.0} s",
+            drawn.summary,
+            1e3 * error,
+            100.0 * ess,
+            started.elapsed().as_secs_f64()
+        );
+    }
+    println!("{reached} of 12 within 2 cm");
+}
