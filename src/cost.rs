@@ -151,13 +151,12 @@ impl Region {
                 ball.radius as f64,
             );
         }
-        let options = ShapeCastOptions {
-            max_time_of_impact: 1.0,
-            target_distance: 0.0,
-            stop_at_penetration: true,
-            compute_impact_geometry_on_penetration: false,
-        };
         let rotates = from.rotation.dot(to.rotation).abs() < 1.0 - 1e-7;
+        if !rotates && at_rest(from, to) {
+            // parry's linear cast reports no hit without motion, overlapping or not.
+            return query::intersection_test(to, probe, &self.pose, &*self.shape)
+                .map_or(true, |i| i.intersecting);
+        }
         let hit = if rotates {
             let motion = rigid_motion(from, to);
             let fixed = NonlinearRigidMotion::constant_position(self.pose);
@@ -170,7 +169,12 @@ impl Region {
                 &self.pose,
                 Vector::ZERO,
                 &*self.shape,
-                options,
+                ShapeCastOptions {
+                    max_time_of_impact: 1.0,
+                    target_distance: 0.0,
+                    stop_at_penetration: true,
+                    compute_impact_geometry_on_penetration: false,
+                },
             )
         };
         // A pair parry cannot cast (none among the supported shapes) counts as a hit: a
@@ -256,6 +260,12 @@ fn segment_distance(primitive: &Primitive, a: [f64; 3], b: [f64; 3], good_enough
         }
     }
     ends.min(f1).min(f2)
+}
+
+/// A step whose origin moves less than parry's linear cast can see (it treats a motion within
+/// f32 epsilon of zero as none, and reports no hit even for shapes that overlap); 1 um.
+fn at_rest(from: &Pose, to: &Pose) -> bool {
+    (to.translation - from.translation).length() <= 1e-6
 }
 
 /// The rotation from `from` to `to` the short way (a quaternion and its negative are the
@@ -614,6 +624,42 @@ mod tests {
         // A turn that passes the ball does hit it.
         let long = Pose::from_rotation(parry3d::math::Rotation::from_rotation_z(2.0));
         assert!(ball.swept_hit(&probe, &from, &long, &turn));
+    }
+
+    /// A probe that does not move and overlaps a region is a hit (parry's linear cast reports
+    /// none without motion): a start inside an obstacle, or a link that never moves.
+    #[test]
+    fn a_probe_at_rest_inside_a_region_is_a_hit() {
+        let tetra = [
+            Vector::ZERO,
+            Vector::new(1.0, 0.0, 0.0),
+            Vector::new(0.0, 1.0, 0.0),
+            Vector::new(0.0, 0.0, 1.0),
+        ];
+        let probes = [
+            SharedShape::convex_hull(&tetra).unwrap(),
+            SharedShape::cuboid(0.5, 0.05, 0.05),
+            SharedShape::round_convex_hull(&tetra, 0.01).unwrap(),
+        ];
+        let everywhere = Aabb::new(Vector::splat(-10.0), Vector::splat(10.0));
+        for probe in &probes {
+            let at = Pose::from_translation(Vector::new(0.01, 0.02, 0.0));
+            let inside = [
+                Region::ball([0.2, 0.03, 0.03], 0.02),
+                Region::cuboid([0.2, 0.03, 0.03], [0.02, 0.02, 0.02]),
+            ];
+            for region in &inside {
+                assert!(region.swept_hit(&**probe, &at, &at, &everywhere));
+            }
+            let apart = Region::ball([3.0, 3.0, 3.0], 0.02);
+            assert!(!apart.swept_hit(&**probe, &at, &at, &everywhere));
+            // Turning in place about its origin, through the region.
+            let turned = Pose::from_parts(
+                at.translation,
+                parry3d::math::Rotation::from_rotation_z(1.0),
+            );
+            assert!(inside[0].swept_hit(&**probe, &turned, &at, &everywhere));
+        }
     }
 
     /// The angle is that of the rotation between target and frame, whatever the target, and

@@ -65,3 +65,43 @@ fn rollouts_die_at_a_thin_wall_they_jump_over() {
     assert_eq!(e.cost_to_go, f64::INFINITY);
     assert!(e.control.iter().all(|u| u.is_finite()));
 }
+
+/// An arm whose start puts a mesh link around an obstacle is refused (exit 2, the link named),
+/// not run with every rollout dead at its first step: the start test of a probe at rest is an
+/// overlap test (parry's linear cast reports no hit without motion). Here a 2 cm ball at
+/// arm7's link4 origin, in the ready pose of arm_reach.toml.
+#[test]
+fn a_start_inside_an_obstacle_is_refused_for_a_mesh_link() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let inspect = json(&pathint(&[
+        "inspect",
+        "robots/arm7_description/urdf/arm7.urdf",
+        "--link",
+        "link4",
+        "--q",
+        "joint2=-0.785,joint4=-2.356,joint6=1.571,joint7=0.785",
+        "--json",
+    ]));
+    let p: Vec<f64> = inspect["position"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    let text = std::fs::read_to_string(dir.join("arm_reach.toml")).unwrap()
+        + &format!(
+            "[[obstacle]]\nshape = \"ball\"\nradius = 0.02\ncenter = [{}, {}, {}]\n",
+            p[0], p[1], p[2]
+        );
+    // Beside the bundled one, so that its relative paths hold.
+    let path = dir.join("start_inside_link4.toml");
+    std::fs::write(&path, text).unwrap();
+    let out = pathint(&["estimate", path.to_str().unwrap(), "--samples", "10"]);
+    std::fs::remove_file(&path).unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("the start is inside a killing set") && err.contains("link"),
+        "{err}"
+    );
+}
