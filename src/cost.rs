@@ -282,15 +282,9 @@ pub(crate) fn half_turn_sine(from: &Pose, to: &Pose) -> f32 {
     parry3d::math::Vector::new(delta.x, delta.y, delta.z).length()
 }
 
-/// A probe's pose at time `t` in [0, 1] of a step from `from` to `to`, moved as the swept
-/// obstacle test moves it ([`rigid_motion`]).
-pub(crate) fn swept_pose(from: &Pose, to: &Pose, t: f32) -> Pose {
-    rigid_motion(from, to).position_at_time(t)
-}
-
 /// The rigid motion that takes `from` to `to` in unit time, rotating about the probe origin
 /// the short way.
-fn rigid_motion(from: &Pose, to: &Pose) -> NonlinearRigidMotion {
+pub(crate) fn rigid_motion(from: &Pose, to: &Pose) -> NonlinearRigidMotion {
     let (axis, angle) = rotation_between(from, to).to_axis_angle();
     NonlinearRigidMotion::new(
         *from,

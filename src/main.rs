@@ -938,6 +938,7 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
         Readable(s.std_error_cost, 4)
     );
     println!("median_step_ms       {:.3}", s.median_step_ms);
+    println!("max_step_ms          {:.3}", s.max_step_ms);
     if let Some(jerk) = s.mean_squared_jerk {
         println!(
             "mean_squared_jerk    {} (per step and coordinate, (d3q/dt3)^2; mean over episodes)",

@@ -66,6 +66,9 @@ pub struct RunSummary {
     pub std_error_cost: f64,
     /// Median wall time of a control step over every step of every episode (ms).
     pub median_step_ms: f64,
+    /// Wall time of the slowest control step (ms): where the adaptive sampler's extra draws
+    /// or a mode search (near obstacles) run, a step can take many times the median.
+    pub max_step_ms: f64,
     /// Median over every control step of every episode of the effective sample size.
     pub median_ess: f64,
     /// `median_ess` over the rollouts per step.
@@ -192,6 +195,7 @@ pub fn summarize(episodes: &[EpisodeReport], samples: usize) -> RunSummary {
         mean_cost_survivors: mean,
         std_error_cost: se,
         median_step_ms: median(&all_steps),
+        max_step_ms: all_steps.iter().copied().fold(0.0, f64::max),
         dead_steps: episodes.iter().map(|e| e.dead_steps).sum(),
         fallback_steps: episodes.iter().map(|e| e.fallback_steps).sum(),
         peak_speed_fraction: largest(|e| e.peak_speed_fraction),

@@ -510,76 +510,62 @@ impl UrdfArm {
         if self.self_pairs.is_empty() {
             return None;
         }
-        // How far any point of each probe can have moved over the step: its origin's travel
-        // plus the turn times its farthest point's reach (zero for a state alone). The turn
-        // is bounded by pi |sin(angle / 2)|, the rotation's vector part: no trigonometry.
-        let n = to.len();
-        let (mut stack, mut heap) = ([0.0f32; 32], Vec::new());
-        let travel: &mut [f32] = if n <= stack.len() {
-            &mut stack[..n]
-        } else {
-            heap.resize(n, 0.0);
-            &mut heap
-        };
-        for (((out, f), t), sphere) in travel.iter_mut().zip(from).zip(to).zip(&self.probe_spheres)
-        {
-            let turn = std::f32::consts::PI * crate::cost::half_turn_sine(f, t);
-            *out = (t.translation - f.translation).length()
-                + turn * (sphere.center.length() + sphere.radius);
-        }
         self.self_pairs
             .iter()
-            .find(|&&(a, b)| self.overlap(a, b, from, to, travel[a], travel[b]))
+            .find(|&&(a, b)| self.overlap(a, b, from, to))
             .map(|&(a, b)| Violation::Contact(a, b))
     }
 
-    /// Whether probes `a` and `b` overlap at some time of the step from `from` to `to`, each
-    /// having moved at most `ta` and `tb`: tested at the end and at times spaced by at most
-    /// half the thinner probe's thickness (its bounding box's smallest side) of their relative
-    /// travel. A link crossing another overlaps it over a longer travel than that, so none
-    /// passes through another unseen within a step (for probes as thick as their box's
-    /// smallest side); a corner clipped by less than that spacing can be. A step short enough for one sample is the test at the end alone (a state
-    /// alone too). Touching is not overlapping: links may rest against each other, as the
-    /// planar arms' links on their base plate's top face.
-    fn overlap(&self, a: usize, b: usize, from: &[Pose], to: &[Pose], ta: f32, tb: f32) -> bool {
+    /// Whether probes `a` and `b` overlap at some time of the step from `from` to `to`. Their
+    /// contact depends on their relative pose alone: `b` moves in `a`'s frame along the rigid
+    /// motion between its relative poses at the two ends (its origin on a straight line,
+    /// turning the short way about it), so links that move together, as the whole arm
+    /// swinging about its base, barely move at all. The pair is tested at the end and at times
+    /// spaced by at most half the thinner probe's thickness (its bounding box's smallest side)
+    /// of that relative travel (bounded by the relative origin's travel plus pi |sin(turn/2)|
+    /// times `b`'s farthest point's reach). A link crossing another overlaps it over a longer
+    /// travel than that, so none passes through another unseen within a step (for probes as
+    /// thick as their box's smallest side); a corner clipped by less than that spacing can be.
+    /// A step short enough for one sample is the test at the end alone (a state alone too).
+    /// Touching is not overlapping: links may rest against each other, as the planar arms'
+    /// links on their base plate's top face.
+    fn overlap(&self, a: usize, b: usize, from: &[Pose], to: &[Pose]) -> bool {
         let ((ca, oa), (cb, ob)) = (&self.probe_boxes[a], &self.probe_boxes[b]);
+        let (sa, sb) = (&self.probe_spheres[a], &self.probe_spheres[b]);
+        let (start, end) = (from[a].inv_mul(&from[b]), to[a].inv_mul(&to[b]));
+        let travel = (end.translation - start.translation).length()
+            + std::f32::consts::PI
+                * crate::cost::half_turn_sine(&start, &end)
+                * (sb.center.length() + sb.radius);
         let thickness = 2.0
             * ca.half_extents
                 .min_element()
                 .min(cb.half_extents.min_element());
-        let samples = (2.0 * (ta + tb) / thickness.max(1e-4))
-            .ceil()
-            .clamp(1.0, 64.0) as usize;
+        let samples = (2.0 * travel / thickness.max(1e-4)).ceil().clamp(1.0, 64.0) as usize;
         // With one sample, only the end is tested: the pre-filters need not grow.
-        let (ta, tb) = if samples == 1 { (0.0, 0.0) } else { (ta, tb) };
-        let (sa, sb) = (&self.probe_spheres[a], &self.probe_spheres[b]);
+        let travel = if samples == 1 { 0.0 } else { travel };
         let gap = (to[a] * sa.center).distance(to[b] * sb.center);
-        if gap > sa.radius + sb.radius + ta + tb {
+        if gap > sa.radius + sb.radius + travel {
             return false;
         }
-        let grown = |c: &parry3d::shape::Cuboid, by: f32| {
-            parry3d::shape::Cuboid::new(c.half_extents + parry3d::math::Vector::splat(by))
-        };
         let boxes = (to[a] * *oa).inv_mul(&(to[b] * *ob));
-        if !parry3d::query::details::intersection_test_cuboid_cuboid(
-            &boxes,
-            &grown(ca, ta),
-            &grown(cb, tb),
-        ) {
+        let grown =
+            parry3d::shape::Cuboid::new(cb.half_extents + parry3d::math::Vector::splat(travel));
+        if !parry3d::query::details::intersection_test_cuboid_cuboid(&boxes, ca, &grown) {
             return false;
         }
         let (pa, pb) = (&*self.probes[a], &*self.probes[b]);
         let overlapping = |at_a: &Pose, at_b: &Pose| {
             parry3d::query::intersection_test(at_a, pa, at_b, pb).is_ok_and(|h| h.intersecting)
         };
-        (1..=samples).any(|k| {
-            if k == samples {
-                return overlapping(&to[a], &to[b]);
-            }
-            let t = k as f32 / samples as f32;
+        if overlapping(&to[a], &to[b]) {
+            return true;
+        }
+        let motion = crate::cost::rigid_motion(&start, &end);
+        (1..samples).any(|k| {
             overlapping(
-                &crate::cost::swept_pose(&from[a], &to[a], t),
-                &crate::cost::swept_pose(&from[b], &to[b], t),
+                &Pose::IDENTITY,
+                &motion.position_at_time(k as f32 / samples as f32),
             )
         })
     }
