@@ -561,12 +561,18 @@ impl UrdfArm {
         if overlapping(&to[a], &to[b]) {
             return true;
         }
+        // The samples in `a`'s frame, each behind the spheres' and the boxes' tests (a GJK
+        // run scans the hulls' vertices).
         let motion = crate::cost::rigid_motion(&start, &end);
         (1..samples).any(|k| {
-            overlapping(
-                &Pose::IDENTITY,
-                &motion.position_at_time(k as f32 / samples as f32),
-            )
+            let at = motion.position_at_time(k as f32 / samples as f32);
+            (at * sb.center).distance(sa.center) <= sa.radius + sb.radius
+                && parry3d::query::details::intersection_test_cuboid_cuboid(
+                    &oa.inv_mul(&(at * *ob)),
+                    ca,
+                    cb,
+                )
+                && overlapping(&Pose::IDENTITY, &at)
         })
     }
 }
