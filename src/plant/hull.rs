@@ -18,15 +18,22 @@ pub const MIN_VERTICES: usize = 4;
 /// A hull cut down to a budget.
 #[derive(Clone)]
 pub struct Simplified {
-    /// The subset's hull grown by `error`: it contains the original hull.
+    /// The subset's hull grown by `cost.error`: it contains the original hull.
     pub shape: SharedShape,
-    /// Vertices of the original hull.
+    /// What the cut cost.
+    pub cost: HullSimplification,
+}
+
+/// What cutting a link's collision hull down to the vertex budget cost.
+#[derive(Clone, Copy, Debug, serde::Serialize)]
+pub struct HullSimplification {
+    /// Vertices of the mesh's hull.
     pub original_vertices: usize,
     /// Vertices kept.
     pub vertices: usize,
-    /// How far the shape reaches beyond the original hull at most, m (the Hausdorff distance
-    /// between the two).
-    pub error: f32,
+    /// How far the collision shape reaches beyond the mesh's hull at most, m (the Hausdorff
+    /// distance between the two; the shape contains the hull).
+    pub error: f64,
 }
 
 /// `hull` with at most `budget` vertices (at least [`MIN_VERTICES`]), or `None` when it has no
@@ -42,7 +49,7 @@ pub fn simplify(hull: &ConvexPolyhedron, budget: usize) -> Option<Simplified> {
         return None;
     }
     let mut chosen = initial_tetrahedron(points)?;
-    let (mut inner, mut error) = loop {
+    let (inner, mut error) = loop {
         let inner = ConvexPolyhedron::from_convex_hull(&subset(points, &chosen))?;
         let (far, error) = farthest(points, &inner);
         if chosen.len() == budget || error <= 0.0 {
@@ -53,17 +60,17 @@ pub fn simplify(hull: &ConvexPolyhedron, budget: usize) -> Option<Simplified> {
     // f32 rounding of the projections must not leave a vertex outside.
     let extent = inner.local_aabb().half_extents().max_element();
     error += 1e-6 + 1e-5 * extent;
-    // A last hull rebuilt on exactly the chosen points (the one measured).
-    inner = ConvexPolyhedron::from_convex_hull(&subset(points, &chosen))?;
-    let vertices = inner.points().len();
+    let cost = HullSimplification {
+        original_vertices: points.len(),
+        vertices: inner.points().len(),
+        error: error as f64,
+    };
     Some(Simplified {
         shape: SharedShape::new(parry3d::shape::RoundShape {
             inner_shape: inner,
             border_radius: error,
         }),
-        original_vertices: points.len(),
-        vertices,
-        error,
+        cost,
     })
 }
 
@@ -190,7 +197,7 @@ mod tests {
             let original = ConvexPolyhedron::from_convex_hull(&cloud).unwrap();
             let budget = rng.random_range(4..40);
             let simplified = simplify(&original, budget).unwrap();
-            assert!(simplified.vertices <= budget, "case {case}");
+            assert!(simplified.cost.vertices <= budget, "case {case}");
             let round = simplified.shape.as_round_convex_polyhedron().unwrap();
             let mut reach: f32 = 0.0;
             for _ in 0..20_000 {
@@ -208,13 +215,16 @@ mod tests {
                 reach = reach.max(outer - inner);
             }
             assert!(
-                reach <= simplified.error * (1.0 + 1e-4),
+                reach <= simplified.cost.error as f32 * (1.0 + 1e-4),
                 "case {case}: {reach} beyond the original, error {}",
-                simplified.error
+                simplified.cost.error as f32
             );
             // Along a direction in a kept vertex's normal cone both hulls reach that vertex,
             // and the grown one the radius beyond it: the error is no larger than needed.
-            assert!(reach >= simplified.error * 0.999, "case {case}: {reach}");
+            assert!(
+                reach >= simplified.cost.error as f32 * 0.999,
+                "case {case}: {reach}"
+            );
         }
     }
 
@@ -228,11 +238,11 @@ mod tests {
         // Seven of the cube's corners: the one left out is 1/sqrt(3) beyond the face the
         // other three around it span.
         let seven = simplify(&hull, 7).unwrap();
-        assert_eq!(seven.vertices, 7);
+        assert_eq!(seven.cost.vertices, 7);
         assert!(
-            (seven.error - 1.0 / 3f32.sqrt()).abs() < 1e-4,
+            (seven.cost.error - 1.0 / 3f64.sqrt()).abs() < 1e-4,
             "{}",
-            seven.error
+            seven.cost.error
         );
         let flat: Vec<Vector> = (0..40)
             .map(|i| {

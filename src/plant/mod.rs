@@ -13,10 +13,10 @@ pub mod point_mass;
 pub mod pool;
 pub mod urdf_arm;
 
+pub use hull::HullSimplification;
 pub use point_mass::{ControlMode, PointMass};
 pub use urdf_arm::{
-    ArmControl, ArmDynamics, ArmOptions, DEFAULT_HULL_VERTICES, HullSimplification, LimitHandling,
-    UrdfArm,
+    ArmControl, ArmDynamics, ArmOptions, DEFAULT_HULL_VERTICES, LimitHandling, UrdfArm,
 };
 
 use crate::error::Result;

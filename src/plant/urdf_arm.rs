@@ -17,6 +17,7 @@
 //! Replicas carry no Rapier colliders: the links' collision shapes are the probes, queried
 //! against the task's hazards (and against each other for self-collision) by parry.
 
+use super::hull::HullSimplification;
 use super::joint_space::Tree;
 use crate::error::{Error, Result};
 use crate::plant::{Plant, PlantState, RolloutBatch};
@@ -139,17 +140,6 @@ impl Default for ArmOptions {
             hull_vertices: Some(DEFAULT_HULL_VERTICES),
         }
     }
-}
-
-/// What cutting a link's collision hull down to the vertex budget cost.
-#[derive(Clone, Copy, Debug, serde::Serialize)]
-pub struct HullSimplification {
-    /// Vertices of the mesh's hull.
-    pub original_vertices: usize,
-    /// Vertices kept.
-    pub vertices: usize,
-    /// How far the collision shape reaches beyond the mesh's hull at most, m (it contains it).
-    pub error: f64,
 }
 
 /// One state coordinate: a joint that is a degree of freedom.
@@ -327,14 +317,7 @@ impl UrdfArm {
                     (options.hull_vertices, shape.as_convex_polyhedron())
                     && let Some(s) = super::hull::simplify(hull, budget)
                 {
-                    simplified_hulls.push((
-                        probes.len(),
-                        HullSimplification {
-                            original_vertices: s.original_vertices,
-                            vertices: s.vertices,
-                            error: s.error as f64,
-                        },
-                    ));
+                    simplified_hulls.push((probes.len(), s.cost));
                     shape = s.shape;
                 }
                 probes.push(shape);
