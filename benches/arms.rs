@@ -14,16 +14,24 @@
 //! second, `N x 50 / wall time`, the median of the repeats; for pathint a rollout that dies
 //! stops, so the table also gives the fraction of the steps it simulated.
 //!
-//! MuJoCo runs from `benches/mujoco_arms.py` in a virtualenv under `target/mujoco-venv`
+//! The host is shared: its load moves between minutes. So each repeat is a round of one
+//! pathint call and one MuJoCo call of the same configuration, one after the other, and the
+//! ratio is the median of the rounds' ratios (the same for the parallel efficiency: each
+//! round times 1 thread, 2 threads and two 1-thread samplers side by side).
+//!
+//! MuJoCo runs from `benches/mujoco_arms.py --serve` in a virtualenv under `target/mujoco-venv`
 //! (created with pip on first use; `PATHINT_MUJOCO_PYTHON` names another interpreter).
 
+// Shared with benches/rollouts.rs, which times whole configurations (`time_sample`).
+#[allow(dead_code)]
 mod common;
-use common::time_sample;
+use common::{SampleTimer, median};
 use pathint::plant::holding_input;
 use pathint::sampler::Proposal;
 use pathint::scenario::Scenario;
+use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 
 const N: usize = 1000;
 const STEPS: usize = 50;
@@ -73,78 +81,137 @@ center = [0.5, 0.0, 0.3]
     Scenario::load(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
 }
 
-/// Median seconds of one `sample` call of N rollouts, and the fraction of the N x STEPS
-/// steps simulated (dead rollouts stop).
-fn time_pathint(scenario: &Scenario, threads: usize, repeats: usize) -> (f64, f64) {
-    let problem = scenario.arm_problem().expect("an arm");
-    let start = scenario.start_state(None);
-    let hold = holding_input(&problem.plant, &start, problem.dt).expect("gravity to hold");
-    let plan: Vec<f64> = (0..STEPS).flat_map(|_| hold.iter().copied()).collect();
-    let proposal = Proposal::nominal(plan);
-    let t = time_sample(&problem, &start, &proposal, N, STEPS, threads, 1, repeats);
-    (t.secs, t.simulated / (N * STEPS) as f64)
+/// The pathint side of one configuration: the arm problem of a scenario and its start,
+/// driven along the holding torque (or the naive proposal when there is none to hold).
+struct ArmJob {
+    problem: pathint::problem::Problem<pathint::plant::UrdfArm>,
+    start: pathint::plant::PlantState,
+    proposal: Proposal,
 }
 
-/// The MuJoCo side's numbers: `robot -> threads -> contacts -> rollout-steps/s`.
-fn mujoco(repeats: usize) -> Result<serde_json::Value, String> {
-    let python = match std::env::var_os("PATHINT_MUJOCO_PYTHON") {
-        Some(p) => PathBuf::from(p),
-        None => {
-            let venv = root().join("target/mujoco-venv");
-            let python = venv.join("bin/python");
-            if !python.exists() {
-                eprintln!("installing mujoco into {}", venv.display());
-                let ok = Command::new("python3")
-                    .args(["-m", "venv"])
-                    .arg(&venv)
-                    .status()
-                    .is_ok_and(|s| s.success())
-                    && Command::new(&python)
-                        .args(["-m", "pip", "install", "--quiet", "mujoco==4.1.0", "numpy"])
-                        .status()
-                        .is_ok_and(|s| s.success());
-                if !ok {
-                    return Err("could not install mujoco with pip".into());
-                }
-            }
-            python
+impl ArmJob {
+    fn new(scenario: &Scenario) -> Self {
+        let problem = scenario.arm_problem().expect("an arm");
+        let start = scenario.start_state(None);
+        let proposal = match holding_input(&problem.plant, &start, problem.dt) {
+            Some(hold) => Proposal::nominal((0..STEPS).flat_map(|_| hold.clone()).collect()),
+            None => Proposal::naive(),
+        };
+        Self {
+            problem,
+            start,
+            proposal,
         }
-    };
-    let out = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("mujoco_arms.json");
-    let status = Command::new(&python)
-        .arg(root().join("benches/mujoco_arms.py"))
-        .args(["--rollouts", &N.to_string(), "--steps", &STEPS.to_string()])
-        .args(["--repeats", &repeats.to_string(), "--json"])
-        .arg(&out)
-        .status()
-        .map_err(|e| format!("{}: {e}", python.display()))?;
-    if !status.success() {
-        return Err(format!("benches/mujoco_arms.py failed ({status})"));
     }
-    let text = std::fs::read_to_string(&out).map_err(|e| e.to_string())?;
-    serde_json::from_str(&text).map_err(|e| e.to_string())
+
+    fn timer(&self, samples: usize, threads: usize) -> SampleTimer<'_, pathint::plant::UrdfArm> {
+        SampleTimer::new(
+            &self.problem,
+            &self.start,
+            &self.proposal,
+            samples,
+            STEPS,
+            threads,
+        )
+    }
 }
 
-/// MuJoCo's median rollout-steps/s for a robot, thread count and contact setting.
-fn mujoco_rate(
-    json: &serde_json::Value,
-    robot: &str,
-    threads: usize,
-    contacts: bool,
-) -> Option<f64> {
-    let setting = if contacts { "on" } else { "off" };
-    json["median_rollout_steps_per_s"][robot][threads.to_string()][setting].as_f64()
+/// `benches/mujoco_arms.py --serve`: MuJoCo's models built once, timed one call per request,
+/// so that its calls alternate with pathint's and both see the same host load.
+struct Mujoco {
+    child: Child,
+    requests: ChildStdin,
+    answers: BufReader<ChildStdout>,
+}
+
+impl Mujoco {
+    fn start() -> Result<Self, String> {
+        let python = mujoco_python()?;
+        let mut child = Command::new(&python)
+            .arg(root().join("benches/mujoco_arms.py"))
+            .args(["--rollouts", &N.to_string(), "--steps", &STEPS.to_string()])
+            .arg("--serve")
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .spawn()
+            .map_err(|e| format!("{}: {e}", python.display()))?;
+        let requests = child.stdin.take().expect("a piped stdin");
+        let mut answers = BufReader::new(child.stdout.take().expect("a piped stdout"));
+        let mut line = String::new();
+        answers
+            .read_line(&mut line)
+            .map_err(|e| format!("benches/mujoco_arms.py: {e}"))?;
+        if line.trim() != "ready" {
+            return Err("benches/mujoco_arms.py --serve did not start".into());
+        }
+        Ok(Self {
+            child,
+            requests,
+            answers,
+        })
+    }
+
+    /// MuJoCo's rollout-steps/s in one call of a robot, thread count and contact setting.
+    fn rate(&mut self, robot: &str, threads: usize, contacts: bool) -> f64 {
+        let setting = if contacts { "on" } else { "off" };
+        writeln!(self.requests, "{robot} {threads} {setting}").expect("a request to MuJoCo");
+        let mut line = String::new();
+        self.answers
+            .read_line(&mut line)
+            .expect("an answer from MuJoCo");
+        let secs: f64 = line
+            .trim()
+            .parse()
+            .unwrap_or_else(|_| panic!("benches/mujoco_arms.py answered {line:?}"));
+        (N * STEPS) as f64 / secs
+    }
+}
+
+impl Drop for Mujoco {
+    fn drop(&mut self) {
+        // The server keeps nothing worth a clean exit.
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// The interpreter with MuJoCo: `PATHINT_MUJOCO_PYTHON`, or a virtualenv under `target/`
+/// created with pip on first use.
+fn mujoco_python() -> Result<PathBuf, String> {
+    if let Some(p) = std::env::var_os("PATHINT_MUJOCO_PYTHON") {
+        return Ok(PathBuf::from(p));
+    }
+    let venv = root().join("target/mujoco-venv");
+    let python = venv.join("bin/python");
+    if !python.exists() {
+        eprintln!("installing mujoco into {}", venv.display());
+        let ok = Command::new("python3")
+            .args(["-m", "venv"])
+            .arg(&venv)
+            .status()
+            .is_ok_and(|s| s.success())
+            && Command::new(&python)
+                .args(["-m", "pip", "install", "--quiet", "mujoco==4.1.0", "numpy"])
+                .status()
+                .is_ok_and(|s| s.success());
+        if !ok {
+            return Err("could not install mujoco with pip".into());
+        }
+    }
+    Ok(python)
 }
 
 /// Speed-up of 2 threads over 1 at N = 200, against what this machine's two cores give two
 /// independent single-thread samplers side by side (the ceiling no code can pass: shared
-/// caches, memory bandwidth and clocks).
+/// caches, memory bandwidth and clocks). Each round times the three, one after the other, so
+/// a change of the host's load between rounds moves all three; the speed-up and the ceiling
+/// are the medians of the rounds' ratios.
 fn parallel_efficiency(robots: &[(&str, PathBuf, &str, &str)], repeats: usize) {
     const SAMPLES: usize = 200;
-    let repeats = 3 * repeats;
+    let rounds = 3 * repeats;
     println!();
     println!(
-        "Parallel efficiency, N = {SAMPLES} rollouts x {STEPS} steps, median of {repeats} calls:"
+        "Parallel efficiency, N = {SAMPLES} rollouts x {STEPS} steps, {rounds} rounds (medians):"
     );
     println!();
     println!(
@@ -161,32 +228,31 @@ fn parallel_efficiency(robots: &[(&str, PathBuf, &str, &str)], repeats: usize) {
         .collect();
     cases.push(("arm_reach (arm7, velocity)".into(), arm_reach));
     for (name, s) in &cases {
-        let problem = s.arm_problem().expect("an arm");
-        let start = s.start_state(None);
-        let proposal = match holding_input(&problem.plant, &start, problem.dt) {
-            Some(hold) => Proposal::nominal((0..STEPS).flat_map(|_| hold.clone()).collect()),
-            None => Proposal::naive(),
-        };
-        let time = |threads| {
-            time_sample(
-                &problem, &start, &proposal, SAMPLES, STEPS, threads, 2, repeats,
-            )
-            .secs
-        };
-        let one = time(1);
-        let two = time(2);
-        let side_by_side = std::thread::scope(|scope| {
-            let a = scope.spawn(|| time(1));
-            let b = scope.spawn(|| time(1));
-            0.5 * (a.join().expect("a sampler") + b.join().expect("a sampler"))
-        });
+        let job = ArmJob::new(s);
+        let (one, two) = (job.timer(SAMPLES, 1), job.timer(SAMPLES, 2));
+        let (left, right) = (job.timer(SAMPLES, 1), job.timer(SAMPLES, 1));
+        for t in [&one, &two, &left, &right] {
+            t.warm_up(2);
+        }
+        let mut times = Vec::new();
+        for r in 0..rounds as u64 {
+            let seed = r + 1;
+            let a = one.call(seed).0;
+            let b = two.call(seed).0;
+            let side_by_side = std::thread::scope(|scope| {
+                let l = scope.spawn(|| left.call(seed).0);
+                let r = scope.spawn(|| right.call(seed + 1000).0);
+                0.5 * (l.join().expect("a sampler") + r.join().expect("a sampler"))
+            });
+            times.push((a, b, side_by_side));
+        }
         println!(
             "| {name} | {:.2} | {:.2} | {:.2} | {:.2} | {:.2} |",
-            1e3 * one,
-            1e3 * two,
-            one / two,
-            1e3 * side_by_side,
-            2.0 * one / side_by_side
+            1e3 * median(times.iter().map(|t| t.0)),
+            1e3 * median(times.iter().map(|t| t.1)),
+            median(times.iter().map(|t| t.0 / t.1)),
+            1e3 * median(times.iter().map(|t| t.2)),
+            median(times.iter().map(|t| 2.0 * t.0 / t.2)),
         );
     }
 }
@@ -216,17 +282,17 @@ fn main() {
         ),
     ];
 
-    let reference = if with_mujoco {
-        match mujoco(repeats) {
-            Ok(json) => Some(json),
-            Err(why) => {
-                eprintln!("MuJoCo reference not run: {why}");
-                None
-            }
-        }
+    let mut reference = if with_mujoco {
+        Mujoco::start()
+            .map_err(|why| eprintln!("MuJoCo reference not run: {why}"))
+            .ok()
     } else {
         None
     };
+    println!(
+        "Rollout throughput, N = {N} rollouts x {STEPS} steps, {repeats} rounds, each one pathint call then one MuJoCo call (medians; the ratio is the median of the rounds' ratios):"
+    );
+    println!();
     println!(
         "| robot | threads | self-collision / contacts | pathint dynamics | pathint rollout-steps/s | steps simulated | MuJoCo rollout-steps/s | ratio |"
     );
@@ -244,14 +310,24 @@ fn main() {
                     &format!("{extra}\ndynamics = \"{dynamics}\""),
                     collision,
                 );
-                let (secs, simulated) = time_pathint(&s, threads, repeats);
-                let rate = (N * STEPS) as f64 / secs;
-                let theirs = reference
-                    .as_ref()
-                    .and_then(|j| mujoco_rate(j, name, threads, collision));
-                let (theirs_text, ratio) = match theirs {
-                    Some(t) => (format!("{t:.0}"), format!("{:.2}", rate / t)),
-                    None => ("-".into(), "-".into()),
+                let job = ArmJob::new(&s);
+                let timer = job.timer(N, threads);
+                timer.warm_up(1);
+                let mut rounds = Vec::new();
+                for r in 0..repeats as u64 {
+                    let (secs, simulated) = timer.call(r + 1);
+                    let theirs = reference.as_mut().map(|m| m.rate(name, threads, collision));
+                    rounds.push(((N * STEPS) as f64 / secs, simulated, theirs));
+                }
+                let rate = median(rounds.iter().map(|r| r.0));
+                let simulated =
+                    rounds.iter().map(|r| r.1).sum::<usize>() as f64 / (repeats * N * STEPS) as f64;
+                let (theirs_text, ratio) = if reference.is_some() {
+                    let theirs = median(rounds.iter().filter_map(|r| r.2));
+                    let ratio = median(rounds.iter().filter_map(|r| Some(r.0 / r.2?)));
+                    (format!("{theirs:.0}"), format!("{ratio:.2}"))
+                } else {
+                    ("-".into(), "-".into())
                 };
                 println!(
                     "| {name} | {threads} | {} | {dynamics} | {rate:.0} | {:.0}% | {theirs_text} | {ratio} |",
@@ -261,15 +337,16 @@ fn main() {
             }
         }
     }
-    parallel_efficiency(&robots, repeats);
-    if let Some(json) = &reference {
+    if let Some(m) = reference.as_mut() {
+        println!();
         for (threads, contacts) in [(1, true), (2, true), (1, false), (2, false)] {
-            if let Some(r) = mujoco_rate(json, "arm7-mesh", threads, contacts) {
-                println!(
-                    "MuJoCo arm7-mesh (the STL hulls), {threads} thread(s), contacts {}: {r:.0} rollout-steps/s",
-                    if contacts { "on" } else { "off" }
-                );
-            }
+            let r = median((0..repeats).map(|_| m.rate("arm7-mesh", threads, contacts)));
+            println!(
+                "MuJoCo arm7-mesh (the STL hulls), {threads} thread(s), contacts {}: {r:.0} rollout-steps/s",
+                if contacts { "on" } else { "off" }
+            );
         }
     }
+    drop(reference);
+    parallel_efficiency(&robots, repeats);
 }

@@ -442,6 +442,46 @@ def replay(model, state0, control, rollout_states):
     }
 
 
+def serve(args):
+    """Answers timing requests from stdin (see `--serve`), so that a caller can interleave
+    MuJoCo's calls with its own and both see the same load on a shared machine."""
+    control = np.random.default_rng(args.seed).normal(0.0, args.torque_std, size=(args.rollouts, args.steps, 7))
+    gravcomp = args.gravity_compensation == "on"
+    models = {}
+    for name in args.robots:
+        model, _ = build(name, args.obstacle, gravcomp)
+        state0, _ = start_state(model)
+        hover = hover_check(model, state0, HOVER_STEPS)
+        if gravcomp and not hover <= HOVER_TOL:
+            sys.exit("%s: with gravity compensation the arm leaves the ready pose by %.2e rad" % (name, hover))
+        models[name] = (model, state0, np.empty((args.rollouts, args.steps, state0.size)))
+    datas = {}
+    print("ready", flush=True)
+    for line in sys.stdin:
+        words = line.split()
+        if not words:
+            continue
+        if len(words) != 3 or words[0] not in models or words[2] not in ("on", "off") or not words[1].isdigit():
+            sys.exit("bad request %r: expected 'ROBOT THREADS on|off' with ROBOT one of %s" % (line, list(models)))
+        name, threads, contacts = words[0], int(words[1]), words[2]
+        model, state0, out = models[name]
+        set_contacts(model, contacts == "on")
+        key = (name, threads)
+        if key not in datas:
+            datas[key] = [mujoco.MjData(model) for _ in range(threads)]
+        warm = (name, threads, contacts)
+        if warm not in datas:
+            datas[warm] = True
+            mujoco.rollout.rollout(model, datas[key], state0, control, state=out, persistent_pool=True)
+        t0 = time.perf_counter()
+        mujoco.rollout.rollout(model, datas[key], state0, control, state=out, persistent_pool=True)
+        secs = time.perf_counter() - t0
+        if not np.isfinite(out).all():
+            sys.exit("non-finite state in a rollout")
+        print("%.9f" % secs, flush=True)
+    mujoco.rollout.shutdown_persistent_pool()
+
+
 def main():
     ap = argparse.ArgumentParser(
         description="Time mujoco.rollout.rollout on the Panda and arm7 arms (reference for `cargo bench --bench arms`). "
@@ -464,7 +504,15 @@ def main():
                     help="MuJoCo gravity compensation (body_gravcomp = 1) on every arm body, as the Rust "
                     "rollouts add the holding torque to the random torques; off: the arms fall")
     ap.add_argument("--json", metavar="FILE", help="also write the numbers as JSON to FILE")
+    ap.add_argument("--serve", action="store_true",
+                    help="build the models, then time one call per request: each line read from stdin, "
+                    "'ROBOT THREADS on|off', is answered on stdout with one line, the call's wall time in "
+                    "seconds (the first call of a configuration is preceded by an untimed warm-up); "
+                    "`cargo bench --bench arms` uses it to alternate MuJoCo's calls with its own")
     args = ap.parse_args()
+    if args.serve:
+        serve(args)
+        return
     if args.repeats < 5:
         ap.error("--repeats must be at least 5")
     if min(args.threads) < 1:

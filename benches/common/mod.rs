@@ -15,30 +15,50 @@ pub struct Timing {
     pub simulated: f64,
 }
 
-/// Times `samples` rollouts of `steps` steps from `start` under `proposal` on `threads`
-/// threads: `warmup` untimed calls, then `repeats` timed ones, each with its own seed.
-#[allow(clippy::too_many_arguments)]
-pub fn time_sample<P: Plant>(
-    problem: &Problem<P>,
-    start: &PlantState,
-    proposal: &Proposal,
+/// One sampling job (`samples` rollouts of `steps` steps from `start` under `proposal`) on a
+/// pool of `threads` threads, timed call by call, so that a benchmark can interleave the
+/// calls of the configurations it compares and they all see the same host load.
+pub struct SampleTimer<'a, P: Plant> {
+    problem: &'a Problem<P>,
+    start: &'a PlantState,
+    proposal: &'a Proposal,
     samples: usize,
     steps: usize,
-    threads: usize,
-    warmup: usize,
-    repeats: usize,
-) -> Timing {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .unwrap();
-    pool.install(|| {
-        let run = |seed: u64| {
+    pool: rayon::ThreadPool,
+}
+
+impl<'a, P: Plant> SampleTimer<'a, P> {
+    pub fn new(
+        problem: &'a Problem<P>,
+        start: &'a PlantState,
+        proposal: &'a Proposal,
+        samples: usize,
+        steps: usize,
+        threads: usize,
+    ) -> Self {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        Self {
+            problem,
+            start,
+            proposal,
+            samples,
+            steps,
+            pool,
+        }
+    }
+
+    /// One call with its own seed: its wall time in seconds and the number of steps its
+    /// rollouts simulated.
+    pub fn call(&self, seed: u64) -> (f64, usize) {
+        self.pool.install(|| {
             let request = RolloutRequest {
-                start,
-                steps,
-                proposal,
-                samples,
+                start: self.start,
+                steps: self.steps,
+                proposal: self.proposal,
+                samples: self.samples,
                 key: StreamKey {
                     seed,
                     purpose: Purpose::Rollout,
@@ -52,22 +72,48 @@ pub fn time_sample<P: Plant>(
                 noise_free: false,
             };
             let t0 = Instant::now();
-            let rollouts = black_box(sample(problem, black_box(&request)));
+            let rollouts = black_box(sample(self.problem, black_box(&request)));
             let secs = t0.elapsed().as_secs_f64();
-            assert_eq!(rollouts.len(), samples);
-            let simulated: usize = rollouts
+            assert_eq!(rollouts.len(), self.samples);
+            let simulated = rollouts
                 .iter()
-                .map(|r| r.death_step.map_or(steps, |k| k + 1))
+                .map(|r| r.death_step.map_or(self.steps, |k| k + 1))
                 .sum();
-            (secs, simulated as f64)
-        };
+            (secs, simulated)
+        })
+    }
+
+    /// `warmup` untimed calls (seeds from 1 000 000 on).
+    pub fn warm_up(&self, warmup: usize) {
         for w in 0..warmup {
-            run(1_000_000 + w as u64);
+            self.call(1_000_000 + w as u64);
         }
-        let runs: Vec<(f64, f64)> = (0..repeats).map(|r| run(r as u64 + 1)).collect();
-        Timing {
-            secs: pathint::episode::median(&runs.iter().map(|r| r.0).collect::<Vec<_>>()),
-            simulated: runs.iter().map(|r| r.1).sum::<f64>() / repeats as f64,
-        }
-    })
+    }
+}
+
+/// Times `samples` rollouts of `steps` steps from `start` under `proposal` on `threads`
+/// threads: `warmup` untimed calls, then `repeats` timed ones, each with its own seed.
+#[allow(clippy::too_many_arguments)]
+pub fn time_sample<P: Plant>(
+    problem: &Problem<P>,
+    start: &PlantState,
+    proposal: &Proposal,
+    samples: usize,
+    steps: usize,
+    threads: usize,
+    warmup: usize,
+    repeats: usize,
+) -> Timing {
+    let timer = SampleTimer::new(problem, start, proposal, samples, steps, threads);
+    timer.warm_up(warmup);
+    let runs: Vec<(f64, usize)> = (0..repeats).map(|r| timer.call(r as u64 + 1)).collect();
+    Timing {
+        secs: median(runs.iter().map(|r| r.0)),
+        simulated: runs.iter().map(|r| r.1 as f64).sum::<f64>() / repeats as f64,
+    }
+}
+
+/// The median of some numbers.
+pub fn median(values: impl IntoIterator<Item = f64>) -> f64 {
+    pathint::episode::median(&values.into_iter().collect::<Vec<_>>())
 }
