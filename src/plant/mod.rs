@@ -11,6 +11,7 @@ pub mod hull;
 mod joint_space;
 pub mod point_mass;
 pub mod pool;
+mod self_contact;
 pub mod urdf_arm;
 
 pub use hull::HullSimplification;

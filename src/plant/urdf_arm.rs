@@ -19,6 +19,7 @@
 
 use super::hull::HullSimplification;
 use super::joint_space::Tree;
+use super::self_contact::ProbeVolume;
 use crate::error::{Error, Result};
 use crate::plant::{Plant, PlantState, RolloutBatch};
 use crate::urdf::visual::Visual;
@@ -170,13 +171,10 @@ pub struct UrdfArm {
     probe_links: Vec<(usize, Pose)>,
     /// Probe pairs tested for self-collision.
     self_pairs: Vec<(usize, usize)>,
-    /// Each probe's bounding sphere in its own frame: a pair whose spheres are apart cannot
-    /// touch, and skips the exact (GJK) test.
-    probe_spheres: Vec<parry3d::bounding_volume::BoundingSphere>,
-    /// Each probe's bounding box in its own frame (a cuboid and its centre): a pair whose boxes
-    /// are apart (a separating-axis test, 15 axes) cannot touch either, and a mesh hull's GJK
-    /// costs passes over its vertices.
-    probe_boxes: Vec<(parry3d::shape::Cuboid, Pose)>,
+    /// Each probe with its bounding sphere and box in its own frame: a pair whose spheres or
+    /// boxes (a separating-axis test, 15 axes) are apart cannot touch, and skips GJK, whose
+    /// runs scan a mesh hull's vertices.
+    probe_volumes: Vec<ProbeVolume>,
     /// The hulls cut down to the vertex budget: probe index and what it cost.
     simplified_hulls: Vec<(usize, HullSimplification)>,
     frames: Vec<usize>,
@@ -355,23 +353,7 @@ impl UrdfArm {
                     .ok_or_else(|| bad(format!("link `{f}` is not a link of the robot")))
             })
             .collect::<Result<_>>()?;
-        let probe_spheres = probes
-            .iter()
-            .map(|p| p.compute_local_bounding_sphere())
-            .collect();
-        let probe_boxes = probes
-            .iter()
-            .map(|p| {
-                let aabb = p.compute_local_aabb();
-                // f32 rounding of the transformed vertices must not leave the box.
-                let margin = 1e-6 + 1e-5 * aabb.half_extents().max_element();
-                let aabb = aabb.loosened(margin);
-                (
-                    parry3d::shape::Cuboid::new(aabb.half_extents()),
-                    Pose::from_translation(aabb.center()),
-                )
-            })
-            .collect();
+        let probe_volumes = probes.iter().map(ProbeVolume::new).collect();
         Ok(Self {
             model: Arc::new(model),
             template,
@@ -382,8 +364,7 @@ impl UrdfArm {
             locked,
             channels,
             probes,
-            probe_spheres,
-            probe_boxes,
+            probe_volumes,
             probe_links,
             self_pairs,
             simplified_hulls,
@@ -499,64 +480,15 @@ impl UrdfArm {
             .map(|&(a, b)| Violation::Contact(a, b))
     }
 
-    /// Whether probes `a` and `b` overlap at some time of the step from `from` to `to`. Their
-    /// contact depends on their relative pose alone: `b` moves in `a`'s frame along the rigid
-    /// motion between its relative poses at the two ends (its origin on a straight line,
-    /// turning the short way about it), so links that move together, as the whole arm
-    /// swinging about its base, barely move at all. The pair is tested at the end and at times
-    /// spaced by at most half the thinner probe's thickness (its bounding box's smallest side)
-    /// of that relative travel (bounded by the relative origin's travel plus pi |sin(turn/2)|
-    /// times `b`'s farthest point's reach). A link crossing another overlaps it over a longer
-    /// travel than that, so none passes through another unseen within a step (for probes as
-    /// thick as their box's smallest side); a corner clipped by less than that spacing can be.
-    /// A step short enough for one sample is the test at the end alone (a state alone too).
-    /// Touching is not overlapping: links may rest against each other, as the planar arms'
-    /// links on their base plate's top face.
+    /// Whether probes `a` and `b` overlap at some time of the step from `from` to `to`
+    /// ([`self_contact`](super::self_contact)).
     fn overlap(&self, a: usize, b: usize, from: &[Pose], to: &[Pose]) -> bool {
-        let ((ca, oa), (cb, ob)) = (&self.probe_boxes[a], &self.probe_boxes[b]);
-        let (sa, sb) = (&self.probe_spheres[a], &self.probe_spheres[b]);
-        let (start, end) = (from[a].inv_mul(&from[b]), to[a].inv_mul(&to[b]));
-        let travel = (end.translation - start.translation).length()
-            + std::f32::consts::PI
-                * crate::cost::half_turn_sine(&start, &end)
-                * (sb.center.length() + sb.radius);
-        let thickness = 2.0
-            * ca.half_extents
-                .min_element()
-                .min(cb.half_extents.min_element());
-        let samples = (2.0 * travel / thickness.max(1e-4)).ceil().clamp(1.0, 64.0) as usize;
-        // With one sample, only the end is tested: the pre-filters need not grow.
-        let travel = if samples == 1 { 0.0 } else { travel };
-        let gap = (to[a] * sa.center).distance(to[b] * sb.center);
-        if gap > sa.radius + sb.radius + travel {
-            return false;
-        }
-        let boxes = (to[a] * *oa).inv_mul(&(to[b] * *ob));
-        let grown =
-            parry3d::shape::Cuboid::new(cb.half_extents + parry3d::math::Vector::splat(travel));
-        if !parry3d::query::details::intersection_test_cuboid_cuboid(&boxes, ca, &grown) {
-            return false;
-        }
-        let (pa, pb) = (&*self.probes[a], &*self.probes[b]);
-        let overlapping = |at_a: &Pose, at_b: &Pose| {
-            parry3d::query::intersection_test(at_a, pa, at_b, pb).is_ok_and(|h| h.intersecting)
-        };
-        if overlapping(&to[a], &to[b]) {
-            return true;
-        }
-        // The samples in `a`'s frame, each behind the spheres' and the boxes' tests (a GJK
-        // run scans the hulls' vertices).
-        let motion = crate::cost::rigid_motion(&start, &end);
-        (1..samples).any(|k| {
-            let at = motion.position_at_time(k as f32 / samples as f32);
-            (at * sb.center).distance(sa.center) <= sa.radius + sb.radius
-                && parry3d::query::details::intersection_test_cuboid_cuboid(
-                    &oa.inv_mul(&(at * *ob)),
-                    ca,
-                    cb,
-                )
-                && overlapping(&Pose::IDENTITY, &at)
-        })
+        super::self_contact::swept_overlap(
+            &self.probe_volumes[a],
+            &self.probe_volumes[b],
+            (&from[a], &from[b]),
+            (&to[a], &to[b]),
+        )
     }
 }
 
