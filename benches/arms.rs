@@ -2,7 +2,7 @@
 //! run on one machine.
 //!
 //! Run with `cargo bench --bench arms` (`-- --quick` for fewer repeats, `-- --no-mujoco` for
-//! pathint alone). The workload on both sides: N = 1000 rollouts of 50 steps of 0.02 s from the
+//! pathint alone, `-- --parallel` for the parallel-efficiency table alone). The workload on both sides: N = 1000 rollouts of 50 steps of 0.02 s from the
 //! Panda's ready pose, torque control under gravity with gravity compensation (pathint: the
 //! rollouts drift along `plant::holding_input`; MuJoCo: `gravcomp = 1` on every body) plus
 //! i.i.d. Gaussian torques of 1 N m per step and joint (pathint: `nu = 0.02` at dt = 0.02),
@@ -261,6 +261,7 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let quick = args.iter().any(|a| a == "--quick");
     let with_mujoco = !args.iter().any(|a| a == "--no-mujoco");
+    let parallel_only = args.iter().any(|a| a == "--parallel");
     let repeats = if quick { 5 } else { 7 };
     let fetch = Command::new("python3")
         .arg(root().join("robots/tools/fetch_example_robot_data.py"))
@@ -281,6 +282,10 @@ fn main() {
             "self_collision_ignore = [[\"link5\", \"link7\"]]",
         ),
     ];
+    if parallel_only {
+        parallel_efficiency(&robots, repeats);
+        return;
+    }
 
     let mut reference = if with_mujoco {
         Mujoco::start()
