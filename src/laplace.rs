@@ -779,7 +779,7 @@ fn refine<P: Plant>(
     problem: &Problem<P>,
     start: &PlantState,
     steps: usize,
-    mut x: Vec<f64>,
+    x: Vec<f64>,
     stages: &[f64],
     iterations: usize,
     settings: &LaplaceSettings,
@@ -791,6 +791,8 @@ fn refine<P: Plant>(
         Some((last, _)) if problem.costs.hazards.killing.is_empty() => std::slice::from_ref(last),
         _ => stages,
     };
+    let units = Whitening::new(problem);
+    let mut w = units.units(&x);
     for mu in stages.iter().map(|f| f * lambda) {
         let objective = Objective {
             problem,
@@ -798,9 +800,11 @@ fn refine<P: Plant>(
             steps,
             range,
             mu,
+            units: &units,
         };
-        x = lbfgs(&objective, x, iterations);
+        w = lbfgs(&objective, w, iterations);
     }
+    let x = units.controls(&w);
     let t = simulate(problem, start, steps, std::slice::from_ref(&x), None, true).pop()?;
     t.action.is_finite().then_some(Mode {
         controls: x,
@@ -810,13 +814,88 @@ fn refine<P: Plant>(
     })
 }
 
-/// `S + mu B` of control sequences, by noise-free rollouts.
+/// The units in which the search moves the controls: `u_k = L w_k` per step, with `L L^T` the
+/// noise covariance `nu` over its largest diagonal entry. The control cost `1/2 u^T R u` with
+/// `R = lambda nu^-1` is then isotropic in `w`, and a finite-difference step the same fraction
+/// of what the noise moves every direction by. A torque-driven arm's noise (`nu = s M^2`)
+/// spans four orders of magnitude between shoulder and wrist, with couplings: in plain torques
+/// the wrist's difference step was a kick, and L-BFGS stalled far from the minimum. Isotropic
+/// noise gives `L = I` (the search in plain controls, to the bit).
+struct Whitening {
+    m: usize,
+    /// `L`, `m x m` row-major, lower triangular.
+    l: Vec<f64>,
+}
+
+impl Whitening {
+    fn new<P: Plant>(problem: &Problem<P>) -> Self {
+        Self::of(problem.noise.nu())
+    }
+
+    fn of(nu: &nalgebra::DMatrix<f64>) -> Self {
+        let m = nu.nrows();
+        let largest = (0..m).map(|c| nu[(c, c)]).fold(0.0f64, f64::max);
+        let l = (largest.is_finite() && largest > 0.0)
+            .then(|| (nu / largest).cholesky())
+            .flatten()
+            .map(|c| c.l());
+        let l = match l {
+            Some(l) => (0..m * m).map(|i| l[(i / m, i % m)]).collect(),
+            None => (0..m * m)
+                .map(|i| if i / m == i % m { 1.0 } else { 0.0 })
+                .collect(),
+        };
+        Self { m, l }
+    }
+
+    /// `u = L w`, step by step.
+    fn controls(&self, w: &[f64]) -> Vec<f64> {
+        let m = self.m;
+        let mut u = vec![0.0; w.len()];
+        for (uk, wk) in u.chunks_exact_mut(m).zip(w.chunks_exact(m)) {
+            for (r, ur) in uk.iter_mut().enumerate() {
+                *ur = (0..=r).map(|c| self.l[r * m + c] * wk[c]).sum();
+            }
+        }
+        u
+    }
+
+    /// `w = L^-1 u` (forward substitution), step by step.
+    fn units(&self, u: &[f64]) -> Vec<f64> {
+        let m = self.m;
+        let mut w = vec![0.0; u.len()];
+        for (wk, uk) in w.chunks_exact_mut(m).zip(u.chunks_exact(m)) {
+            for r in 0..m {
+                let known: f64 = (0..r).map(|c| self.l[r * m + c] * wk[c]).sum();
+                wk[r] = (uk[r] - known) / self.l[r * m + r];
+            }
+        }
+        w
+    }
+
+    /// Adds `h L e_i` to `u` (coordinate `i` of `w`: channel `i % m` of its step and the
+    /// channels after it).
+    fn perturb(&self, u: &mut [f64], i: usize, h: f64) {
+        let m = self.m;
+        let (step, c) = (i / m, i % m);
+        for r in c..m {
+            let l = self.l[r * m + c];
+            if l != 0.0 {
+                u[step * m + r] += h * l;
+            }
+        }
+    }
+}
+
+/// `S + mu B` of control sequences, by noise-free rollouts, as a function of the controls in
+/// the noise's units `w` ([`Whitening`]).
 struct Objective<'a, P: Plant> {
     problem: &'a Problem<P>,
     start: &'a PlantState,
     steps: usize,
     range: f64,
     mu: f64,
+    units: &'a Whitening,
 }
 
 impl<P: Plant> Objective<'_, P> {
@@ -824,13 +903,18 @@ impl<P: Plant> Objective<'_, P> {
         t.action + self.mu * t.barrier
     }
 
-    /// The values of `xs`, all rolled out as one batch.
-    fn values(&self, xs: &[Vec<f64>]) -> Vec<f64> {
+    fn controls(&self, w: &[f64]) -> Vec<f64> {
+        self.units.controls(w)
+    }
+
+    /// The values of `ws`, all rolled out as one batch.
+    fn values(&self, ws: &[Vec<f64>]) -> Vec<f64> {
+        let xs: Vec<Vec<f64>> = ws.iter().map(|w| self.controls(w)).collect();
         simulate(
             self.problem,
             self.start,
             self.steps,
-            xs,
+            &xs,
             Some(self.range),
             false,
         )
@@ -843,33 +927,36 @@ impl<P: Plant> Objective<'_, P> {
     /// halfway between them survives. A quasi-Newton step towards the action's unconstrained
     /// minimum otherwise jumps a thin wall into the next opening, and a search started in one
     /// opening ends in another (three leaders in three openings refined into one mode).
-    fn connected(&self, x: &[f64], trials: &[Vec<f64>]) -> Vec<bool> {
-        let pairs: Vec<(&[f64], &[f64])> = trials.iter().map(|t| (x, &t[..])).collect();
+    fn connected(&self, w: &[f64], trials: &[Vec<f64>]) -> Vec<bool> {
+        let x = self.controls(w);
+        let trials: Vec<Vec<f64>> = trials.iter().map(|t| self.controls(t)).collect();
+        let pairs: Vec<(&[f64], &[f64])> = trials.iter().map(|t| (&x[..], &t[..])).collect();
         halfway_survives(self.problem, self.start, self.steps, &pairs)
     }
 
     /// Forward-difference gradient at `x` (value `fx`; backward where the forward point is
     /// infeasible), all perturbed sequences one batch, each resumed at the step it perturbs
     /// from `x`'s own path ([`Resume`]).
-    fn gradient(&self, x: &[f64], fx: f64) -> Vec<f64> {
+    fn gradient(&self, w: &[f64], fx: f64) -> Vec<f64> {
         let m = self.problem.channels();
+        let x = self.controls(w);
         let base = simulate(
             self.problem,
             self.start,
             self.steps,
-            std::slice::from_ref(&x.to_vec()),
+            std::slice::from_ref(&x),
             Some(self.range),
             true,
         )
         .pop()
         .expect("one sequence");
-        let h = 1e-3 * (1.0 + x.iter().fold(0.0f64, |a, v| a.max(v.abs())));
+        let h = 1e-3 * (1.0 + w.iter().fold(0.0f64, |a, v| a.max(v.abs())));
         let evaluate = |indices: &[usize], sign: f64| -> Vec<f64> {
             let sequences: Vec<Vec<f64>> = indices
                 .iter()
                 .map(|&i| {
-                    let mut y = x.to_vec();
-                    y[i] += sign * h;
+                    let mut y = x.clone();
+                    self.units.perturb(&mut y, i, sign * h);
                     y
                 })
                 .collect();
@@ -993,4 +1080,49 @@ fn lbfgs<P: Plant>(f: &Objective<P>, mut x: Vec<f64>, iterations: usize) -> Vec<
         }
     }
     x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Whitening;
+    use nalgebra::DMatrix;
+
+    /// `L L^T = nu / max diag`, `units` inverts `controls`, and `perturb` moves along `L e_i`,
+    /// on a coupled noise spanning four orders of magnitude (an arm's `s M^2`).
+    #[test]
+    fn the_noise_units_whiten_a_coupled_noise() {
+        let a = DMatrix::from_row_slice(3, 3, &[1.0, 0.3, 0.0, 0.0, 0.05, 0.01, 0.0, 0.0, 0.01]);
+        let nu = &a * a.transpose();
+        let units = Whitening::of(&nu);
+        let l = DMatrix::from_row_slice(3, 3, &units.l);
+        let largest = (0..3).map(|c| nu[(c, c)]).fold(0.0, f64::max);
+        assert!((&l * l.transpose() - &nu / largest).abs().max() < 1e-12);
+        let u: Vec<f64> = (0..6).map(|i| (i as f64 - 2.5) * 0.7).collect();
+        let back = units.controls(&units.units(&u));
+        assert!(u.iter().zip(&back).all(|(a, b)| (a - b).abs() < 1e-9));
+        let mut moved = u.clone();
+        units.perturb(&mut moved, 4, 0.5);
+        let w = units.units(&u);
+        let mut w_moved = w.clone();
+        w_moved[4] += 0.5;
+        let expected = units.controls(&w_moved);
+        assert!(
+            moved
+                .iter()
+                .zip(&expected)
+                .all(|(a, b)| (a - b).abs() < 1e-9)
+        );
+    }
+
+    /// Isotropic noise: the search runs in plain controls, to the bit.
+    #[test]
+    fn isotropic_noise_keeps_plain_controls() {
+        let units = Whitening::of(&(DMatrix::identity(2, 2) * 0.003));
+        let u = vec![0.1, -2.0, 3.5e-7, 0.0];
+        assert_eq!(units.controls(&u), u);
+        assert_eq!(units.units(&u), u);
+        let mut moved = u.clone();
+        units.perturb(&mut moved, 3, 1e-3);
+        assert_eq!(moved, vec![0.1, -2.0, 3.5e-7, 1e-3]);
+    }
 }

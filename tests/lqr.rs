@@ -2,9 +2,8 @@
 //! following it shrinks the spread of the end cost under the plant's noise.
 
 mod common;
-use common::bundled;
+use common::{bundled, rollout_key};
 use pathint::lqr::linear_law;
-use pathint::rng::{Purpose, StreamKey};
 use pathint::rollout::{self, RolloutRequest};
 use pathint::sampler::{Component, Proposal};
 
@@ -37,13 +36,7 @@ fn reach_costs_give_an_arm_feedback_that_holds_the_tool() {
         norm > 1.0,
         "the reach cost was not expanded: gain norm {norm}"
     );
-    let key = StreamKey {
-        seed: 1,
-        purpose: Purpose::Rollout,
-        episode: 0,
-        step: 0,
-        index: 0,
-    };
+    let key = rollout_key(1);
     let end_costs = |proposal: &Proposal| -> Vec<f64> {
         let request = RolloutRequest {
             start: &start,

@@ -12,7 +12,7 @@
 //! `lambda = 0.0006`, so that the end spread `sqrt(lambda / weight)` is 1.4 mm).
 
 mod common;
-use common::{fetch_example_robot_data, pathint};
+use common::{fetch_example_robot_data, pathint, rollout_key};
 use pathint::plant::PlantState;
 use pathint::scenario::Scenario;
 use rand::{Rng, SeedableRng};
@@ -257,6 +257,79 @@ fn random_reaches_end_within_2_cm_with_healthy_weights() {
     }
     println!("{table}");
     assert!(failed.is_empty(), "draws {failed:?} failed:\n{table}");
+}
+
+/// The Laplace search on torque-driven reaches: the bundled arm_reach_torque and three drawn
+/// ones (seed 31, the velocity draws skipped). Its best mode, the action's minimiser, has an
+/// action below what an end error of 2 cm alone would cost (`w/2 (2 cm)^2`, 0.06 with the
+/// weight 300 of these tasks), and so ends within 2 cm: at the minimiser the end cost
+/// balances the control cost of the last bit of the way, which leaves about a millimetre and
+/// an action of 0.003 to 0.01 here. A torque arm's noise, `nu = s M^2`, spans four orders of
+/// magnitude between shoulder and wrist; searched in plain torques instead of the noise's
+/// units, arm_reach_torque's search stalled at an action of 0.26, on a path that took the
+/// closed loop 5.8 cm from its target.
+#[test]
+fn the_laplace_search_reaches_torque_driven_targets() {
+    use pathint::laplace::{LaplaceSettings, laplace};
+    fetch_example_robot_data();
+    let mut rng = ChaCha8Rng::seed_from_u64(31);
+    let mut cases = vec![(
+        "arm_reach_torque (bundled)".to_string(),
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/arm_reach_torque.toml"),
+    )];
+    while cases.len() < 4 {
+        let drawn = draw(&mut rng, 100 + cases.len(), None);
+        if drawn.summary.contains("torque") {
+            cases.push((drawn.summary, drawn.path));
+        }
+    }
+    let mut table = String::new();
+    let mut failed = Vec::new();
+    for (k, (summary, path)) in cases.iter().enumerate() {
+        let scenario = Scenario::load(path).expect("a scenario");
+        let problem = scenario.arm_problem().expect("an arm");
+        let start = scenario.start_state(None);
+        let steps = problem.rollout_steps(0.0, None).expect("a horizon");
+        let key = rollout_key(1);
+        let found = laplace(
+            &problem,
+            &start,
+            steps,
+            &[],
+            &LaplaceSettings::default(),
+            key,
+        );
+        let best = found
+            .modes
+            .iter()
+            .min_by(|a, b| a.action.total_cmp(&b.action))
+            .expect("a mode");
+        let reach = problem.costs.reach.as_ref().expect("a reach task");
+        let tool = problem
+            .plant
+            .model()
+            .link_index(&reach.link)
+            .expect("the tool");
+        let end = problem
+            .plant
+            .link_poses(best.states.last().expect("an end state"))[tool];
+        let error = (0..3)
+            .map(|i| (end.translation[i] as f64 - reach.target[i]).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        let _ = writeln!(
+            table,
+            "{k}: {summary}: {} modes, best action {:.4}, end {:.1} mm from the target",
+            found.modes.len(),
+            best.action,
+            1e3 * error
+        );
+        if best.action >= 0.5 * reach.weight * 0.02f64.powi(2) || error >= 0.02 {
+            failed.push(k);
+        }
+    }
+    println!("{table}");
+    assert!(failed.is_empty(), "cases {failed:?} failed:\n{table}");
 }
 
 /// The same draws with a ball of radius 2 cm in the straight way (halfway, 3 cm clear of the

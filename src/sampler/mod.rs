@@ -403,11 +403,16 @@ impl Proposal {
         Ok(Self { components })
     }
 
-    /// One component per Laplace mode, each following its mode with the LQR feedback of the
-    /// mode's Gaussian fluctuations ([`lqr::linear_feedback`]). Shares are proportional to
-    /// the modes' Laplace weights `exp(-S/lambda)` but at least a twentieth of an equal share:
-    /// the Laplace weights are off by the modes' fluctuation terms, and a mode that gets no
-    /// samples cannot correct them. Any shares keep `psi` unbiased (balance heuristic).
+    /// One component per Laplace mode: the Gaussian of the mode's linear-quadratic expansion
+    /// ([`lqr::linear_law`]), following the mode with the LQR feedback and drawing each step's
+    /// noise with that law's covariance `lambda Q_uu^-1` (the plant's `nu/dt` narrowed where
+    /// the costs ahead are sharp). With the plant's own `nu/dt` the weights of a 7-joint arm's
+    /// 350 inputs collapsed (median ESS 11 of 200 on arm_reach, against 185 with it). Shares
+    /// are proportional to the modes' Laplace weights `exp(-S/lambda)` but at least a
+    /// twentieth of an equal share: the Laplace weights are off by the modes' fluctuation
+    /// terms, and a mode that gets no samples cannot correct them. Any shares keep `psi`
+    /// unbiased (balance heuristic; the exact Gaussian density ratio weighs the narrowed
+    /// noise).
     pub fn laplace<P: Plant>(problem: &Problem<P>, laplace: &Laplace) -> Self {
         let modes = &laplace.modes;
         if modes.is_empty() {
@@ -424,12 +429,19 @@ impl Proposal {
         let components = modes
             .iter()
             .zip(&weights)
-            .map(|(mode, w)| Component {
-                drift: mode.controls.clone(),
-                share: (w / total).max(floor),
-                feedback: Some(lqr::linear_feedback(problem, &mode.states, &mode.controls)),
-                noise_scale: 1.0,
-                shaping: None,
+            .map(|(mode, w)| {
+                let law = lqr::linear_law(problem, &mode.states, &mode.controls);
+                Component {
+                    drift: mode.controls.clone(),
+                    share: (w / total).max(floor),
+                    feedback: Some(law.feedback),
+                    noise_scale: 1.0,
+                    shaping: NoiseShaping::from_covariances(
+                        problem.noise.nu(),
+                        problem.dt,
+                        &law.covariance,
+                    ),
+                }
             })
             .collect();
         Self::mixture(components).expect("positive shares")

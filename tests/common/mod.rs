@@ -8,6 +8,17 @@ use std::ffi::OsStr;
 use std::path::Path;
 use std::process::{Command, Output};
 
+/// The key of the rollout streams of episode 0, step 0, for `seed`.
+pub fn rollout_key(seed: u64) -> pathint::rng::StreamKey {
+    pathint::rng::StreamKey {
+        seed,
+        purpose: pathint::rng::Purpose::Rollout,
+        episode: 0,
+        step: 0,
+        index: 0,
+    }
+}
+
 /// Runs the `pathint` binary in the repository root (where scenario paths are relative to).
 pub fn pathint<S: AsRef<OsStr>>(args: &[S]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_pathint"))
