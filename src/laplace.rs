@@ -20,6 +20,7 @@ use crate::plant::{Plant, PlantState, RolloutBatch};
 use crate::problem::Problem;
 use crate::rng::{Purpose, StreamKey};
 use crate::rollout::running_rate;
+use nalgebra::{DMatrix, DVector, DVectorView};
 use parry3d::math::Pose;
 use rand::Rng;
 use rand_distr::StandardNormal;
@@ -791,7 +792,7 @@ fn refine<P: Plant>(
         Some((last, _)) if problem.costs.hazards.killing.is_empty() => std::slice::from_ref(last),
         _ => stages,
     };
-    let units = Whitening::new(problem);
+    let units = Whitening::of(problem.noise.nu());
     let mut w = units.units(&x);
     for mu in stages.iter().map(|f| f * lambda) {
         let objective = Objective {
@@ -822,64 +823,50 @@ fn refine<P: Plant>(
 /// the wrist's difference step was a kick, and L-BFGS stalled far from the minimum. Isotropic
 /// noise gives `L = I` (the search in plain controls, to the bit).
 struct Whitening {
-    m: usize,
-    /// `L`, `m x m` row-major, lower triangular.
-    l: Vec<f64>,
+    /// `L`, lower triangular.
+    l: DMatrix<f64>,
 }
 
 impl Whitening {
-    fn new<P: Plant>(problem: &Problem<P>) -> Self {
-        Self::of(problem.noise.nu())
-    }
-
-    fn of(nu: &nalgebra::DMatrix<f64>) -> Self {
-        let m = nu.nrows();
-        let largest = (0..m).map(|c| nu[(c, c)]).fold(0.0f64, f64::max);
+    fn of(nu: &DMatrix<f64>) -> Self {
+        let largest = nu.diagonal().max();
         let l = (largest.is_finite() && largest > 0.0)
             .then(|| (nu / largest).cholesky())
             .flatten()
-            .map(|c| c.l());
-        let l = match l {
-            Some(l) => (0..m * m).map(|i| l[(i / m, i % m)]).collect(),
-            None => (0..m * m)
-                .map(|i| if i / m == i % m { 1.0 } else { 0.0 })
-                .collect(),
-        };
-        Self { m, l }
+            .map_or_else(|| DMatrix::identity(nu.nrows(), nu.nrows()), |c| c.l());
+        Self { l }
     }
 
     /// `u = L w`, step by step.
     fn controls(&self, w: &[f64]) -> Vec<f64> {
-        let m = self.m;
-        let mut u = vec![0.0; w.len()];
-        for (uk, wk) in u.chunks_exact_mut(m).zip(w.chunks_exact(m)) {
-            for (r, ur) in uk.iter_mut().enumerate() {
-                *ur = (0..=r).map(|c| self.l[r * m + c] * wk[c]).sum();
-            }
+        let m = self.l.nrows();
+        let mut u = Vec::with_capacity(w.len());
+        for wk in w.chunks_exact(m) {
+            u.extend((&self.l * DVectorView::from_slice(wk, m)).iter());
         }
         u
     }
 
-    /// `w = L^-1 u` (forward substitution), step by step.
+    /// `w = L^-1 u`, step by step.
     fn units(&self, u: &[f64]) -> Vec<f64> {
-        let m = self.m;
-        let mut w = vec![0.0; u.len()];
-        for (wk, uk) in w.chunks_exact_mut(m).zip(u.chunks_exact(m)) {
-            for r in 0..m {
-                let known: f64 = (0..r).map(|c| self.l[r * m + c] * wk[c]).sum();
-                wk[r] = (uk[r] - known) / self.l[r * m + r];
-            }
+        let m = self.l.nrows();
+        let mut w = Vec::with_capacity(u.len());
+        for uk in u.chunks_exact(m) {
+            let wk = self
+                .l
+                .solve_lower_triangular(&DVector::from_column_slice(uk));
+            w.extend(wk.expect("a Cholesky factor is invertible").iter());
         }
         w
     }
 
-    /// Adds `h L e_i` to `u` (coordinate `i` of `w`: channel `i % m` of its step and the
-    /// channels after it).
+    /// Adds `h L e_i` to `u`: coordinate `i` of `w` moves channel `i % m` of its step and
+    /// the channels after it.
     fn perturb(&self, u: &mut [f64], i: usize, h: f64) {
-        let m = self.m;
+        let m = self.l.nrows();
         let (step, c) = (i / m, i % m);
         for r in c..m {
-            let l = self.l[r * m + c];
+            let l = self.l[(r, c)];
             if l != 0.0 {
                 u[step * m + r] += h * l;
             }
@@ -903,13 +890,9 @@ impl<P: Plant> Objective<'_, P> {
         t.action + self.mu * t.barrier
     }
 
-    fn controls(&self, w: &[f64]) -> Vec<f64> {
-        self.units.controls(w)
-    }
-
     /// The values of `ws`, all rolled out as one batch.
     fn values(&self, ws: &[Vec<f64>]) -> Vec<f64> {
-        let xs: Vec<Vec<f64>> = ws.iter().map(|w| self.controls(w)).collect();
+        let xs: Vec<Vec<f64>> = ws.iter().map(|w| self.units.controls(w)).collect();
         simulate(
             self.problem,
             self.start,
@@ -928,8 +911,8 @@ impl<P: Plant> Objective<'_, P> {
     /// minimum otherwise jumps a thin wall into the next opening, and a search started in one
     /// opening ends in another (three leaders in three openings refined into one mode).
     fn connected(&self, w: &[f64], trials: &[Vec<f64>]) -> Vec<bool> {
-        let x = self.controls(w);
-        let trials: Vec<Vec<f64>> = trials.iter().map(|t| self.controls(t)).collect();
+        let x = self.units.controls(w);
+        let trials: Vec<Vec<f64>> = trials.iter().map(|t| self.units.controls(t)).collect();
         let pairs: Vec<(&[f64], &[f64])> = trials.iter().map(|t| (&x[..], &t[..])).collect();
         halfway_survives(self.problem, self.start, self.steps, &pairs)
     }
@@ -939,7 +922,7 @@ impl<P: Plant> Objective<'_, P> {
     /// from `x`'s own path ([`Resume`]).
     fn gradient(&self, w: &[f64], fx: f64) -> Vec<f64> {
         let m = self.problem.channels();
-        let x = self.controls(w);
+        let x = self.units.controls(w);
         let base = simulate(
             self.problem,
             self.start,
@@ -1094,9 +1077,8 @@ mod tests {
         let a = DMatrix::from_row_slice(3, 3, &[1.0, 0.3, 0.0, 0.0, 0.05, 0.01, 0.0, 0.0, 0.01]);
         let nu = &a * a.transpose();
         let units = Whitening::of(&nu);
-        let l = DMatrix::from_row_slice(3, 3, &units.l);
-        let largest = (0..3).map(|c| nu[(c, c)]).fold(0.0, f64::max);
-        assert!((&l * l.transpose() - &nu / largest).abs().max() < 1e-12);
+        let l = &units.l;
+        assert!((l * l.transpose() - &nu / nu.diagonal().max()).abs().max() < 1e-12);
         let u: Vec<f64> = (0..6).map(|i| (i as f64 - 2.5) * 0.7).collect();
         let back = units.controls(&units.units(&u));
         assert!(u.iter().zip(&back).all(|(a, b)| (a - b).abs() < 1e-9));

@@ -79,6 +79,7 @@ const ROBOTS: [Robot; 3] = [
 struct Drawn {
     path: PathBuf,
     summary: String,
+    torque: bool,
 }
 
 fn scenario_text(
@@ -199,7 +200,11 @@ fn draw(rng: &mut ChaCha8Rng, index: usize, ball_radius: Option<f64>) -> Drawn {
             if torque { "torque" } else { "velocity" },
             100.0 * distance
         );
-        return Drawn { path, summary };
+        return Drawn {
+            path,
+            summary,
+            torque,
+        };
     }
 }
 
@@ -279,7 +284,7 @@ fn the_laplace_search_reaches_torque_driven_targets() {
     )];
     while cases.len() < 4 {
         let drawn = draw(&mut rng, 100 + cases.len(), None);
-        if drawn.summary.contains("torque") {
+        if drawn.torque {
             cases.push((drawn.summary, drawn.path));
         }
     }
