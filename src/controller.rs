@@ -32,6 +32,9 @@ pub struct Settings {
     pub laplace: LaplaceSettings,
     /// The target and budget of the `adaptive` sampler.
     pub adaptive: AdaptiveSettings,
+    /// The wall time a control step may take (ms); `None`: the problem's `dt`, so that a
+    /// control is ready before the next one is due.
+    pub deadline_ms: Option<f64>,
 }
 
 impl Settings {
@@ -46,7 +49,13 @@ impl Settings {
             keep_paths: false,
             laplace: LaplaceSettings::default(),
             adaptive: AdaptiveSettings::default(),
+            deadline_ms: None,
         }
+    }
+
+    /// The control-step deadline in ms for a problem with time step `dt` (s).
+    pub fn deadline_ms(&self, dt: f64) -> f64 {
+        self.deadline_ms.unwrap_or(1e3 * dt)
     }
 }
 

@@ -33,8 +33,10 @@ pub struct EpisodeReport {
     /// Control steps in which every rollout of the proposal died and the rollouts were drawn
     /// again from the uncontrolled diffusion (dead steps included if those died too).
     pub fallback_steps: usize,
-    /// Median wall time of a control step, milliseconds.
-    pub median_step_ms: f64,
+    /// Wall times of the control steps (median, p90, p99, max, ms) and the steps that took
+    /// longer than the controller's deadline.
+    #[serde(flatten)]
+    pub step_times: crate::timing::StepTimes,
     /// Median over control steps of the estimate's effective sample size.
     pub median_ess: f64,
     /// `median_ess` as a fraction of the rollouts per step.
@@ -267,7 +269,7 @@ pub fn run_episode<P: Plant>(
         steps: 0,
         dead_steps: 0,
         fallback_steps: 0,
-        median_step_ms: 0.0,
+        step_times: crate::timing::StepTimes::default(),
         median_ess: 0.0,
         median_ess_fraction: 0.0,
         unreliable_steps: 0,
@@ -323,7 +325,8 @@ pub fn run_episode<P: Plant>(
         report.terminal_cost = controller.problem().terminal_cost(&plant, 0, &state);
         report.cost = report.control_cost + report.running_cost + report.terminal_cost;
     }
-    report.median_step_ms = median(&report.step_ms);
+    report.step_times =
+        crate::timing::StepTimes::of(&report.step_ms, controller.settings().deadline_ms(dt));
     report.peak_speed_fraction = crate::motion::peak_fraction(
         report.states.iter().map(|s| &s.v[..]),
         &controller.problem().plant.speed_limits(),

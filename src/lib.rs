@@ -50,4 +50,5 @@ pub mod sampler;
 pub mod scenario;
 pub mod summary;
 pub mod sweep;
+pub mod timing;
 pub mod urdf;

@@ -596,6 +596,7 @@ fn run(args: &RunArgs) -> Result<()> {
         None => (None, None),
     };
     let total_steps = (scenario.duration / scenario.dt).round() as usize;
+    let deadline_ms = scenario.settings.deadline_ms(scenario.dt);
     let comparison = deterministic
         .as_ref()
         .map(|d| compare(&episodes, d, total_steps, scenario.dt));
@@ -606,13 +607,13 @@ fn run(args: &RunArgs) -> Result<()> {
         seed: scenario.settings.seed,
         start: &start.q,
         episodes: &episodes,
-        summary: summarize(&episodes, scenario.settings.samples),
+        summary: summarize(&episodes, scenario.settings.samples, deadline_ms),
         deterministic: deterministic
             .as_deref()
-            .map(|d| BaselineReport::new(d, scenario.settings.samples)),
+            .map(|d| BaselineReport::new(d, scenario.settings.samples, deadline_ms)),
         exact: exact
             .as_deref()
-            .map(|d| BaselineReport::new(d, scenario.settings.samples)),
+            .map(|d| BaselineReport::new(d, scenario.settings.samples, deadline_ms)),
         comparison,
     };
     if args.common.json {
@@ -901,7 +902,7 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
             Readable(e.terminal_cost, 4),
             e.steps,
             e.dead_steps,
-            e.median_step_ms,
+            e.step_times.median_step_ms,
             e.median_ess
         );
     }
@@ -937,8 +938,15 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
         Readable(s.mean_cost_survivors, 4),
         Readable(s.std_error_cost, 4)
     );
-    println!("median_step_ms       {:.3}", s.median_step_ms);
-    println!("max_step_ms          {:.3}", s.max_step_ms);
+    let t = &s.step_times;
+    println!(
+        "step_ms              median {:.3}, p90 {:.3}, p99 {:.3}, max {:.3}",
+        t.median_step_ms, t.p90_step_ms, t.p99_step_ms, t.max_step_ms
+    );
+    println!(
+        "deadline_misses      {} of {} steps over {:.3} ms",
+        t.deadline_misses, s.steps, s.deadline_ms
+    );
     if let Some(jerk) = s.mean_squared_jerk {
         println!(
             "mean_squared_jerk    {} (per step and coordinate, (d3q/dt3)^2; mean over episodes)",

@@ -64,15 +64,18 @@ pub struct RunSummary {
     /// Standard error of that mean (`inf` with fewer than two survivors).
     #[serde(serialize_with = "crate::report::finite_or_string")]
     pub std_error_cost: f64,
-    /// Median wall time of a control step over every step of every episode (ms).
-    pub median_step_ms: f64,
-    /// Wall time of the slowest control step (ms): where the adaptive sampler's extra draws
-    /// or a mode search (near obstacles) run, a step can take many times the median.
-    pub max_step_ms: f64,
+    /// Wall times of every control step of every episode (median, p90, p99, max, ms) and
+    /// the steps that took longer than the deadline.
+    #[serde(flatten)]
+    pub step_times: crate::timing::StepTimes,
+    /// The control-step deadline the misses are counted against (ms).
+    pub deadline_ms: f64,
     /// Median over every control step of every episode of the effective sample size.
     pub median_ess: f64,
     /// `median_ess` over the rollouts per step.
     pub median_ess_fraction: f64,
+    /// Control steps run, over every episode.
+    pub steps: usize,
     /// Control steps whose estimate was flagged unreliable (ESS below 10).
     pub unreliable_steps: usize,
     /// Mean draws of rollouts per control step.
@@ -133,17 +136,19 @@ pub struct BaselineReport<'a> {
 }
 
 impl<'a> BaselineReport<'a> {
-    /// The episodes with their summary (`samples` rollouts per step).
-    pub fn new(episodes: &'a [EpisodeReport], samples: usize) -> Self {
+    /// The episodes with their summary (`samples` rollouts per step, steps timed against
+    /// `deadline_ms`).
+    pub fn new(episodes: &'a [EpisodeReport], samples: usize, deadline_ms: f64) -> Self {
         Self {
             episodes,
-            summary: summarize(episodes, samples),
+            summary: summarize(episodes, samples, deadline_ms),
         }
     }
 }
 
-/// Summarises episodes run with `samples` rollouts per control step.
-pub fn summarize(episodes: &[EpisodeReport], samples: usize) -> RunSummary {
+/// Summarises episodes run with `samples` rollouts per control step, their step times
+/// against `deadline_ms`.
+pub fn summarize(episodes: &[EpisodeReport], samples: usize, deadline_ms: f64) -> RunSummary {
     let costs: Vec<f64> = episodes
         .iter()
         .filter(|e| e.survived)
@@ -194,8 +199,9 @@ pub fn summarize(episodes: &[EpisodeReport], samples: usize) -> RunSummary {
         },
         mean_cost_survivors: mean,
         std_error_cost: se,
-        median_step_ms: median(&all_steps),
-        max_step_ms: all_steps.iter().copied().fold(0.0, f64::max),
+        steps,
+        step_times: crate::timing::StepTimes::of(&all_steps, deadline_ms),
+        deadline_ms,
         dead_steps: episodes.iter().map(|e| e.dead_steps).sum(),
         fallback_steps: episodes.iter().map(|e| e.fallback_steps).sum(),
         peak_speed_fraction: largest(|e| e.peak_speed_fraction),

@@ -76,7 +76,15 @@ fn same_seed_gives_identical_output_for_any_thread_count() {
     let strip = |o: &Output| {
         let mut v = json(o);
         for e in v["episodes"].as_array_mut().unwrap() {
-            e.as_object_mut().unwrap().remove("median_step_ms");
+            for wall_clock in [
+                "median_step_ms",
+                "p90_step_ms",
+                "p99_step_ms",
+                "max_step_ms",
+                "deadline_misses",
+            ] {
+                e.as_object_mut().unwrap().remove(wall_clock);
+            }
         }
         v["episodes"].clone()
     };
@@ -417,4 +425,60 @@ fn progress_lines_go_to_stderr_unless_quiet() {
         "{}",
         String::from_utf8_lossy(&quiet.stderr)
     );
+}
+
+/// `controller.deadline_ms`: `run` counts the control steps slower than it, per episode and in
+/// the summary, and reports the step times' quantiles in order. A deadline of a nanosecond is
+/// missed by every step and one of a day by none; a deadline that is not a positive number is
+/// refused.
+#[test]
+fn run_counts_the_steps_that_miss_the_deadline() {
+    let source = std::fs::read_to_string("scenarios/free_diffusion.toml").unwrap();
+    let with = |deadline: &str| {
+        let text = source.replace(
+            "[controller]",
+            &format!("[controller]\ndeadline_ms = {deadline}"),
+        );
+        assert_ne!(text, source, "the scenario has a [controller] table");
+        write(&format!("deadline_{}.toml", deadline.len()), &text)
+    };
+    for (deadline, all_missed) in [("1e-6", true), ("8.64e7", false)] {
+        let v = json(&pathint(&[
+            "run",
+            &with(deadline),
+            "--episodes",
+            "2",
+            "--samples",
+            "50",
+            "--json",
+        ]));
+        let s = &v["summary"];
+        let steps = s["steps"].as_u64().unwrap();
+        assert!(steps > 0);
+        let misses = s["deadline_misses"].as_u64().unwrap();
+        assert_eq!(misses, if all_missed { steps } else { 0 }, "{s}");
+        let per_episode: u64 = v["episodes"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| e["deadline_misses"].as_u64().unwrap())
+            .sum();
+        assert_eq!(per_episode, misses);
+        let q: Vec<f64> = [
+            "median_step_ms",
+            "p90_step_ms",
+            "p99_step_ms",
+            "max_step_ms",
+        ]
+        .iter()
+        .map(|k| s[k].as_f64().unwrap())
+        .collect();
+        assert!(q.windows(2).all(|w| w[0] <= w[1]), "{q:?}");
+        assert_eq!(
+            s["deadline_ms"].as_f64().unwrap(),
+            deadline.parse::<f64>().unwrap()
+        );
+    }
+    let out = pathint(&["run", &with("-5"), "--episodes", "1"]);
+    assert_input_error(&out, "controller.deadline_ms");
 }

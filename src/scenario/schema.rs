@@ -102,5 +102,6 @@ pub struct RawController {
     pub control_window: Option<Spanned<f64>>,
     pub target_ess: Option<Spanned<f64>>,
     pub iterations: Option<Spanned<i64>>,
+    pub deadline_ms: Option<Spanned<f64>>,
     pub seed: Option<Spanned<i64>>,
 }

@@ -906,6 +906,9 @@ impl Context<'_> {
             }
             settings.adaptive.iterations = x as usize;
         }
+        if let Some(d) = &raw.deadline_ms {
+            settings.deadline_ms = Some(self.positive(d, "controller.deadline_ms")?);
+        }
         if let Some(s) = &raw.seed {
             let x = *s.get_ref();
             if x < 0 {
