@@ -1,17 +1,110 @@
-//! Control-step time of the default (adaptive) sampler in closed loop, against the rollouts
-//! per draw and the draw budget: the bundled double slit from `y = 0`, episodes of 100 steps.
+//! Control-step time of the default (adaptive) sampler in closed loop.
 //!
-//! Run with `cargo bench --bench control_step`. Prints, per configuration, the median and
-//! 90th percentile of the control step, the mean draws per step, the median ESS fraction,
-//! and the survival and mean survivor cost of the episodes (seed 1).
+//! Run with `cargo bench --bench control_step`. Two tables:
+//! - the bundled scenarios of the main job, the arm reaches and the obstacle reaches, each as
+//!   bundled (defaults), `EPISODES` episodes of seed 1: the median, 90th and 99th percentile
+//!   and largest control step, the steps over the deadline (`dt`), the first step's time
+//!   apart (it searches for modes when it starts cold among killing sets), and the episodes
+//!   that survived and, for a reach, ended within 2 cm;
+//! - the bundled double slit from `y = 0` against the rollouts per draw and the draw budget:
+//!   median and p90 step, mean draws per step, median ESS fraction, survival and mean survivor
+//!   cost.
+//!
+//! `-- --scenarios` runs the first table alone, `-- --slit` the second.
 
 use pathint::controller::Controller;
-use pathint::episode::{median, run_episode};
-use pathint::scenario::Scenario;
+use pathint::episode::{EpisodeReport, median, run_episode};
+use pathint::plant::Plant;
+use pathint::problem::Problem;
+use pathint::scenario::{ProblemTask, Scenario};
+use pathint::timing::StepTimes;
 
 const EPISODES: usize = 10;
 
+/// The scenarios of the first table.
+const SCENARIOS: [&str; 6] = [
+    "double_slit.toml",
+    "arm_reach.toml",
+    "panda_reach.toml",
+    "arm_reach_around_obstacle.toml",
+    "panda_around_box.toml",
+    "ur5_past_ball.toml",
+];
+
+/// `EPISODES` episodes of a scenario from its start, as bundled.
+struct Episodes;
+
+impl ProblemTask for Episodes {
+    type Output = Vec<EpisodeReport>;
+    fn run<P: Plant>(
+        self,
+        scenario: &Scenario,
+        problem: Problem<P>,
+    ) -> pathint::error::Result<Self::Output> {
+        let start = scenario.start_state(None);
+        let mut controller = Controller::new(problem, scenario.settings.clone())?;
+        (0..EPISODES)
+            .map(|e| run_episode(&mut controller, &start, e as u64, None))
+            .collect()
+    }
+}
+
+fn scenario_table() {
+    println!(
+        "| scenario | median ms | p90 | p99 | max | first step median / max | misses (deadline) | survived | within 2 cm |"
+    );
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    for name in SCENARIOS {
+        let path = format!("{}/scenarios/{name}", env!("CARGO_MANIFEST_DIR"));
+        let scenario = Scenario::load(&path).expect("a bundled scenario");
+        let reports = scenario.with_problem(Episodes).expect("episodes");
+        let deadline = scenario.settings.deadline_ms(scenario.dt);
+        // Step times after each episode's first step, and the first steps apart.
+        let later: Vec<f64> = reports
+            .iter()
+            .flat_map(|r| r.step_ms.iter().skip(1).copied())
+            .collect();
+        let first: Vec<f64> = reports
+            .iter()
+            .filter_map(|r| r.step_ms.first().copied())
+            .collect();
+        let t = StepTimes::of(&later, deadline);
+        let survived = reports.iter().filter(|r| r.survived).count();
+        let reached = reports
+            .iter()
+            .filter(|r| r.survived && r.reach_error.is_some_and(|d| d < 0.02))
+            .count();
+        let reach = if reports.iter().any(|r| r.reach_error.is_some()) {
+            format!("{reached}/{EPISODES}")
+        } else {
+            "-".to_string()
+        };
+        println!(
+            "| {name} | {:.1} | {:.1} | {:.1} | {:.1} | {:.0} / {:.0} | {} ({deadline} ms) | {survived}/{EPISODES} | {reach} |",
+            t.median_step_ms,
+            t.p90_step_ms,
+            t.p99_step_ms,
+            t.max_step_ms,
+            median(&first),
+            first.iter().copied().fold(0.0, f64::max),
+            t.deadline_misses,
+        );
+    }
+}
+
 fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let only = |flag: &str| args.iter().any(|a| a == flag);
+    if !only("--slit") {
+        scenario_table();
+        println!();
+    }
+    if !only("--scenarios") {
+        slit_table();
+    }
+}
+
+fn slit_table() {
     let path = format!("{}/scenarios/double_slit.toml", env!("CARGO_MANIFEST_DIR"));
     let scenario = Scenario::load(&path).expect("the bundled scenario");
     let start = scenario.start_state(None);

@@ -699,6 +699,30 @@ const WARM_OFFSETS: [f64; 14] = [
     0.005, 0.0075, 0.011, 0.017, 0.025, 0.038, 0.057, 0.085, 0.13, 0.19, 0.29, 0.43, 0.65, 1.0,
 ];
 
+/// The noise-free path of one control sequence as a mode, unrefined; `None` if it dies.
+pub fn unrefined<P: Plant>(
+    problem: &Problem<P>,
+    start: &PlantState,
+    steps: usize,
+    sequence: Vec<f64>,
+) -> Option<Mode> {
+    let t = simulate(
+        problem,
+        start,
+        steps,
+        std::slice::from_ref(&sequence),
+        None,
+        true,
+    )
+    .pop()?;
+    t.action.is_finite().then_some(Mode {
+        controls: sequence,
+        action: t.action,
+        states: t.path,
+        trace: t.trace,
+    })
+}
+
 /// Re-optimises one warm control sequence (one barrier stage of `warm_iterations`): the cheap
 /// update of a known mode after the state moved a little. `None` if it no longer survives.
 pub fn refine_warm<P: Plant>(

@@ -187,6 +187,57 @@ fn reach_expansion<P: Plant>(
     (g, h)
 }
 
+/// The time over which the proposal barrier's running cost adds up to `lambda b(d)` (s).
+///
+/// Near an absorbing set `psi` vanishes like the clearance `d`, so the cost-to-go grows like
+/// `-lambda log d`, and the optimal drift away from the set like `nu / d`. A running cost
+/// `lambda b(d) dt / BARRIER_TIME` puts that growth into the value of a path that stays near
+/// the set for about this long (a reach past an obstacle spends 0.1 to 0.3 s beside it). A
+/// barrier of `lambda b(d)` per step instead (ten times this weight at `dt = 0.02`) kept 97% of
+/// ur5_past_ball's rollouts alive, against 70 to 80% with this one, but its feedback cost the
+/// weights: median ESS 12% against 35%, and 6.5 draws a step against 1.7.
+const BARRIER_TIME: f64 = 0.2;
+
+/// The Gauss-Newton expansion in `x = (q, v)` of the proposal barrier
+/// `lambda b(d(q)) dt / BARRIER_TIME` at `state` (`b` the Laplace search's clearance barrier
+/// of range `range`, `d` the clearance of the plant's probes to the killing sets): gradient
+/// `w b'(d) g` and Hessian `w b''(d) g g^T` with `g` the clearance's gradient in `q` by
+/// central differences; `None` beyond the range.
+fn clearance_expansion<P: Plant>(
+    problem: &Problem<P>,
+    state: &PlantState,
+    range: f64,
+) -> Option<Expansion> {
+    let hazards = &problem.costs.hazards;
+    let probes = problem.probes();
+    let clearance = |s: &PlantState| {
+        let poses = problem.plant.probe_poses_at(s);
+        hazards.clearance(probes, &poses, &poses, range)
+    };
+    // Inside a killing set the clearance has no gradient; a floor keeps the expansion finite.
+    let floor = 1e-3 * range;
+    let d = clearance(state).max(floor);
+    if d >= range {
+        return None;
+    }
+    let nq = state.q.len();
+    let n = nq + state.v.len();
+    const H: f64 = 1e-3;
+    let mut g = DVector::<f64>::zeros(n);
+    for i in 0..nq {
+        let mut plus = state.clone();
+        plus.q[i] += H;
+        let mut minus = state.clone();
+        minus.q[i] -= H;
+        g[i] = (clearance(&plus).max(floor) - clearance(&minus).max(floor)) / (2.0 * H);
+    }
+    let weight = problem.noise.lambda() * problem.dt / BARRIER_TIME;
+    // b(d) = -log(d/r) + d/r - 1: b' = 1/r - 1/d, b'' = 1/d^2.
+    let slope = weight * (1.0 / range - 1.0 / d);
+    let curvature = weight / (d * d);
+    Some((&g * slope, &g * g.transpose() * curvature))
+}
+
 /// The linear-quadratic expansion's optimal law around a path: `u = u_k + k_k - K_k (x - x_k)`
 /// (iLQR's backward pass). `K` is the feedback of the Gaussian fluctuations; `k` the
 /// feedforward step that the smooth costs' gradients ask of the path (a Gauss-Newton step of
@@ -209,13 +260,64 @@ pub fn linear_law<P: Plant>(
     problem: &Problem<P>,
     states: &[PlantState],
     controls: &[f64],
+    barrier: Option<f64>,
 ) -> LinearLaw {
+    let steps = states.len() - 1;
+    let n = states[0].q.len() + states[0].v.len();
+    let models = linearise(problem, states, controls);
+    let costs = &problem.costs;
+    // The proposal barrier at every state of the path (in parallel: one probe pose query
+    // per coordinate and state).
+    let barriers: Option<Vec<Option<Expansion>>> = match barrier {
+        Some(range) if !costs.hazards.killing.is_empty() => Some(
+            states
+                .par_iter()
+                .map(|s| clearance_expansion(problem, s, range))
+                .collect(),
+        ),
+        _ => None,
+    };
+    let pass = |barriers: Option<&[Option<Expansion>]>| {
+        backward_pass(problem, states, controls, &models, barriers)
+    };
+    let (gains, feedforward, mut covariance) = pass(barriers.as_deref());
+    // The barrier steers the mean and the feedback; the noise stays that of the smooth
+    // costs: the barrier's curvature at a few centimetres would narrow it far below the
+    // spread of the optimal paths, whose weights would then have heavy tails.
+    if barriers.is_some() {
+        covariance = pass(None).2;
+    }
+    let reference = states[..steps].iter().flat_map(flatten).collect();
+    LinearLaw {
+        feedback: Feedback {
+            n,
+            gains,
+            reference,
+        },
+        feedforward,
+        covariance,
+    }
+}
+
+/// A gradient and Hessian in `x`.
+type Expansion = (DVector<f64>, DMatrix<f64>);
+
+/// The Riccati recursion of [`linear_law`] on the models `(A_k, B_k)`, with the proposal
+/// barrier's expansion at each state when given: the gains, the feedforward and the
+/// covariances `lambda Q_uu^-1`.
+fn backward_pass<P: Plant>(
+    problem: &Problem<P>,
+    states: &[PlantState],
+    controls: &[f64],
+    models: &[(DMatrix<f64>, DMatrix<f64>)],
+    barriers: Option<&[Option<Expansion>]>,
+) -> (Vec<f64>, Vec<f64>, Vec<DMatrix<f64>>) {
     let m = problem.channels();
     let steps = states.len() - 1;
     let n = states[0].q.len() + states[0].v.len();
     let dt = problem.dt;
-    let models = linearise(problem, states, controls);
     let costs = &problem.costs;
+    let barrier_at = |k: usize| barriers.and_then(|b| b[k].as_ref());
     let mut q_run = DMatrix::<f64>::zeros(n, n);
     for c in &costs.running {
         c.add_hessian(&mut q_run);
@@ -233,6 +335,10 @@ pub fn linear_law<P: Plant>(
         vx += g;
         vxx += h;
     }
+    if let Some((g, h)) = barrier_at(steps) {
+        vx += g;
+        vxx += h;
+    }
     let r = problem.noise.control_weight() * dt;
     let mut gains = vec![0.0; steps * m * n];
     let mut feedforward = vec![0.0; steps * m];
@@ -246,9 +352,14 @@ pub fn linear_law<P: Plant>(
             c.add_gradient(&states[k], &mut lx);
         }
         lx *= dt;
+        let mut q_here = q_run.clone();
+        if let Some((g, h)) = barrier_at(k) {
+            lx += g;
+            q_here += h;
+        }
         let qx = lx + a.transpose() * &vx;
         let qu = &r * &u + b.transpose() * &vx;
-        let qxx = &q_run + a.transpose() * &vxx * a;
+        let qxx = &q_here + a.transpose() * &vxx * a;
         let quu = &r + b.transpose() * &vxx * b;
         let qux = b.transpose() * &vxx * a;
         let Some(quu_inv) = quu.clone().try_inverse() else {
@@ -270,16 +381,7 @@ pub fn linear_law<P: Plant>(
             }
         }
     }
-    let reference = states[..steps].iter().flat_map(flatten).collect();
-    LinearLaw {
-        feedback: Feedback {
-            n,
-            gains,
-            reference,
-        },
-        feedforward,
-        covariance,
-    }
+    (gains, feedforward, covariance)
 }
 
 /// The LQR feedback around a path (`states`: `steps + 1` states; `controls`: `steps x m`).
@@ -287,6 +389,7 @@ pub fn linear_feedback<P: Plant>(
     problem: &Problem<P>,
     states: &[PlantState],
     controls: &[f64],
+    barrier: Option<f64>,
 ) -> Feedback {
-    linear_law(problem, states, controls).feedback
+    linear_law(problem, states, controls, barrier).feedback
 }

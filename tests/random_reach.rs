@@ -75,6 +75,20 @@ const ROBOTS: [Robot; 3] = [
     },
 ];
 
+/// A random offset of length at most `r` (uniform in the ball).
+fn glam_offset(rng: &mut ChaCha8Rng, r: f32) -> parry3d::math::Vector {
+    loop {
+        let v = parry3d::math::Vector::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
+        if v.length() <= 1.0 {
+            return v * r;
+        }
+    }
+}
+
 /// A drawn task: the scenario file written, and what it is, for the report.
 struct Drawn {
     path: PathBuf,
@@ -82,12 +96,58 @@ struct Drawn {
     torque: bool,
 }
 
+/// A killing set of a drawn task.
+#[derive(Clone, Copy)]
+enum Obstacle {
+    Ball { center: [f32; 3], radius: f64 },
+    Box { center: [f32; 3], half: [f64; 3] },
+}
+
+impl Obstacle {
+    /// Its `[[obstacle]]` table, grown by `margin` (m) on every side.
+    fn toml(&self, margin: f64) -> String {
+        match self {
+            Self::Ball { center: c, radius } => format!(
+                "[[obstacle]]\nshape = \"ball\"\nradius = {}\ncenter = [{}, {}, {}]\n",
+                radius + margin,
+                c[0],
+                c[1],
+                c[2]
+            ),
+            Self::Box { center: c, half: h } => format!(
+                "[[obstacle]]\nshape = \"box\"\nhalf_extents = [{}, {}, {}]\ncenter = [{}, {}, {}]\n",
+                h[0] + margin,
+                h[1] + margin,
+                h[2] + margin,
+                c[0],
+                c[1],
+                c[2]
+            ),
+        }
+    }
+}
+
+/// Where a drawn task's obstacles go.
+#[derive(Clone, Copy)]
+enum Placement {
+    /// None.
+    Free,
+    /// A ball of this radius halfway along the straight line from the start's tool point to
+    /// the target, clear of the arm by 3 cm at the start and at the target configuration.
+    Halfway(f64),
+    /// One to three balls (radius 1 to 3 cm) or boxes (half sides 1 to 2.5 cm), each centred
+    /// 30 to 70% of the way along the straight line and up to 3 cm off it, clear of the arm by
+    /// 2 cm at the start and at the target configuration.
+    Scattered,
+}
+
 fn scenario_text(
     robot: &Robot,
     torque: bool,
     start: &[f64],
     target: [f32; 3],
-    ball: Option<([f32; 3], f64)>,
+    obstacles: &[Obstacle],
+    margin: f64,
 ) -> String {
     let start: Vec<String> = robot
         .joints
@@ -118,20 +178,14 @@ fn scenario_text(
         y = target[1],
         z = target[2],
     );
-    if let Some((c, r)) = ball {
-        let _ = write!(
-            text,
-            "[[obstacle]]\nshape = \"ball\"\nradius = {r}\ncenter = [{}, {}, {}]\n",
-            c[0], c[1], c[2]
-        );
+    for o in obstacles {
+        let _ = write!(text, "{}", o.toml(margin));
     }
     text
 }
 
-/// Draws tasks until one passes the checks above (and, with `ball_radius`, places a ball of
-/// that radius halfway along the straight line from the start's tool point to the target,
-/// clear of the arm by 3 cm at the start and at the target configuration).
-fn draw(rng: &mut ChaCha8Rng, index: usize, ball_radius: Option<f64>) -> Drawn {
+/// Draws tasks until one passes the checks above, with obstacles placed as `placement` says.
+fn draw(rng: &mut ChaCha8Rng, index: usize, placement: Placement) -> Drawn {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
     let path = dir.join(format!("random_reach_{index}.toml"));
     loop {
@@ -147,8 +201,14 @@ fn draw(rng: &mut ChaCha8Rng, index: usize, ball_radius: Option<f64>) -> Drawn {
             .map(|q| q + rng.random_range(-0.6..0.6))
             .collect();
         let parse = |text: &str| Scenario::parse(text, &path).ok();
-        let Some(scenario) = parse(&scenario_text(robot, torque, &start, [0.4, 0.0, 0.4], None))
-        else {
+        let Some(scenario) = parse(&scenario_text(
+            robot,
+            torque,
+            &start,
+            [0.4, 0.0, 0.4],
+            &[],
+            0.0,
+        )) else {
             continue; // the start is outside the joint limits
         };
         let problem = scenario.arm_problem().expect("an arm");
@@ -177,28 +237,59 @@ fn draw(rng: &mut ChaCha8Rng, index: usize, ball_radius: Option<f64>) -> Drawn {
             continue;
         }
         let target = p1.to_array();
-        let ball = ball_radius.map(|r| (((p0 + p1) / 2.0).to_array(), r));
-        if let Some((centre, r)) = ball {
-            let margin = parse(&scenario_text(
-                robot,
-                torque,
-                &start,
-                target,
-                Some((centre, r + 0.03)),
+        let (obstacles, margin) = match placement {
+            Placement::Free => (Vec::new(), 0.0),
+            Placement::Halfway(radius) => (
+                vec![Obstacle::Ball {
+                    center: ((p0 + p1) / 2.0).to_array(),
+                    radius,
+                }],
+                0.03,
+            ),
+            Placement::Scattered => {
+                let count = rng.random_range(1..=3);
+                let obstacles = (0..count)
+                    .map(|_| {
+                        let along = p0 + (p1 - p0) * rng.random_range(0.3f32..0.7);
+                        let off = glam_offset(rng, 0.03);
+                        let center = (along + off).to_array();
+                        if rng.random_bool(0.5) {
+                            Obstacle::Ball {
+                                center,
+                                radius: rng.random_range(0.01..0.03),
+                            }
+                        } else {
+                            Obstacle::Box {
+                                center,
+                                half: [0; 3].map(|_| rng.random_range(0.01..0.025)),
+                            }
+                        }
+                    })
+                    .collect();
+                (obstacles, 0.02)
+            }
+        };
+        if !obstacles.is_empty() {
+            let grown = parse(&scenario_text(
+                robot, torque, &start, target, &obstacles, margin,
             ))
             .expect("parsed before");
-            let margin = margin.arm_problem().expect("an arm");
-            if [&s0, &s1].iter().any(|s| margin.check_start(s).is_err()) {
+            let grown = grown.arm_problem().expect("an arm");
+            if [&s0, &s1].iter().any(|s| grown.check_start(s).is_err()) {
                 continue;
             }
         }
-        std::fs::write(&path, scenario_text(robot, torque, &start, target, ball))
-            .expect("the test writes its scenario");
+        std::fs::write(
+            &path,
+            scenario_text(robot, torque, &start, target, &obstacles, 0.0),
+        )
+        .expect("the test writes its scenario");
         let summary = format!(
-            "{} {}, {:.0} cm",
+            "{} {}, {:.0} cm, {} obstacles",
             robot.name,
             if torque { "torque" } else { "velocity" },
-            100.0 * distance
+            100.0 * distance,
+            obstacles.len()
         );
         return Drawn {
             path,
@@ -211,23 +302,7 @@ fn draw(rng: &mut ChaCha8Rng, index: usize, ball_radius: Option<f64>) -> Drawn {
 /// `run DRAWN --episodes 1 --json` with its own seed: the episode's survival, end error (m),
 /// median ESS fraction and median control step (ms).
 fn run(drawn: &Drawn, seed: usize) -> (bool, f64, f64, f64) {
-    let out = pathint(&[
-        "run",
-        drawn.path.to_str().unwrap(),
-        "--episodes",
-        "1",
-        "--seed",
-        &seed.to_string(),
-        "--json",
-        "--quiet",
-    ]);
-    assert!(
-        out.status.success(),
-        "{}: {}",
-        drawn.summary,
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let report = run_json(drawn, seed, 1, &[]);
     let e = &report["episodes"][0];
     (
         e["survived"] == true,
@@ -235,6 +310,31 @@ fn run(drawn: &Drawn, seed: usize) -> (bool, f64, f64, f64) {
         e["median_ess_fraction"].as_f64().unwrap(),
         report["summary"]["median_step_ms"].as_f64().unwrap(),
     )
+}
+
+/// `run DRAWN --episodes EPISODES --seed SEED --json` with further arguments.
+fn run_json(drawn: &Drawn, seed: usize, episodes: usize, extra: &[&str]) -> serde_json::Value {
+    let seed = seed.to_string();
+    let episodes = episodes.to_string();
+    let mut args = vec![
+        "run",
+        drawn.path.to_str().unwrap(),
+        "--episodes",
+        &episodes,
+        "--seed",
+        &seed,
+        "--json",
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    let out = pathint(&args);
+    assert!(
+        out.status.success(),
+        "{}: {}",
+        drawn.summary,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
 }
 
 /// Eight drawn reaches (seed 2026): each survives and ends within 2 cm, with the median ESS
@@ -247,7 +347,7 @@ fn random_reaches_end_within_2_cm_with_healthy_weights() {
     let mut table = String::new();
     let mut failed = Vec::new();
     for k in 0..8 {
-        let drawn = draw(&mut rng, k, None);
+        let drawn = draw(&mut rng, k, Placement::Free);
         let (survived, error, ess, ms) = run(&drawn, k + 1);
         let _ = writeln!(
             table,
@@ -283,7 +383,7 @@ fn the_laplace_search_reaches_torque_driven_targets() {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/arm_reach_torque.toml"),
     )];
     while cases.len() < 4 {
-        let drawn = draw(&mut rng, 100 + cases.len(), None);
+        let drawn = draw(&mut rng, 100 + cases.len(), Placement::Free);
         if drawn.torque {
             cases.push((drawn.summary, drawn.path));
         }
@@ -347,7 +447,7 @@ fn random_reaches_around_a_ball() {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let mut reached = 0;
     for k in 0..12 {
-        let drawn = draw(&mut rng, 100 + k, Some(0.02));
+        let drawn = draw(&mut rng, 100 + k, Placement::Halfway(0.02));
         let started = std::time::Instant::now();
         let (survived, error, ess, ms) = run(&drawn, k + 1);
         reached += usize::from(survived && error < 0.02);
@@ -360,4 +460,76 @@ fn random_reaches_around_a_ball() {
         );
     }
     println!("{reached} of 12 within 2 cm");
+}
+
+/// Whether each episode of a `run` report survived and ended within 2 cm, and its cost.
+fn outcomes(report: &serde_json::Value) -> Vec<(bool, f64)> {
+    report["episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|e| {
+            let reached =
+                e["survived"] == true && e["reach_error"].as_f64().is_some_and(|d| d < 0.02);
+            (reached, e["cost"].as_f64().unwrap_or(f64::INFINITY))
+        })
+        .collect()
+}
+
+/// Reaches past obstacles nobody placed by hand (seed 26): ten drawn tasks, each with one to
+/// three balls or boxes near the straight path ([`Placement::Scattered`]), every controller
+/// setting at its default, three episodes each. At least nine of the ten must end within
+/// 2 cm in every episode; and the default sampler must be at least as good as `nominal` on
+/// the same plant noise (the same seed gives both the same noise): it reaches in at least as
+/// many of the 30 episodes, and where both reach, its mean paired cost difference is not
+/// above `nominal`'s by more than two standard errors.
+#[test]
+fn random_reaches_past_obstacles_end_within_2_cm() {
+    fetch_example_robot_data();
+    let mut rng = ChaCha8Rng::seed_from_u64(26);
+    let mut table = String::new();
+    let mut passed = 0;
+    let (mut ours, mut theirs) = (0, 0);
+    let mut differences = Vec::new();
+    for k in 0..10 {
+        let drawn = draw(&mut rng, 200 + k, Placement::Scattered);
+        let adaptive = run_json(&drawn, k + 1, 3, &[]);
+        let nominal = run_json(&drawn, k + 1, 3, &["--sampler", "nominal"]);
+        let (a, b) = (outcomes(&adaptive), outcomes(&nominal));
+        let all = a.iter().all(|(r, _)| *r);
+        passed += usize::from(all);
+        ours += a.iter().filter(|(r, _)| *r).count();
+        theirs += b.iter().filter(|(r, _)| *r).count();
+        for ((ra, ca), (rb, cb)) in a.iter().zip(&b) {
+            if *ra && *rb {
+                differences.push(ca - cb);
+            }
+        }
+        let s = &adaptive["summary"];
+        let _ = writeln!(
+            table,
+            "{k}: {}: default {:?}, nominal {:?}; step ms median {:.0}, p99 {:.0}, max {:.0}; \
+             median ESS {:.0}%",
+            drawn.summary,
+            a.iter().map(|(r, _)| *r).collect::<Vec<_>>(),
+            b.iter().map(|(r, _)| *r).collect::<Vec<_>>(),
+            s["median_step_ms"].as_f64().unwrap(),
+            s["p99_step_ms"].as_f64().unwrap(),
+            s["max_step_ms"].as_f64().unwrap(),
+            100.0 * s["median_ess_fraction"].as_f64().unwrap(),
+        );
+    }
+    let n = differences.len() as f64;
+    let mean = differences.iter().sum::<f64>() / n;
+    let se = (differences.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    let _ = writeln!(
+        table,
+        "{passed} of 10 draws within 2 cm in all 3 episodes; episodes within 2 cm: default \
+         {ours}, nominal {theirs} of 30; paired cost difference default - nominal {mean:.4} \
+         +- {se:.4} over {n} episodes"
+    );
+    println!("{table}");
+    assert!(passed >= 9, "{table}");
+    assert!(ours >= theirs, "{table}");
+    assert!(mean <= 2.0 * se, "{table}");
 }

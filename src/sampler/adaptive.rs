@@ -138,6 +138,13 @@ impl Policy {
     }
 }
 
+/// The clearance barrier the proposals' linear-quadratic expansions carry (its range: the
+/// mode search's), so that their Newton steps go around the killing sets instead of into them
+/// and their feedback pushes rollouts away from them; `None` when the proposal barrier is off.
+fn barrier<P: Plant>(ctx: &StepContext<P>) -> Option<f64> {
+    Some(ctx.settings.laplace.barrier_range)
+}
+
 /// The law a step starts from when nothing is carried, and explores with: no drift for a
 /// plant that rests without input; for one that needs holding (an arm under gravity) its
 /// holding input at every step ([`crate::laplace::resting_sequence`]) with the LQR feedback
@@ -148,7 +155,8 @@ fn rest_law<P: Plant>(ctx: &StepContext<P>, noise_scale: f64, n: usize) -> Polic
         return Policy::zero(noise_scale, n);
     };
     let path = crate::laplace::noise_free_path(problem, state, steps, &drift);
-    let feedback = (path.len() == steps + 1).then(|| lqr::linear_feedback(problem, &path, &drift));
+    let feedback = (path.len() == steps + 1)
+        .then(|| lqr::linear_feedback(problem, &path, &drift, barrier(ctx)));
     Policy {
         drift,
         noise_scale,
@@ -348,17 +356,18 @@ fn fit<P: Plant>(
             v: x[nq..].to_vec(),
         })
         .collect();
-    let law = lqr::linear_law(problem, &path, &drift);
+    let law = lqr::linear_law(problem, &path, &drift, barrier(ctx));
     let mut gains = law.feedback.gains;
     let (step, blocked) = newton_step(ctx, &drift, &gains, &mean_x[..steps * n], &law.feedforward);
     for (d, k) in drift.iter_mut().zip(&law.feedforward) {
         *d += step * k;
     }
     // A Newton step that a killing set blocks entirely: the Laplace search's barrier stage
-    // moves the mean path as far as the killing sets let it (costly on an arm, so only while
-    // adapting, not for every warm start).
+    // moves the mean path as far as the killing sets let it, where its gradient is cheap
+    // ([`cheap_gradient`]) and only while adapting, not for every warm start. Elsewhere the
+    // proposal barrier of the expansion ([`barrier`]) already steers the step around them.
     let mut refined_path = None;
-    if blocked && refine {
+    if blocked && refine && cheap_gradient(ctx) {
         let settings = &ctx.settings.laplace;
         if let Some(mode) = crate::laplace::refine_warm(problem, state, steps, &drift, settings) {
             drift = mode.controls;
@@ -548,14 +557,25 @@ fn regress(
     Some(gain)
 }
 
+/// Whether a finite-difference gradient of the action (one noise-free rollout per step and
+/// channel) costs no more than a draw of the samples: the point mass's few channels, not an
+/// arm's (`steps x 7` rollouts per gradient, against 200 in a draw).
+fn cheap_gradient<P: Plant>(ctx: &StepContext<P>) -> bool {
+    ctx.steps * ctx.problem.channels() <= ctx.settings.samples
+}
+
 /// A mode search: smooth random sequences rolled out noise-free and grouped into regions of
-/// path space (the Laplace search's first stage, on at least [`SEARCH_MIN`] sequences), the
-/// best of each region refined by the Laplace search's barrier stages, so that it threads an
-/// opening instead of grazing it. All three stages where a finite-difference gradient (one
-/// rollout per step and channel) costs no more than a draw of the samples, one stage where
-/// it costs more (an arm at N = 200: `steps x 7` rollouts per gradient). On the Fig. 2 grid
-/// at N = 100, between the openings (y from 0.5 to 3.5), all three stages took the largest
-/// error of seeds 1-3 from 0.164, 0.109 and 0.055 to 0.070, 0.061 and 0.037. One law per distinct mode: its control sequence with the
+/// path space (the Laplace search's first stage, on at least [`SEARCH_MIN`] sequences). Where
+/// the gradient is cheap ([`cheap_gradient`]) the best of each region is refined by all three
+/// of the Laplace search's barrier stages, so that it threads an opening instead of grazing
+/// it: on the Fig. 2 grid at N = 100, between the openings (y from 0.5 to 3.5), they took the
+/// largest error of seeds 1-3 from 0.164, 0.109 and 0.055 to 0.070, 0.061 and 0.037. Where it
+/// is not (an arm), the best of each region is taken as it is, and the fits that follow move
+/// it, their expansions carrying the proposal barrier: one barrier stage of L-BFGS per region
+/// took 3.5 to 6 s of the UR5's first step past a ball (ur5_past_ball), the unrefined regions
+/// 45 to 85 ms, with the same episodes reaching, and on ten drawn reaches past one to three
+/// obstacles 30 of 30 episodes reached with them against 29 with the refinement.
+/// One law per distinct mode: its control sequence with the
 /// LQR feedback of the smooth costs around its path, with the Laplace weights `exp(-S/lambda)`
 /// as shares, at least [`MIN_SHARE`] (the fits that follow correct them from the weights).
 /// Empty if no sequence survives.
@@ -574,15 +594,13 @@ fn search_modes<P: Plant>(ctx: &StepContext<P>, draw: usize) -> Vec<Policy> {
         settings,
         key,
     );
-    // All three barrier stages where a gradient (one rollout per step and channel) costs no
-    // more than a draw; one stage where it costs more (an arm: `steps x 7` rollouts).
-    let full = steps * problem.channels() <= ctx.settings.samples;
+    let full = cheap_gradient(ctx);
     let mut modes: Vec<crate::laplace::Mode> = Vec::new();
     for sequence in found {
         let refined = if full {
             crate::laplace::refine_fully(problem, state, steps, sequence, settings)
         } else {
-            crate::laplace::refine_warm(problem, state, steps, &sequence, settings)
+            crate::laplace::unrefined(problem, state, steps, sequence)
         };
         if let Some(mode) = refined
             && !modes
@@ -601,7 +619,8 @@ fn search_modes<P: Plant>(ctx: &StepContext<P>, draw: usize) -> Vec<Policy> {
     modes
         .into_iter()
         .map(|mode| {
-            let feedback = lqr::linear_feedback(problem, &mode.states, &mode.controls);
+            let feedback =
+                lqr::linear_feedback(problem, &mode.states, &mode.controls, barrier(ctx));
             Policy {
                 share: ((-(mode.action - best) / lambda).exp() / total).max(MIN_SHARE),
                 drift: mode.controls,

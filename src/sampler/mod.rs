@@ -430,7 +430,7 @@ impl Proposal {
             .iter()
             .zip(&weights)
             .map(|(mode, w)| {
-                let law = lqr::linear_law(problem, &mode.states, &mode.controls);
+                let law = lqr::linear_law(problem, &mode.states, &mode.controls, None);
                 Component {
                     drift: mode.controls.clone(),
                     share: (w / total).max(floor),
