@@ -176,14 +176,17 @@ fn an_arm_episode_is_the_same_for_any_thread_count() {
     }
 }
 
+/// arm_reach_around_obstacle with every controller setting at its default: all 10 episodes
+/// get past the ball and end within 2 cm (measured: 0.4 to 7.7 mm, median ESS 87%; the
+/// `nominal` sampler on the same noise: 9 survive, mean survivor cost 0.55 against 0.012).
 #[test]
-fn arm_reach_around_obstacle_gets_past_the_ball_in_at_least_8_of_10_episodes() {
+fn arm_reach_around_obstacle_gets_past_the_ball_in_every_episode() {
     let report = run_scenario(
         "scenarios/arm_reach_around_obstacle.toml",
         &["--episodes", "10", "--seed", "1"],
     );
     // A plant that touched the ball did not survive; survivors never touched it.
-    assert!(reached(&report, 0.03, None) >= 8, "{report}");
+    assert_eq!(reached(&report, 0.02, None), 10, "{report}");
 }
 
 /// The planar arm threads its last link through the 14 cm opening: at least 9 of 10 episodes
