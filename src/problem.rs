@@ -97,6 +97,17 @@ impl<P: Plant> Problem<P> {
             )));
         }
         let to_end = self.steps_between(time, self.final_time)?;
+        // Within half a grid tolerance of t_f the time is on the grid but leaves no step:
+        // nothing to sample, and a rollout of no steps has no control to return.
+        if to_end == 0 {
+            return Err(Error::input(format!(
+                "time {time} leaves no time step before t_f = {} (dt = {} s): the last control \
+                 step starts at {}",
+                self.final_time,
+                self.dt,
+                self.final_time - self.dt
+            )));
+        }
         Ok(match horizon {
             Some(h) => to_end.min(((h / self.dt).round() as usize).max(1)),
             None => to_end,

@@ -482,3 +482,41 @@ fn run_counts_the_steps_that_miss_the_deadline() {
     let out = pathint(&["run", &with("-5"), "--episodes", "1"]);
     assert_input_error(&out, "controller.deadline_ms");
 }
+
+/// A time on the grid within rounding of `t_f` leaves no step to sample: `estimate` and
+/// `sweep` refuse it with exit 2 (it panicked in the Laplace search and in the rollouts'
+/// slicing, and an arm printed "200 rollouts of 0 steps" with a standard error of 0).
+#[test]
+fn a_time_that_leaves_no_step_is_refused() {
+    for (scenario, time) in [
+        ("scenarios/double_slit.toml", "1.999999999"),
+        ("scenarios/arm_reach.toml", "0.999999999"),
+    ] {
+        for sampler in ["adaptive", "naive", "laplace"] {
+            let out = pathint(&[
+                "estimate",
+                scenario,
+                "--time",
+                time,
+                "--sampler",
+                sampler,
+                "--samples",
+                "10",
+            ]);
+            assert_input_error(&out, "leaves no time step");
+        }
+    }
+    let out = pathint(&[
+        "sweep",
+        "scenarios/double_slit.toml",
+        "--time",
+        "1.999999999",
+        "--param",
+        "noise.nu",
+        "--values",
+        "1,2",
+        "--samples",
+        "10",
+    ]);
+    assert_input_error(&out, "leaves no time step");
+}
