@@ -138,9 +138,10 @@ impl Policy {
     }
 }
 
-/// The clearance barrier the proposals' linear-quadratic expansions carry (its range: the
-/// mode search's), so that their Newton steps go around the killing sets instead of into them
-/// and their feedback pushes rollouts away from them; `None` when the proposal barrier is off.
+/// The range of the clearance barrier that the proposals' linear-quadratic expansions carry
+/// (the mode search's), so that their Newton steps go around the killing sets instead of into
+/// them and their feedback pushes rollouts away from them ([`lqr::linear_law`]; the `laplace`
+/// sampler's Gaussian components are built without it).
 fn barrier<P: Plant>(ctx: &StepContext<P>) -> Option<f64> {
     Some(ctx.settings.laplace.barrier_range)
 }
