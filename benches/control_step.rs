@@ -2,10 +2,13 @@
 //!
 //! Run with `cargo bench --bench control_step`. Two tables:
 //! - the bundled scenarios of the main job, the arm reaches and the obstacle reaches, each as
-//!   bundled (defaults), `EPISODES` episodes of seed 1: the median, 90th and 99th percentile
-//!   and largest control step, the steps over the deadline (`dt`), the first step's time
-//!   apart (it searches for modes when it starts cold among killing sets), and the episodes
-//!   that survived and, for a reach, ended within 2 cm;
+//!   bundled (defaults), `EPISODES` episodes of seed 1, once as bundled (every step does the
+//!   work its settings ask; reproducible) and once under `realtime` (every step keeps its
+//!   deadline, `dt`, on the wall clock, and the plant holds the last control while a late
+//!   one is computed): the median, 90th and 99th percentile and largest control step (the
+//!   pre-start plan apart: its median and largest), the steps over the deadline, the late
+//!   controls, the median ESS, and the episodes that survived and, for a reach, ended within
+//!   2 cm;
 //! - the bundled double slit from `y = 0` against the rollouts per draw and the draw budget:
 //!   median and p90 step, mean draws per step, median ESS fraction, survival and mean survivor
 //!   cost.
@@ -51,44 +54,44 @@ impl ProblemTask for Episodes {
 
 fn scenario_table() {
     println!(
-        "| scenario | median ms | p90 | p99 | max | first step median / max | misses (deadline) | survived | within 2 cm |"
+        "| scenario | mode | median ms | p90 | p99 | max | warmup median / max | misses (deadline) | late | median ESS | survived | within 2 cm |"
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for name in SCENARIOS {
-        let path = format!("{}/scenarios/{name}", env!("CARGO_MANIFEST_DIR"));
-        let scenario = Scenario::load(&path).expect("a bundled scenario");
-        let reports = scenario.with_problem(Episodes).expect("episodes");
-        let deadline = scenario.settings.deadline_ms(scenario.dt);
-        // Step times after each episode's first step, and the first steps apart.
-        let later: Vec<f64> = reports
-            .iter()
-            .flat_map(|r| r.step_ms.iter().skip(1).copied())
-            .collect();
-        let first: Vec<f64> = reports
-            .iter()
-            .filter_map(|r| r.step_ms.first().copied())
-            .collect();
-        let t = StepTimes::of(&later, deadline);
-        let survived = reports.iter().filter(|r| r.survived).count();
-        let reached = reports
-            .iter()
-            .filter(|r| r.survived && r.reach_error.is_some_and(|d| d < 0.02))
-            .count();
-        let reach = if reports.iter().any(|r| r.reach_error.is_some()) {
-            format!("{reached}/{EPISODES}")
-        } else {
-            "-".to_string()
-        };
-        println!(
-            "| {name} | {:.1} | {:.1} | {:.1} | {:.1} | {:.0} / {:.0} | {} ({deadline} ms) | {survived}/{EPISODES} | {reach} |",
-            t.median_step_ms,
-            t.p90_step_ms,
-            t.p99_step_ms,
-            t.max_step_ms,
-            median(&first),
-            first.iter().copied().fold(0.0, f64::max),
-            t.deadline_misses,
-        );
+        for realtime in [false, true] {
+            let path = format!("{}/scenarios/{name}", env!("CARGO_MANIFEST_DIR"));
+            let mut scenario = Scenario::load(&path).expect("a bundled scenario");
+            scenario.settings.realtime = realtime;
+            let reports = scenario.with_problem(Episodes).expect("episodes");
+            let deadline = scenario.settings.deadline_ms(scenario.dt);
+            let steps: Vec<f64> = reports.iter().flat_map(|r| r.step_ms.clone()).collect();
+            let warmups: Vec<f64> = reports.iter().map(|r| r.warmup_ms).collect();
+            let ess: Vec<f64> = reports.iter().flat_map(|r| r.ess.clone()).collect();
+            let t = StepTimes::of(&steps, deadline);
+            let survived = reports.iter().filter(|r| r.survived).count();
+            let late: usize = reports.iter().map(|r| r.late_controls).sum();
+            let reached = reports
+                .iter()
+                .filter(|r| r.survived && r.reach_error.is_some_and(|d| d < 0.02))
+                .count();
+            let reach = if reports.iter().any(|r| r.reach_error.is_some()) {
+                format!("{reached}/{EPISODES}")
+            } else {
+                "-".to_string()
+            };
+            println!(
+                "| {name} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.0} / {:.0} | {} ({deadline} ms) | {late} | {:.0} | {survived}/{EPISODES} | {reach} |",
+                if realtime { "realtime" } else { "as bundled" },
+                t.median_step_ms,
+                t.p90_step_ms,
+                t.p99_step_ms,
+                t.max_step_ms,
+                median(&warmups),
+                warmups.iter().copied().fold(0.0, f64::max),
+                t.deadline_misses,
+                median(&ess),
+            );
+        }
     }
 }
 

@@ -9,7 +9,9 @@ use crate::plant::{Plant, PlantState};
 use crate::problem::Problem;
 use crate::rng::{Purpose, StreamKey};
 use crate::rollout::Rollout;
+use crate::sampler::budget::{Budget, Meter, Pace};
 use crate::sampler::{AdaptiveSettings, Proposal, Sampler, SamplerKind, StepContext};
+use std::time::{Duration, Instant};
 
 /// How the controller samples.
 #[derive(Clone, Debug)]
@@ -33,9 +35,23 @@ pub struct Settings {
     /// The target and budget of the `adaptive` sampler.
     pub adaptive: AdaptiveSettings,
     /// The wall time a control step may take (ms); `None`: the problem's `dt`, so that a
-    /// control is ready before the next one is due.
+    /// control is ready before the next one is due. Misses are always counted; the steps
+    /// keep it only under `realtime`.
     pub deadline_ms: Option<f64>,
+    /// Honour the deadline on the wall clock: each step sizes its draws, and stops drawing,
+    /// so as to return by its deadline (its estimate made of whole draws, still exact), and
+    /// an episode's plant advances at wall-clock rate, holding the previous control while a
+    /// late one is computed. Results then depend on the machine; off (the default), every
+    /// step does the work its settings ask and a seed gives the same numbers anywhere.
+    pub realtime: bool,
+    /// The pre-start plan's budget (ms): before an episode's first step the sampler adapts
+    /// at the start state (the adaptive sampler's first-step search and fits), as a robot
+    /// plans before it moves; 0 turns it off. Kept on the wall clock under `realtime` only.
+    pub warmup_ms: f64,
 }
+
+/// The pre-start plan's budget when the settings do not give one (ms).
+pub const DEFAULT_WARMUP_MS: f64 = 1000.0;
 
 impl Settings {
     /// Defaults: roll out to `t_f`, the window chosen from the problem, no paths kept.
@@ -50,6 +66,8 @@ impl Settings {
             laplace: LaplaceSettings::default(),
             adaptive: AdaptiveSettings::default(),
             deadline_ms: None,
+            realtime: false,
+            warmup_ms: DEFAULT_WARMUP_MS,
         }
     }
 
@@ -84,17 +102,23 @@ pub struct StepOutcome {
     /// estimate pools several draws (the adaptive sampler), whose pooled ESS can exceed the
     /// samples of one draw.
     pub last_draw_ess: f64,
+    /// Rollouts in the step's last draw: the settings' samples, or fewer in a draw sized to
+    /// a deadline.
+    pub last_draw_size: usize,
 }
 
 /// Path-integral controller for a [`Problem`]. Embed it in a simulation loop: call
 /// [`Controller::step`] with the current state and time, apply `estimate.control`.
 pub struct Controller<P: Plant> {
-    problem: Problem<P>,
+    /// Shared with the planner thread under `realtime`.
+    problem: std::sync::Arc<Problem<P>>,
     settings: Settings,
     sampler: Box<dyn Sampler<P>>,
     window: usize,
     episode: u64,
     step: u64,
+    /// What draws and carries cost on this machine, for sizing steps to their deadline.
+    pace: Pace,
 }
 
 impl<P: Plant> Controller<P> {
@@ -144,11 +168,12 @@ impl<P: Plant> Controller<P> {
             .unwrap_or_else(|| default_window(&problem, settings.horizon));
         Ok(Self {
             sampler,
-            problem,
+            problem: std::sync::Arc::new(problem),
             settings,
             window,
             episode: 0,
             step: 0,
+            pace: Pace::default(),
         })
     }
 
@@ -195,14 +220,17 @@ impl<P: Plant> Controller<P> {
     pub fn estimate(&self, state: &PlantState, time: f64) -> Result<StepOutcome> {
         self.problem.check_start(state)?;
         let steps = self.steps_at(state, time)?;
+        let meter = Meter::default();
         self.sampler
-            .optimise(&self.context(state, time, steps, false))
+            .optimise(&self.context(state, time, steps, false, &meter))
     }
 
     /// One receding-horizon control step: returns the control for `state` at `time` and
-    /// carries the sampler's warm start to the next step.
+    /// carries the sampler's warm start to the next step. Under `realtime` it returns by the
+    /// deadline when it can ([`crate::sampler::budget`]).
     pub fn step(&mut self, state: &PlantState, time: f64) -> Result<StepOutcome> {
         let steps = self.steps_at(state, time)?;
+        let meter = Meter::default();
         let ctx = StepContext {
             problem: &self.problem,
             settings: &self.settings,
@@ -212,11 +240,72 @@ impl<P: Plant> Controller<P> {
             key: self.stream_key(),
             window: self.window,
             whole_sequence: true,
+            budget: self.budget(self.settings.deadline_ms(self.problem.dt)),
+            meter: &meter,
+            shared: self.settings.realtime.then_some(&self.problem),
         };
         let outcome = self.sampler.optimise(&ctx)?;
+        let carrying = Instant::now();
         self.sampler.advance(&ctx, &outcome);
+        let carry_ms = carrying.elapsed().as_secs_f64() * 1e3;
+        self.pace = self.pace.updated(&meter, carry_ms);
         self.step += 1;
         Ok(outcome)
+    }
+
+    /// The pre-start plan at an episode's start state (time 0, before its first step; see
+    /// [`Settings::warmup_ms`]): returns the wall ms it took (0 when turned off).
+    pub fn prepare(&mut self, state: &PlantState) -> Result<f64> {
+        if self.settings.warmup_ms <= 0.0 {
+            return Ok(0.0);
+        }
+        let started = Instant::now();
+        let steps = self.steps_at(state, 0.0)?;
+        let meter = Meter::default();
+        let ctx = StepContext {
+            problem: &self.problem,
+            settings: &self.settings,
+            state,
+            time: 0.0,
+            steps,
+            key: StreamKey {
+                purpose: Purpose::Warmup,
+                ..self.stream_key()
+            },
+            window: self.window,
+            whole_sequence: true,
+            budget: Budget {
+                cold_search: true,
+                ..self.budget(self.settings.warmup_ms)
+            },
+            meter: &meter,
+            shared: None,
+        };
+        self.sampler.prepare(&ctx)?;
+        self.pace = self.pace.updated(&meter, self.pace.carry_ms);
+        Ok(started.elapsed().as_secs_f64() * 1e3)
+    }
+
+    /// The plant moved `steps` control steps without a control step of this controller (a
+    /// late control held the previous one): its warm start moves on as far.
+    pub fn skip(&mut self, steps: usize) {
+        if steps > 0 {
+            self.sampler.skip(steps, self.problem.channels());
+            self.step += steps as u64;
+        }
+    }
+
+    /// What a step starting now may spend: `ms` on the wall clock under `realtime`, else
+    /// no limit.
+    fn budget(&self, ms: f64) -> Budget {
+        Budget {
+            deadline: self
+                .settings
+                .realtime
+                .then(|| Instant::now() + Duration::from_secs_f64(ms * 1e-3)),
+            pace: self.pace,
+            cold_search: false,
+        }
     }
 
     fn steps_at(&self, state: &PlantState, time: f64) -> Result<usize> {
@@ -230,6 +319,7 @@ impl<P: Plant> Controller<P> {
         time: f64,
         steps: usize,
         whole_sequence: bool,
+        meter: &'a Meter,
     ) -> StepContext<'a, P> {
         StepContext {
             problem: &self.problem,
@@ -240,6 +330,9 @@ impl<P: Plant> Controller<P> {
             key: self.stream_key(),
             window: self.window,
             whole_sequence,
+            budget: Budget::unlimited(),
+            meter,
+            shared: None,
         }
     }
 

@@ -46,6 +46,13 @@ pub struct EpisodeReport {
     pub unreliable_steps: usize,
     /// Mean number of draws of rollouts per control step (the adaptive sampler's iterations).
     pub mean_draws: f64,
+    /// Wall ms of the pre-start plan before the first step (0 when it is turned off).
+    pub warmup_ms: f64,
+    /// Under `realtime`: controls that came later than the step they were computed for (the
+    /// plant held the previous control meanwhile), and the plant steps it held them.
+    pub late_controls: usize,
+    /// See `late_controls`.
+    pub held_steps: usize,
     /// Rollouts whose state or cost stopped being finite, over all control steps.
     pub diverged_rollouts: usize,
     /// Largest `|v_i| / limit_i` over the episode's states, for the coordinates with a speed
@@ -140,6 +147,35 @@ struct TruePlant<'a, 'o, P: Plant> {
     poses: Vec<Pose>,
     /// A control step failed: the episode stops with it.
     error: Option<crate::error::Error>,
+    /// Under `realtime`: when the episode's plant started (its step `k` is due at
+    /// `k dt` after it).
+    clock: Option<Instant>,
+    /// Under `realtime`: the control that was late, and the plant steps left before it
+    /// applies (the last applied control is held until then).
+    late: Option<(Vec<f64>, usize)>,
+    /// The control applied last.
+    held: Vec<f64>,
+}
+
+impl<P: Plant> TruePlant<'_, '_, P> {
+    /// Applies control `u` (plus the plant's noise) for one step from `state`.
+    fn apply(&mut self, state: &PlantState, poses: &[Pose], u: &[f64], input: &mut [f64]) {
+        let problem = self.controller.problem();
+        let dt = problem.dt;
+        let report = &mut self.report;
+        report.control_cost += problem.noise.control_cost_rate(u) * dt;
+        report.running_cost += running_rate(problem, state, poses) * dt;
+        problem.noise.sample(&mut self.rng, dt, &mut self.eps);
+        for ((x, u), e) in input.iter_mut().zip(u).zip(&self.eps) {
+            *x = u + e;
+        }
+        if let Some(peak) = crate::motion::peak_fraction([&input[..]], &self.efforts) {
+            report.peak_effort_fraction =
+                Some(report.peak_effort_fraction.unwrap_or(0.0).max(peak));
+        }
+        report.controls.push(u.to_vec());
+        self.held = u.to_vec();
+    }
 }
 
 impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
@@ -161,6 +197,22 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
         let (k, world, state, poses) = (at.step, at.world, at.state, at.poses);
         let dt = self.controller.problem().dt;
         let time = k as f64 * dt;
+        if let Some(start) = self.clock {
+            // The plant's step k is due k dt after its start: wait for it.
+            let due = start + std::time::Duration::from_secs_f64(time);
+            std::thread::sleep(due.saturating_duration_since(Instant::now()));
+        }
+        if let Some((u, left)) = self.late.take() {
+            let u = if left == 0 {
+                u
+            } else {
+                self.late = Some((u, left - 1));
+                self.report.held_steps += 1;
+                self.held.clone()
+            };
+            self.apply(state, poses, &u, input);
+            return true;
+        }
         let clock = Instant::now();
         let outcome = match self.controller.step(state, time) {
             Ok(outcome) => outcome,
@@ -169,8 +221,9 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
                 return false;
             }
         };
+        let took_ms = clock.elapsed().as_secs_f64() * 1e3;
         let report = &mut self.report;
-        report.step_ms.push(clock.elapsed().as_secs_f64() * 1e3);
+        report.step_ms.push(took_ms);
         let problem = self.controller.problem();
         let u = outcome.estimate.control.clone();
         report.dead_steps += outcome.all_dead as usize;
@@ -179,8 +232,6 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
         report.unreliable_steps += !outcome.estimate.reliable as usize;
         report.mean_draws += outcome.draws as f64;
         report.diverged_rollouts += outcome.estimate.diverged;
-        report.control_cost += problem.noise.control_cost_rate(&u) * dt;
-        report.running_cost += running_rate(problem, state, poses) * dt;
         if let Some(obs) = self.observer.as_deref_mut() {
             world.link_poses(0, &mut self.links);
             let view = StepView {
@@ -191,22 +242,33 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
                 link_poses: &self.links,
                 trace: world.trace_point(0, poses),
                 outcome: &outcome,
-                cost_so_far: report.control_cost + report.running_cost,
+                cost_so_far: report.control_cost
+                    + report.running_cost
+                    + (problem.noise.control_cost_rate(&u) + running_rate(problem, state, poses))
+                        * dt,
             };
             if let Err(e) = obs.step(&view) {
                 self.error = Some(e);
                 return false;
             }
         }
-        problem.noise.sample(&mut self.rng, dt, &mut self.eps);
-        for ((x, u), e) in input.iter_mut().zip(&u).zip(&self.eps) {
-            *x = u + e;
+        // A control that took longer than a step comes late: the plant holds the last one
+        // for the steps that passed meanwhile, and the controller's warm start moves on.
+        let late_steps = if self.clock.is_some() {
+            ((took_ms / (1e3 * dt)).ceil() as usize).saturating_sub(1)
+        } else {
+            0
+        };
+        if late_steps > 0 && !self.report.controls.is_empty() {
+            self.report.late_controls += 1;
+            self.report.held_steps += 1;
+            self.controller.skip(late_steps);
+            self.late = Some((u, late_steps - 1));
+            let held = self.held.clone();
+            self.apply(state, poses, &held, input);
+        } else {
+            self.apply(state, poses, &u, input);
         }
-        if let Some(peak) = crate::motion::peak_fraction([&input[..]], &self.efforts) {
-            report.peak_effort_fraction =
-                Some(report.peak_effort_fraction.unwrap_or(0.0).max(peak));
-        }
-        report.controls.push(u);
         true
     }
 
@@ -244,8 +306,9 @@ pub fn run_episode<P: Plant>(
     observer: Option<&mut dyn EpisodeObserver>,
 ) -> Result<EpisodeReport> {
     controller.reset(episode);
+    controller.problem().check_start(start)?;
+    let warmup_ms = controller.prepare(start)?;
     let problem = controller.problem();
-    problem.check_start(start)?;
     let dt = problem.dt;
     let m = problem.channels();
     let total_steps = problem.total_steps();
@@ -274,6 +337,9 @@ pub fn run_episode<P: Plant>(
         median_ess_fraction: 0.0,
         unreliable_steps: 0,
         mean_draws: 0.0,
+        warmup_ms,
+        late_controls: 0,
+        held_steps: 0,
         diverged_rollouts: 0,
         peak_speed_fraction: None,
         peak_effort_fraction: None,
@@ -298,11 +364,15 @@ pub fn run_episode<P: Plant>(
         links,
         poses,
         error: None,
+        clock: None,
+        late: None,
+        held: vec![0.0; m],
     };
     let starts = [crate::engine::Start {
         step: 0,
         state: start,
     }];
+    driver.clock = driver.controller.settings().realtime.then(Instant::now);
     let ended = crate::engine::run(&mut plant, &starts, total_steps, true, &mut driver);
     let TruePlant {
         controller,
@@ -335,8 +405,8 @@ pub fn run_episode<P: Plant>(
     report.median_ess = median(&report.ess);
     let samples = controller.settings().samples as f64;
     report.median_ess_fraction = report.median_ess / samples;
-    if report.steps > 0 {
-        report.mean_draws /= report.steps as f64;
+    if !report.step_ms.is_empty() {
+        report.mean_draws /= report.step_ms.len() as f64;
     }
     if let Some(reach) = &controller.problem().costs.reach {
         let mut frames = vec![Pose::IDENTITY; controller.problem().plant.frame_count()];

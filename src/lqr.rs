@@ -205,13 +205,16 @@ const BARRIER_TIME: f64 = 0.2;
 /// central differences; `None` beyond the range.
 fn clearance_expansion<P: Plant>(
     problem: &Problem<P>,
+    world: &mut P::Batch,
     state: &PlantState,
     range: f64,
 ) -> Option<Expansion> {
     let hazards = &problem.costs.hazards;
     let probes = problem.probes();
-    let clearance = |s: &PlantState| {
-        let poses = problem.plant.probe_poses_at(s);
+    let mut poses = vec![parry3d::math::Pose::IDENTITY; problem.plant.probes().len()];
+    let mut clearance = |s: &PlantState| {
+        world.restore(0, s);
+        world.probe_poses(0, &mut poses);
         hazards.clearance(probes, &poses, &poses, range)
     };
     // Inside a killing set the clearance has no gradient; a floor keeps the expansion finite.
@@ -224,12 +227,14 @@ fn clearance_expansion<P: Plant>(
     let n = nq + state.v.len();
     const H: f64 = 1e-3;
     let mut g = DVector::<f64>::zeros(n);
+    let mut probe = state.clone();
     for i in 0..nq {
-        let mut plus = state.clone();
-        plus.q[i] += H;
-        let mut minus = state.clone();
-        minus.q[i] -= H;
-        g[i] = (clearance(&plus).max(floor) - clearance(&minus).max(floor)) / (2.0 * H);
+        probe.q[i] = state.q[i] + H;
+        let plus = clearance(&probe).max(floor);
+        probe.q[i] = state.q[i] - H;
+        let minus = clearance(&probe).max(floor);
+        probe.q[i] = state.q[i];
+        g[i] = (plus - minus) / (2.0 * H);
     }
     let weight = problem.noise.lambda() * problem.dt / BARRIER_TIME;
     // b(d) = -log(d/r) + d/r - 1: b' = 1/r - 1/d, b'' = 1/d^2.
@@ -266,13 +271,16 @@ pub fn linear_law<P: Plant>(
     let n = states[0].q.len() + states[0].v.len();
     let models = linearise(problem, states, controls);
     let costs = &problem.costs;
-    // The proposal barrier at every state of the path (in parallel: one probe pose query
-    // per coordinate and state).
+    // The proposal barrier at every state of the path (in parallel, one world per worker:
+    // two probe pose queries per coordinate and state).
     let barriers: Option<Vec<Option<Expansion>>> = match barrier {
         Some(range) if !costs.hazards.killing.is_empty() => Some(
             states
                 .par_iter()
-                .map(|s| clearance_expansion(problem, s, range))
+                .map_init(
+                    || problem.plant.batch(1, problem.dt),
+                    |world, s| clearance_expansion(problem, world, s, range),
+                )
                 .collect(),
         ),
         _ => None,

@@ -326,6 +326,12 @@ struct RunArgs {
     /// slit scenario that has one).
     #[arg(long, value_parser = ["deterministic", "exact"])]
     compare: Option<String>,
+    /// Run as a robot would: every control step keeps controller.deadline_ms on the wall
+    /// clock (its draws sized and stopped to fit; the estimate stays exact), and the plant
+    /// advances at wall-clock rate, holding the previous control while a late one is
+    /// computed. Results then depend on the machine's speed and load.
+    #[arg(long)]
+    realtime: bool,
     #[command(flatten)]
     record: RecordArgs,
 }
@@ -560,7 +566,8 @@ fn run(args: &RunArgs) -> Result<()> {
     if args.episodes == 0 {
         return Err(Error::Input("--episodes must be at least 1".into()));
     }
-    let scenario = scenario(&args.common)?;
+    let mut scenario = scenario(&args.common)?;
+    scenario.settings.realtime = args.realtime;
     let start = scenario.start_state(args.common.start);
     let recording = recording(&args.record, args.episodes)?;
     let baseline = args.compare.as_deref();
@@ -947,6 +954,18 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
         "deadline_misses      {} of {} steps over {:.3} ms",
         t.deadline_misses, s.steps, s.deadline_ms
     );
+    if s.warmup_ms > 0.0 {
+        println!(
+            "warmup_ms            {:.1} (the longest pre-start plan)",
+            s.warmup_ms
+        );
+    }
+    if s.late_controls > 0 {
+        println!(
+            "late_controls        {} (the plant held the previous control for {} steps)",
+            s.late_controls, s.held_steps
+        );
+    }
     if let Some(jerk) = s.mean_squared_jerk {
         println!(
             "mean_squared_jerk    {} (per step and coordinate, (d3q/dt3)^2; mean over episodes)",

@@ -22,6 +22,8 @@ pub enum Purpose {
     /// Noise of the rollouts drawn again from the uncontrolled diffusion after every rollout
     /// of a step died under its proposal.
     Fallback = 5,
+    /// Noise of the pre-start plan's rollouts, before an episode's first step.
+    Warmup = 6,
 }
 
 /// Identifies one stream.

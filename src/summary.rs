@@ -70,6 +70,12 @@ pub struct RunSummary {
     pub step_times: crate::timing::StepTimes,
     /// The control-step deadline the misses are counted against (ms).
     pub deadline_ms: f64,
+    /// The longest pre-start plan of any episode (ms; 0 when turned off).
+    pub warmup_ms: f64,
+    /// Under `--realtime`: controls applied late, over every episode.
+    pub late_controls: usize,
+    /// Under `--realtime`: plant steps that held the previous control.
+    pub held_steps: usize,
     /// Median over every control step of every episode of the effective sample size.
     pub median_ess: f64,
     /// `median_ess` over the rollouts per step.
@@ -180,15 +186,19 @@ pub fn summarize(episodes: &[EpisodeReport], samples: usize, deadline_ms: f64) -
         .iter()
         .filter_map(|e| e.mean_squared_jerk)
         .collect();
-    let draws: f64 = episodes.iter().map(|e| e.mean_draws * e.steps as f64).sum();
+    let draws: f64 = episodes
+        .iter()
+        .map(|e| e.mean_draws * e.step_ms.len() as f64)
+        .sum();
+    let control_steps: usize = episodes.iter().map(|e| e.step_ms.len()).sum();
     RunSummary {
         median_ess: median(&all_ess),
         median_ess_fraction: median(&all_ess) / samples as f64,
         unreliable_steps: episodes.iter().map(|e| e.unreliable_steps).sum(),
-        mean_draws: if steps == 0 {
+        mean_draws: if control_steps == 0 {
             0.0
         } else {
-            draws / steps as f64
+            draws / control_steps as f64
         },
         diverged_rollouts: episodes.iter().map(|e| e.diverged_rollouts).sum(),
         episodes: episodes.len(),
@@ -202,6 +212,9 @@ pub fn summarize(episodes: &[EpisodeReport], samples: usize, deadline_ms: f64) -
         steps,
         step_times: crate::timing::StepTimes::of(&all_steps, deadline_ms),
         deadline_ms,
+        warmup_ms: episodes.iter().map(|e| e.warmup_ms).fold(0.0, f64::max),
+        late_controls: episodes.iter().map(|e| e.late_controls).sum(),
+        held_steps: episodes.iter().map(|e| e.held_steps).sum(),
         dead_steps: episodes.iter().map(|e| e.dead_steps).sum(),
         fallback_steps: episodes.iter().map(|e| e.fallback_steps).sum(),
         peak_speed_fraction: largest(|e| e.peak_speed_fraction),

@@ -82,6 +82,7 @@ fn same_seed_gives_identical_output_for_any_thread_count() {
                 "p99_step_ms",
                 "max_step_ms",
                 "deadline_misses",
+                "warmup_ms",
             ] {
                 e.as_object_mut().unwrap().remove(wall_clock);
             }
@@ -519,4 +520,47 @@ fn a_time_that_leaves_no_step_is_refused() {
         "10",
     ]);
     assert_input_error(&out, "leaves no time step");
+}
+
+/// `run --realtime` paces the plant on the wall clock and reports what lateness cost; the
+/// pre-start plan is reported, and `controller.warmup_ms = 0` turns it off (a negative
+/// budget is refused).
+#[test]
+fn realtime_runs_report_their_pre_start_plan_and_late_controls() {
+    let source = std::fs::read_to_string("scenarios/free_diffusion.toml").unwrap();
+    let with = |key: &str, name: &str| {
+        let text = source.replace("[controller]", &format!("[controller]\n{key}"));
+        write(name, &text)
+    };
+    let v = json(&pathint(&[
+        "run",
+        "scenarios/free_diffusion.toml",
+        "--episodes",
+        "2",
+        "--samples",
+        "50",
+        "--realtime",
+        "--json",
+    ]));
+    let s = &v["summary"];
+    let (late, held) = (
+        s["late_controls"].as_u64().unwrap(),
+        s["held_steps"].as_u64().unwrap(),
+    );
+    assert!(held >= late, "{s}");
+    assert!(s["warmup_ms"].as_f64().unwrap() > 0.0, "{s}");
+    for e in v["episodes"].as_array().unwrap() {
+        assert!(e["late_controls"].as_u64().is_some() && e["held_steps"].as_u64().is_some());
+    }
+    let off = json(&pathint(&[
+        "run",
+        &with("warmup_ms = 0", "warmup_off.toml"),
+        "--samples",
+        "50",
+        "--json",
+    ]));
+    assert_eq!(off["summary"]["warmup_ms"].as_f64(), Some(0.0));
+    assert_eq!(off["summary"]["late_controls"].as_u64(), Some(0));
+    let bad = pathint(&["run", &with("warmup_ms = -1", "warmup_bad.toml"), "--json"]);
+    assert_input_error(&bad, "controller.warmup_ms");
 }

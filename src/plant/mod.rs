@@ -73,7 +73,7 @@ pub fn check_representable(
 }
 
 /// A robot model that can be replicated into rollout worlds.
-pub trait Plant: Send + Sync {
+pub trait Plant: Send + Sync + 'static {
     /// The Rapier world of a batch of replicas.
     type Batch: RolloutBatch;
 

@@ -29,7 +29,9 @@
 //! say where the openings are; the law fitted to them is sampled with the plant's own noise
 //! again.
 
+use super::budget::{Meter, Work};
 use super::combine::Combination;
+use super::planner::Planned;
 use super::{Component, NoiseShaping, Proposal, Sampler, SamplerKind, StepContext, aligned};
 use crate::controller::StepOutcome;
 use crate::error::Result;
@@ -38,6 +40,7 @@ use crate::plant::{Plant, PlantState};
 use crate::rng::StreamKey;
 use crate::rollout::Rollout;
 use nalgebra::{DMatrix, DVector};
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// How hard the adaptive sampler works in one control step.
 #[derive(Clone, Debug, PartialEq)]
@@ -208,14 +211,16 @@ fn fit_mixture<P: Plant>(
     rollouts: &[Rollout],
     fit_ess: f64,
     refine: bool,
+    drawn_from: Option<&Proposal>,
 ) -> Option<Vec<Policy>> {
     let parts = rollouts
         .iter()
         .map(|r| r.component.unwrap_or(0))
         .max()
         .map_or(0, |j| j + 1);
+    let prior = |j: usize| drawn_from.and_then(|p| p.components().get(j));
     if parts <= 1 {
-        return fit(ctx, rollouts, fit_ess, refine).map(|law| vec![law]);
+        return fit(ctx, rollouts, fit_ess, refine, prior(0)).map(|law| vec![law]);
     }
     let weights = crate::estimator::normalized_weights(rollouts)?;
     let mut laws: Vec<Policy> = Vec::new();
@@ -233,7 +238,13 @@ fn fit_mixture<P: Plant>(
         let share = if reliable { mass } else { mass.max(drawn) };
         if mass > 0.0
             && (share >= DROP_SHARE || !reliable)
-            && let Some(mut law) = fit(ctx, &own, (fit_ess * drawn).max(1.0), refine && reliable)
+            && let Some(mut law) = fit(
+                ctx,
+                &own,
+                (fit_ess * drawn).max(1.0),
+                refine && reliable,
+                prior(j),
+            )
         {
             law.share = share.max(MIN_SHARE);
             laws.push(law);
@@ -244,13 +255,17 @@ fn fit_mixture<P: Plant>(
 
 /// `adaptive`: carries the laws fitted to the last step's estimate, shifted, and whether that
 /// estimate reached the target (then the next step's first draw is its estimate).
-#[derive(Clone, Debug, Default)]
+#[derive(Debug, Default)]
 pub struct Adaptive {
     /// One law per mode (empty: none carried).
     carried: Vec<Policy>,
     good: bool,
     /// The effective sample size of the draw the carried laws were fitted to.
     carried_ess: f64,
+    /// Under a wall clock: the mode search running on the planner thread.
+    planned: Option<Planned<Vec<Policy>>>,
+    /// Under a wall clock: the step needed a mode search it had no time for.
+    wants_search: AtomicBool,
 }
 
 /// Half-width (steps) of the kernel that pools the fit over neighbouring steps: a sixteenth
@@ -293,12 +308,17 @@ fn tempered(log_w: &[f64], floor: f64) -> Vec<f64> {
 /// weighted mean path ([`lqr::linear_feedback`]), corrected by the weighted least squares of
 /// the inputs' residuals on the states (what the smooth expansion misses: obstacles). The
 /// correction is a ridge regression towards the LQR gains. `first_order`: regress on `q` only
-/// (a velocity-driven plant's `v` is its last input, not a state).
+/// (a velocity-driven plant's `v` is its last input, not a state). `prior`: the component
+/// the rollouts were drawn from, whose gains and noise the fit keeps instead of expanding the
+/// costs again (no Newton step then): a step with a deadline carries its law that way, in a
+/// tenth of the time (the expansion's finite-difference models and two Riccati passes took
+/// 10 of an arm's 12 ms).
 fn fit<P: Plant>(
     ctx: &StepContext<P>,
     rollouts: &[Rollout],
     fit_ess: f64,
     refine: bool,
+    prior: Option<&Component>,
 ) -> Option<Policy> {
     let (problem, state, steps) = (ctx.problem, ctx.state, ctx.steps);
     let m = problem.channels();
@@ -357,12 +377,31 @@ fn fit<P: Plant>(
             v: x[nq..].to_vec(),
         })
         .collect();
-    let law = lqr::linear_law(problem, &path, &drift, barrier(ctx));
-    let mut gains = law.feedback.gains;
-    let (step, blocked) = newton_step(ctx, &drift, &gains, &mean_x[..steps * n], &law.feedforward);
-    for (d, k) in drift.iter_mut().zip(&law.feedforward) {
-        *d += step * k;
-    }
+    let kept = prior.and_then(|c| {
+        c.feedback
+            .as_ref()
+            .filter(|f| f.gains.len() == steps * m * n)
+            .map(|f| (f.gains.clone(), c.shaping.clone()))
+    });
+    let (mut gains, shaping, blocked) = match kept {
+        Some((gains, shaping)) => (gains, shaping, false),
+        None => {
+            let law = lqr::linear_law(problem, &path, &drift, barrier(ctx));
+            let (step, blocked) = newton_step(
+                ctx,
+                &drift,
+                &law.feedback.gains,
+                &mean_x[..steps * n],
+                &law.feedforward,
+            );
+            for (d, k) in drift.iter_mut().zip(&law.feedforward) {
+                *d += step * k;
+            }
+            let shaping =
+                NoiseShaping::from_covariances(problem.noise.nu(), problem.dt, &law.covariance);
+            (law.feedback.gains, shaping, blocked)
+        }
+    };
     // A Newton step that a killing set blocks entirely: the Laplace search's barrier stage
     // moves the mean path as far as the killing sets let it, where its gradient is cheap
     // ([`cheap_gradient`]) and only while adapting, not for every warm start. Elsewhere the
@@ -441,7 +480,6 @@ fn fit<P: Plant>(
     if let Some(path) = refined_path {
         mean_x = path;
     }
-    let shaping = NoiseShaping::from_covariances(problem.noise.nu(), problem.dt, &law.covariance);
     Some(Policy {
         drift,
         gains,
@@ -581,6 +619,14 @@ fn cheap_gradient<P: Plant>(ctx: &StepContext<P>) -> bool {
 /// as shares, at least [`MIN_SHARE`] (the fits that follow correct them from the weights).
 /// Empty if no sequence survives.
 fn search_modes<P: Plant>(ctx: &StepContext<P>, draw: usize) -> Vec<Policy> {
+    let started = std::time::Instant::now();
+    let found = search(ctx, draw);
+    ctx.meter.time(Work::Search, started);
+    found
+}
+
+/// [`search_modes`], untimed.
+fn search<P: Plant>(ctx: &StepContext<P>, draw: usize) -> Vec<Policy> {
     let key = StreamKey {
         index: (draw as u64) << 32,
         ..ctx.key
@@ -648,6 +694,9 @@ impl<P: Plant> Sampler<P> for Adaptive {
         self.carried.clear();
         self.good = false;
         self.carried_ess = 0.0;
+        // A search of the last episode is of no use to the next (its thread finishes alone).
+        self.planned = None;
+        self.wants_search.store(false, Ordering::Relaxed);
     }
 
     /// The drift of the law with the largest share.
@@ -670,11 +719,21 @@ impl<P: Plant> Sampler<P> for Adaptive {
         let m = ctx.problem.channels();
         let n = ctx.state.q.len() + ctx.state.v.len();
         let target = Self::target(ctx);
-        let budget = ctx.settings.adaptive.iterations.max(1);
+        let iterations = ctx.settings.adaptive.iterations.max(1);
         // A cold start among killing sets searches for the modes first: a single law fitted
         // to rollouts that pass on both sides of an obstacle averages the two, and follows
         // whichever side its next draws favour, never to see the other again.
-        let mut searched = self.carried.is_empty() && !ctx.problem.costs.hazards.killing.is_empty();
+        let budget = &ctx.budget;
+        let samples = ctx.settings.samples;
+        // The wall ms a mode search is expected to take (its noise-free sequences cost about
+        // as much as rollouts), and whether one fits with a draw after it.
+        let search_ms = budget
+            .draw_ms(samples.max(SEARCH_MIN), ctx.steps)
+            .max(budget.pace.search_ms);
+        let room_to_search = |after_ms: f64| budget.left_ms() >= search_ms + after_ms;
+        let mut searched = self.carried.is_empty()
+            && !ctx.problem.costs.hazards.killing.is_empty()
+            && (budget.cold_search || room_to_search(budget.draw_ms(samples, ctx.steps)));
         let mut laws = if self.carried.is_empty() {
             let found = if searched {
                 search_modes(ctx, 0)
@@ -701,8 +760,16 @@ impl<P: Plant> Sampler<P> for Adaptive {
         // laws are a guess): the coefficient of their draw, and the bar a plateau is judged by.
         let mut predicted = (!self.carried.is_empty()).then_some(self.carried_ess);
         let mut lineage = 0;
-        for draw in 0..budget {
-            let last = decided_last || draw + 1 == budget;
+        // The longest draw-and-fit of this step so far (ms): under a deadline a draw is the
+        // last when another after it would not fit.
+        let mut iteration_ms = budget.draw_ms(samples, ctx.steps) + budget.pace.fit_ms;
+        for draw in 0..iterations {
+            let started = std::time::Instant::now();
+            let left = budget.left_ms();
+            let last = decided_last || draw + 1 == iterations || left < 2.0 * iteration_ms;
+            // A last draw takes what time is left; an earlier one the full number, if it fits.
+            let size =
+                budget.samples_within(samples, ctx.steps, if last { left } else { 0.5 * left });
             let proposal = proposal(&laws, ctx.steps, m);
             u0.fill(0.0);
             if !proposal.is_naive() {
@@ -716,7 +783,7 @@ impl<P: Plant> Sampler<P> for Adaptive {
                 ..ctx.key
             };
             let coefficient = combination.coefficient(last, predicted, target);
-            let (rollouts, estimate) = ctx.draw(&proposal, key, true, &u0);
+            let (rollouts, estimate) = ctx.draw_of(size, &proposal, key, true, &u0);
             combination.keep(&rollouts, coefficient, lineage);
             if last {
                 let (pooled, own) = combination.pooled(lineage);
@@ -740,41 +807,57 @@ impl<P: Plant> Sampler<P> for Adaptive {
                     proposal,
                     draws: draw + 1,
                     last_draw_ess,
+                    last_draw_size: size,
                 });
             }
             // Where the killing sets decide the weights (most rollouts died, and the few
             // left say little), the smooth costs' Newton step cannot see what matters: search
             // for a mode instead, among smooth sequences.
             let own_noise = laws.iter().all(|l| l.noise_scale == 1.0);
+            let full_draw = budget.draw_ms(samples, ctx.steps);
             let killed_out = estimate.alive_fraction < 0.5
                 && estimate.ess < crate::estimator::RELIABLE_ESS
                 && own_noise
                 && !searched;
+            let killed_out = killed_out && (room_to_search(full_draw) || self.ask_planner());
             // Every draw's rollouts are importance samples of the same optimal path measure,
             // so the fit pools this step's reliable draws (ESS at least `RELIABLE_ESS`) of the
             // current laws with the draw just made: pooling steadies the fit at small N. An
             // unreliable draw is not kept: its one or two heavy rollouts would outweigh every
             // later draw's and pin the law to them. New laws (a mode search, a mode dropped,
             // widened noise) start a new pool: the components' indices change.
+            let fitting = std::time::Instant::now();
             let fitted = if killed_out {
                 None
             } else if own_noise {
                 let reliable = estimate.ess >= crate::estimator::RELIABLE_ESS;
                 let start = pool.len();
                 pool.extend(rollouts.iter().cloned());
-                let fitted = fit_mixture(ctx, &pool, target, true);
+                let fitted = fit_mixture(ctx, &pool, target, true, None);
                 if !reliable {
                     pool.truncate(start);
                 }
                 fitted
             } else {
                 pool.clear();
-                fit_mixture(ctx, &rollouts, target, true)
+                fit_mixture(ctx, &rollouts, target, true, None)
             };
+            if !killed_out {
+                ctx.meter.time(Work::Fit, fitting);
+            }
             if fitted.as_ref().is_none_or(|next| next.len() != laws.len()) {
                 pool.clear();
             }
             match fitted {
+                // Every rollout died and no search fits before the deadline: the last draw
+                // starts again from the rest law.
+                None if !room_to_search(full_draw) => {
+                    self.ask_planner();
+                    decided_last = true;
+                    predicted = None;
+                    lineage += 1;
+                    laws = vec![rest_law(ctx, 1.0, n)];
+                }
                 None => {
                     decided_last = false;
                     predicted = None;
@@ -791,10 +874,13 @@ impl<P: Plant> Sampler<P> for Adaptive {
                 Some(next) => {
                     // Enough, or no longer improving: the proposal has converged as far as
                     // this many samples can take it.
-                    let plateau = predicted.is_some_and(|p| estimate.ess < PLATEAU * p)
+                    // (Judged per draw of the full samples: a draw sized to a deadline has
+                    // fewer.)
+                    let ess = estimate.ess * samples as f64 / size as f64;
+                    let plateau = predicted.is_some_and(|p| ess < PLATEAU * p)
                         && estimate.ess >= crate::estimator::RELIABLE_ESS;
-                    decided_last = own_noise && (estimate.ess >= target || plateau);
-                    predicted = own_noise.then_some(estimate.ess);
+                    decided_last = own_noise && (ess >= target || plateau);
+                    predicted = own_noise.then_some(ess);
                     if next.len() != laws.len() {
                         lineage += 1;
                     }
@@ -802,18 +888,126 @@ impl<P: Plant> Sampler<P> for Adaptive {
                     laws = next;
                 }
             }
+            iteration_ms = iteration_ms.max(started.elapsed().as_secs_f64() * 1e3);
         }
         unreachable!("the last draw returns")
     }
 
     fn advance(&mut self, ctx: &StepContext<P>, outcome: &StepOutcome) {
+        self.carry(ctx, outcome, true);
+        self.plan_beside(ctx);
+    }
+
+    /// The pre-start plan: the first step's adaptation (its mode search included) at the
+    /// start state, carried to the first step unshifted, on streams of its own.
+    fn prepare(&mut self, ctx: &StepContext<P>) -> Result<()> {
+        let outcome = self.optimise(ctx)?;
+        self.carry(ctx, &outcome, false);
+        Ok(())
+    }
+
+    fn skip(&mut self, steps: usize, channels: usize) {
+        for _ in 0..steps {
+            self.carried = std::mem::take(&mut self.carried)
+                .into_iter()
+                .map(|p| p.shifted(channels))
+                .collect();
+        }
+    }
+}
+
+impl Adaptive {
+    /// Under a wall clock: records that the step needed a mode search it had no time for
+    /// (the planner starts one after the step, unless one is running). The step goes on
+    /// without it: always `false`, for the conditions it is asked in.
+    fn ask_planner(&self) -> bool {
+        if self.planned.is_none() {
+            self.wants_search.store(true, Ordering::Relaxed);
+        }
+        false
+    }
+
+    /// After a step under a wall clock: a finished search joins the carried laws (shifted to
+    /// the next step, each half of the mixture's weight, refitted from the weights of the
+    /// next draw), and a search the step asked for starts on the planner thread from its
+    /// state. Without a planner (no wall clock) nothing happens: the search ran in the step.
+    fn plan_beside<P: Plant>(&mut self, ctx: &StepContext<P>) {
+        let Some(problem) = ctx.shared else {
+            return;
+        };
         let m = ctx.problem.channels();
-        let fitted = fit_mixture(ctx, &outcome.rollouts, Self::target(ctx), false);
+        if self.planned.as_ref().is_some_and(|p| p.done()) {
+            let planned = self.planned.take().expect("a finished search");
+            let from = planned.from_time;
+            let lag = ((ctx.time - from) / ctx.problem.dt).round().max(0.0) as usize + 1;
+            let modes: Vec<Policy> = planned
+                .result()
+                .unwrap_or_default()
+                .into_iter()
+                .map(|mut law| {
+                    for _ in 0..lag {
+                        law = law.shifted(m);
+                    }
+                    law
+                })
+                .filter(|law| !law.drift.is_empty())
+                .collect();
+            if !modes.is_empty() {
+                for law in &mut self.carried {
+                    law.share *= 0.5;
+                }
+                self.carried.extend(modes.into_iter().map(|mut law| {
+                    law.share *= 0.5;
+                    law
+                }));
+                self.good = false;
+                self.carried_ess = 0.0;
+            }
+        }
+        if self.wants_search.swap(false, Ordering::Relaxed) && self.planned.is_none() {
+            let problem = std::sync::Arc::clone(problem);
+            let settings = ctx.settings.clone();
+            let (state, time, steps, key, window) =
+                (ctx.state.clone(), ctx.time, ctx.steps, ctx.key, ctx.window);
+            self.planned = Some(Planned::start(time, move || {
+                let meter = Meter::default();
+                let ctx = StepContext {
+                    problem: &problem,
+                    settings: &settings,
+                    state: &state,
+                    time,
+                    steps,
+                    key,
+                    window,
+                    whole_sequence: true,
+                    budget: super::budget::Budget::unlimited(),
+                    meter: &meter,
+                    shared: None,
+                };
+                search_modes(&ctx, 0)
+            }));
+        }
+    }
+
+    /// Carries the laws fitted to a step's estimate to the next step (`shift`: one step
+    /// later; else at the same time, for the pre-start plan).
+    fn carry<P: Plant>(&mut self, ctx: &StepContext<P>, outcome: &StepOutcome, shift: bool) {
+        let m = ctx.problem.channels();
+        // Under a deadline the carry keeps the gains and noise of the law the estimate was
+        // drawn from (the draws the time allows are worth more than a new expansion).
+        let drawn_from = ctx.budget.limited().then_some(&outcome.proposal);
+        let fitted = fit_mixture(ctx, &outcome.rollouts, Self::target(ctx), false, drawn_from);
         // The last draw's own effective sample size (its rollouts come last): whether the
         // carried law, drawn once, is expected to reach the target.
-        let last = &outcome.rollouts[outcome.rollouts.len().saturating_sub(ctx.settings.samples)..];
+        let last = &outcome.rollouts[outcome
+            .rollouts
+            .len()
+            .saturating_sub(outcome.last_draw_size)..];
+        let drawn = last.len().max(1) as f64;
         let ess = crate::estimator::normalized_weights(last)
-            .map_or(0.0, |w| 1.0 / w.iter().map(|x| x * x).sum::<f64>());
+            .map_or(0.0, |w| 1.0 / w.iter().map(|x| x * x).sum::<f64>())
+            * ctx.settings.samples as f64
+            / drawn;
         let own_noise = outcome
             .proposal
             .components()
@@ -828,7 +1022,7 @@ impl<P: Plant> Sampler<P> for Adaptive {
         self.carried = fitted
             .unwrap_or_default()
             .into_iter()
-            .map(|p| p.shifted(m))
+            .map(|p| if shift { p.shifted(m) } else { p })
             .collect();
     }
 }

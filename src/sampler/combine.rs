@@ -50,19 +50,20 @@ impl Combination {
     }
 
     /// The pooled rollouts, each weight scaled so that their plain mean is
-    /// `sum_d c_d psi_d` (every draw has the same number of rollouts), and the part of them
-    /// drawn from the laws of `lineage` (for fitting the next law). A single draw is its own
-    /// estimate: no pool (`None`), and its rollouts as they were.
+    /// `sum_d c_d psi_d` (a draw of `n_d` of the pool's `n` rollouts by `c_d n / n_d`: draws
+    /// sized to a deadline differ), and the part of them drawn from the laws of `lineage`
+    /// (for fitting the next law). A single draw is its own estimate: no pool (`None`), and
+    /// its rollouts as they were.
     pub(super) fn pooled(mut self, lineage: usize) -> (Option<Vec<Rollout>>, Vec<Rollout>) {
         if self.draws.len() == 1 {
             let (rollouts, _, _) = self.draws.pop().expect("one draw");
             return (None, rollouts);
         }
-        let k = self.draws.len() as f64;
+        let total: usize = self.draws.iter().map(|(r, _, _)| r.len()).sum();
         let mut all = Vec::new();
         let mut own = Vec::new();
         for (rollouts, c, l) in self.draws {
-            let offset = (c * k).ln();
+            let offset = (c * total as f64 / rollouts.len() as f64).ln();
             for mut r in rollouts {
                 r.log_weight += offset;
                 if l == lineage {
@@ -109,6 +110,20 @@ mod tests {
         let mean: f64 = all.iter().map(|r| r.log_weight.exp()).sum::<f64>() / all.len() as f64;
         let expected = 0.2 * 2.0 + 0.4 * 2.0 + 0.4 * 2.0;
         assert!((mean - expected).abs() < 1e-12, "{mean} vs {expected}");
+    }
+
+    /// Draws of different sizes (sized to a deadline) keep the combination's mean.
+    #[test]
+    fn draws_of_different_sizes_keep_the_combination() {
+        let mut c = Combination::new();
+        let first = c.coefficient(false, Some(20.0), 20.0);
+        assert!((first - 0.5).abs() < 1e-12);
+        c.keep(&draw(&[1.0, 3.0, 5.0, 7.0]), first, 0);
+        c.keep(&draw(&[10.0]), c.coefficient(true, Some(20.0), 20.0), 0);
+        let (all, _) = c.pooled(0);
+        let all = all.expect("pooled");
+        let mean: f64 = all.iter().map(|r| r.log_weight.exp()).sum::<f64>() / all.len() as f64;
+        assert!((mean - (0.5 * 4.0 + 0.5 * 10.0)).abs() < 1e-12, "{mean}");
     }
 
     /// One draw is returned unchanged.

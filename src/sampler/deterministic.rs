@@ -62,6 +62,7 @@ impl<P: Plant> Sampler<P> for Deterministic {
         let estimate = Estimate::without_rollouts(action, lambda, control);
         Ok(StepOutcome {
             last_draw_ess: estimate.ess,
+            last_draw_size: 0,
             estimate,
             rollouts: Vec::new(),
             rollout_steps: steps,
@@ -80,5 +81,11 @@ impl<P: Plant> Sampler<P> for Deterministic {
             .as_ref()
             .and_then(|l| l.modes.first())
             .map(|k| k.controls[m.min(k.controls.len())..].to_vec());
+    }
+
+    fn skip(&mut self, steps: usize, channels: usize) {
+        if let Some(mode) = &mut self.mode {
+            super::skip_steps(mode, steps, channels);
+        }
     }
 }

@@ -45,6 +45,7 @@ impl<P: Plant> Sampler<P> for ExactSlit {
         let estimate = Estimate::without_rollouts(j, self.slit.lambda, vec![u]);
         Ok(StepOutcome {
             last_draw_ess: estimate.ess,
+            last_draw_size: 0,
             estimate,
             rollouts: Vec::new(),
             rollout_steps: ctx.steps,
@@ -57,4 +58,6 @@ impl<P: Plant> Sampler<P> for ExactSlit {
     }
 
     fn advance(&mut self, _ctx: &StepContext<P>, _outcome: &StepOutcome) {}
+
+    fn skip(&mut self, _steps: usize, _channels: usize) {}
 }

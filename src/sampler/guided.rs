@@ -65,4 +65,11 @@ impl<P: Plant> Sampler<P> for Guided {
                 .collect();
         }
     }
+
+    fn skip(&mut self, steps: usize, channels: usize) {
+        super::skip_steps(&mut self.plan, steps, channels);
+        for mode in &mut self.modes {
+            super::skip_steps(mode, steps, channels);
+        }
+    }
 }

@@ -11,11 +11,13 @@
 //! Every sampler implements one interface, [`Sampler`]; the controller only calls it.
 
 mod adaptive;
+pub mod budget;
 mod combine;
 mod deterministic;
 mod exact;
 mod guided;
 mod nominal;
+pub mod planner;
 
 pub use adaptive::{Adaptive, AdaptiveSettings};
 pub use deterministic::Deterministic;
@@ -123,6 +125,13 @@ pub struct StepContext<'a, P: Plant> {
     /// A control step (the sampler will be advanced) rather than a bare estimate: rollouts
     /// keep every input, for the warm start.
     pub whole_sequence: bool,
+    /// The wall time the step may take ([`budget`]; unlimited unless the controller honours
+    /// the wall clock).
+    pub budget: budget::Budget,
+    /// Counts the step's draws, for the pace of the next.
+    pub meter: &'a budget::Meter,
+    /// The problem, for work on the planner thread ([`planner`]; only under `realtime`).
+    pub shared: Option<&'a planner::SharedProblem<P>>,
 }
 
 impl<P: Plant> StepContext<'_, P> {
@@ -145,11 +154,31 @@ impl<P: Plant> StepContext<'_, P> {
         keep_states: bool,
         fallback: &[f64],
     ) -> (Vec<Rollout>, Estimate) {
+        self.draw_of(self.settings.samples, proposal, key, keep_states, fallback)
+    }
+
+    /// The settings' number of rollouts, or as many of them as fit in the time left of a
+    /// step with a deadline.
+    pub fn affordable_samples(&self) -> usize {
+        let budget = &self.budget;
+        budget.samples_within(self.settings.samples, self.steps, budget.left_ms())
+    }
+
+    /// [`StepContext::draw`] of `samples` rollouts.
+    pub fn draw_of(
+        &self,
+        samples: usize,
+        proposal: &Proposal,
+        key: StreamKey,
+        keep_states: bool,
+        fallback: &[f64],
+    ) -> (Vec<Rollout>, Estimate) {
+        let started = std::time::Instant::now();
         let request = RolloutRequest {
             start: self.state,
             steps: self.steps,
             proposal,
-            samples: self.settings.samples,
+            samples,
             key,
             kept_inputs: if keep_states {
                 self.steps
@@ -161,6 +190,7 @@ impl<P: Plant> StepContext<'_, P> {
             noise_free: false,
         };
         let rollouts = rollout::sample(self.problem, &request);
+        self.meter.count(samples * self.steps, started);
         let estimate = estimator::estimate(
             &rollouts,
             self.problem.noise.lambda(),
@@ -177,16 +207,21 @@ impl<P: Plant> StepContext<'_, P> {
     /// is the warm start (its first control is the fallback when everything dies).
     pub fn draw_with_fallback(&self, proposal: Proposal, plan: &[f64]) -> StepOutcome {
         let m = self.problem.channels();
-        let (mut rollouts, mut estimate) = self.draw(&proposal, self.key, false, &plan[..m]);
+        let samples = self.affordable_samples();
+        let (mut rollouts, mut estimate) =
+            self.draw_of(samples, &proposal, self.key, false, &plan[..m]);
         let mut proposal = proposal;
-        let fallback = !estimate.cost_to_go.is_finite() && !proposal.is_naive();
+        // Under a deadline the redraw is made only if it fits.
+        let fallback = !estimate.cost_to_go.is_finite()
+            && !proposal.is_naive()
+            && self.budget.left_ms() >= self.budget.draw_ms(samples, self.steps);
         if fallback {
             let naive = Proposal::naive();
             let key = StreamKey {
                 purpose: Purpose::Fallback,
                 ..self.key
             };
-            let (retried, retried_estimate) = self.draw(&naive, key, false, &plan[..m]);
+            let (retried, retried_estimate) = self.draw_of(samples, &naive, key, false, &plan[..m]);
             if retried_estimate.cost_to_go.is_finite() {
                 rollouts = retried;
                 estimate = retried_estimate;
@@ -196,6 +231,7 @@ impl<P: Plant> StepContext<'_, P> {
         StepOutcome {
             all_dead: !estimate.cost_to_go.is_finite(),
             last_draw_ess: estimate.ess,
+            last_draw_size: rollouts.len(),
             estimate,
             rollouts,
             rollout_steps: self.steps,
@@ -224,6 +260,21 @@ pub trait Sampler<P: Plant>: Send + Sync {
     fn optimise(&self, ctx: &StepContext<P>) -> Result<StepOutcome>;
     /// After a control step: carries what `outcome` learned to the next step, shifted by one.
     fn advance(&mut self, ctx: &StepContext<P>, outcome: &StepOutcome);
+    /// Before an episode's first step, at its start state and time (the pre-start plan, as a
+    /// robot plans before it moves): may sample there and carry what it learned to the first
+    /// step, unshifted. Nothing by default.
+    fn prepare(&mut self, _ctx: &StepContext<P>) -> Result<()> {
+        Ok(())
+    }
+    /// The plant moved `steps` control steps more than the sampler was advanced by (a late
+    /// control under a wall clock held the previous one meanwhile): shifts what it carries
+    /// by as many steps of `channels` inputs.
+    fn skip(&mut self, steps: usize, channels: usize);
+}
+
+/// `plan` without its first `steps` steps of `channels` inputs.
+pub(crate) fn skip_steps(plan: &mut Vec<f64>, steps: usize, channels: usize) {
+    plan.drain(..(steps * channels).min(plan.len()));
 }
 
 /// `plan` resized to `steps` steps of `m` channels (zeros past its end).

@@ -84,4 +84,8 @@ impl<P: Plant> Sampler<P> for Nominal {
     fn advance(&mut self, ctx: &StepContext<P>, outcome: &StepOutcome) {
         self.plan = next_plan(ctx, outcome, &self.plan);
     }
+
+    fn skip(&mut self, steps: usize, channels: usize) {
+        super::skip_steps(&mut self.plan, steps, channels);
+    }
 }

@@ -103,5 +103,6 @@ pub struct RawController {
     pub target_ess: Option<Spanned<f64>>,
     pub iterations: Option<Spanned<i64>>,
     pub deadline_ms: Option<Spanned<f64>>,
+    pub warmup_ms: Option<Spanned<f64>>,
     pub seed: Option<Spanned<i64>>,
 }

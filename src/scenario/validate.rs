@@ -909,6 +909,9 @@ impl Context<'_> {
         if let Some(d) = &raw.deadline_ms {
             settings.deadline_ms = Some(self.positive(d, "controller.deadline_ms")?);
         }
+        if let Some(w) = &raw.warmup_ms {
+            settings.warmup_ms = self.non_negative(w, "controller.warmup_ms")?;
+        }
         if let Some(s) = &raw.seed {
             let x = *s.get_ref();
             if x < 0 {
