@@ -13,7 +13,8 @@
 //!   median and p90 step, mean draws per step, median ESS fraction, survival and mean survivor
 //!   cost.
 //!
-//! `-- --scenarios` runs the first table alone, `-- --slit` the second.
+//! `-- --scenarios` runs the first table alone, `-- --slit` the second; `--realtime` keeps
+//! the first table's realtime rows only.
 
 use pathint::controller::Controller;
 use pathint::episode::{EpisodeReport, median, run_episode};
@@ -52,13 +53,13 @@ impl ProblemTask for Episodes {
     }
 }
 
-fn scenario_table() {
+fn scenario_table(modes: &[bool]) {
     println!(
         "| scenario | mode | median ms | p90 | p99 | max | warmup median / max | misses (deadline) | late | median ESS | survived | within 2 cm |"
     );
     println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for name in SCENARIOS {
-        for realtime in [false, true] {
+        for &realtime in modes {
             let path = format!("{}/scenarios/{name}", env!("CARGO_MANIFEST_DIR"));
             let mut scenario = Scenario::load(&path).expect("a bundled scenario");
             scenario.settings.realtime = realtime;
@@ -99,7 +100,11 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let only = |flag: &str| args.iter().any(|a| a == flag);
     if !only("--slit") {
-        scenario_table();
+        scenario_table(if only("--realtime") {
+            &[true]
+        } else {
+            &[false, true]
+        });
         println!();
     }
     if !only("--scenarios") {

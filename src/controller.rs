@@ -282,7 +282,16 @@ impl<P: Plant> Controller<P> {
             shared: None,
         };
         self.sampler.prepare(&ctx)?;
-        self.pace = self.pace.updated(&meter, self.pace.carry_ms);
+        // The plan's draws are full ones, cheaper per rollout-step than the small draws of
+        // a step under a deadline: they set the pace only when nothing has yet.
+        let measured = self.pace.updated(&meter, self.pace.carry_ms);
+        self.pace = Pace {
+            ms_per_rollout_step: self
+                .pace
+                .ms_per_rollout_step
+                .or(measured.ms_per_rollout_step),
+            ..measured
+        };
         Ok(started.elapsed().as_secs_f64() * 1e3)
     }
 

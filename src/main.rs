@@ -954,7 +954,7 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
         "deadline_misses      {} of {} steps over {:.3} ms",
         t.deadline_misses, s.steps, s.deadline_ms
     );
-    if s.warmup_ms > 0.0 {
+    if s.warmup_ms >= 0.1 {
         println!(
             "warmup_ms            {:.1} (the longest pre-start plan)",
             s.warmup_ms

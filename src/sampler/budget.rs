@@ -19,8 +19,9 @@ use std::time::Instant;
 /// and the step would rather be late.
 pub const MIN_DRAW: usize = 16;
 /// Margin on a predicted cost: a draw's time varies from step to step (the shrinking
-/// horizon, rollouts that die early, the machine's other work).
-const SAFETY: f64 = 1.25;
+/// horizon, rollouts that die early, the machine's other work). On arm_reach_around_obstacle
+/// under `--realtime` single draws ran up to 1.4 times the pace's prediction.
+const SAFETY: f64 = 1.5;
 
 /// Measured costs, carried from step to step by the controller.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -188,8 +189,8 @@ mod tests {
             pace,
             cold_search: false,
         };
-        // 100 steps at 1 us each (1.25 with the margin): 10 ms buys 80 rollouts.
-        assert_eq!(budget.samples_within(200, 100, 10.0), 80);
+        // 100 steps at 1 us each (1.5 with the margin): 12 ms buys 80 rollouts.
+        assert_eq!(budget.samples_within(200, 100, 12.0), 80);
         assert_eq!(budget.samples_within(50, 100, 10.0), 50);
         assert_eq!(budget.samples_within(200, 100, 0.1), MIN_DRAW);
         assert_eq!(budget.samples_within(8, 100, -5.0), 8);
