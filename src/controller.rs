@@ -240,15 +240,17 @@ impl<P: Plant> Controller<P> {
             key: self.stream_key(),
             window: self.window,
             whole_sequence: true,
-            budget: self.budget(self.settings.deadline_ms(self.problem.dt)),
+            budget: self.budget(self.settings.deadline_ms(self.problem.dt), steps),
             meter: &meter,
             shared: self.settings.realtime.then_some(&self.problem),
         };
+        let started = Instant::now();
         let outcome = self.sampler.optimise(&ctx)?;
         let carrying = Instant::now();
         self.sampler.advance(&ctx, &outcome);
         let carry_ms = carrying.elapsed().as_secs_f64() * 1e3;
-        self.pace = self.pace.updated(&meter, carry_ms);
+        let step_ms = (carrying - started).as_secs_f64() * 1e3;
+        self.pace = self.pace.updated(&meter, steps, step_ms, carry_ms);
         self.step += 1;
         Ok(outcome)
     }
@@ -276,7 +278,7 @@ impl<P: Plant> Controller<P> {
             whole_sequence: true,
             budget: Budget {
                 cold_search: true,
-                ..self.budget(self.settings.warmup_ms)
+                ..self.budget(self.settings.warmup_ms, steps)
             },
             meter: &meter,
             shared: None,
@@ -284,13 +286,15 @@ impl<P: Plant> Controller<P> {
         self.sampler.prepare(&ctx)?;
         // The plan's draws are full ones, cheaper per rollout-step than the small draws of
         // a step under a deadline: they set the pace only when nothing has yet.
-        let measured = self.pace.updated(&meter, self.pace.carry_ms);
+        let measured = self.pace.updated(&meter, steps, 0.0, 0.0);
         self.pace = Pace {
             ms_per_rollout_step: self
                 .pace
                 .ms_per_rollout_step
                 .or(measured.ms_per_rollout_step),
-            ..measured
+            fit_ms: measured.fit_ms,
+            search_ms: measured.search_ms,
+            ..self.pace
         };
         Ok(started.elapsed().as_secs_f64() * 1e3)
     }
@@ -304,9 +308,9 @@ impl<P: Plant> Controller<P> {
         }
     }
 
-    /// What a step starting now may spend: `ms` on the wall clock under `realtime`, else
-    /// no limit.
-    fn budget(&self, ms: f64) -> Budget {
+    /// What a step over a horizon of `steps` starting now may spend: `ms` on the wall clock
+    /// under `realtime`, else no limit.
+    fn budget(&self, ms: f64, steps: usize) -> Budget {
         Budget {
             deadline: self
                 .settings
@@ -314,6 +318,7 @@ impl<P: Plant> Controller<P> {
                 .then(|| Instant::now() + Duration::from_secs_f64(ms * 1e-3)),
             pace: self.pace,
             cold_search: false,
+            steps,
         }
     }
 

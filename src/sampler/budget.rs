@@ -28,13 +28,19 @@ const SAFETY: f64 = 1.5;
 pub struct Pace {
     /// Wall ms per rollout-step of the draws so far (a moving average; `None` before any).
     pub ms_per_rollout_step: Option<f64>,
-    /// Wall ms the sampler last took to carry its law forward after a step.
-    pub carry_ms: f64,
+    /// Wall ms the sampler last took to carry its law forward after a step, per step of
+    /// that step's horizon (a carry's work grows with the horizon, which shrinks along an
+    /// episode and is whole again at the next one's start).
+    pub carry_ms_per_step: f64,
     /// Wall ms of the longest refit of a law between two draws of the last step that made
     /// one (0 before any).
     pub fit_ms: f64,
     /// Wall ms of the last mode search (0 before any).
     pub search_ms: f64,
+    /// Wall ms of a step's own work besides its draws, refits and searches (building
+    /// proposals, weighing, pooling), per step of its horizon: the largest of the last
+    /// step's and half the one before, so that a slow step is remembered for a few.
+    pub other_ms_per_step: f64,
 }
 
 /// Average of a carried and a new measurement (the new one alone when there was none).
@@ -46,16 +52,21 @@ fn blend(old: Option<f64>, new: Option<f64>) -> Option<f64> {
 }
 
 impl Pace {
-    /// The pace after a step whose work `meter` counted, and whose carry took `carry_ms`.
-    pub fn updated(self, meter: &Meter, carry_ms: f64) -> Self {
+    /// The pace after a step over a horizon of `steps` that took `step_ms` to its estimate,
+    /// whose work `meter` counted, and whose carry took `carry_ms`.
+    pub fn updated(self, meter: &Meter, steps: usize, step_ms: f64, carry_ms: f64) -> Self {
+        let per_step = |ms: f64| ms / steps.max(1) as f64;
         let (rollout_steps, draw_ms) = meter.totals();
         let measured = (rollout_steps > 0).then(|| draw_ms / rollout_steps as f64);
         let last = |w: Work, old: f64| meter.longest(w).unwrap_or(old);
+        let timed = meter.spent(Work::Fit) + meter.spent(Work::Search);
+        let other = (step_ms - draw_ms - timed).max(0.0);
         Self {
             ms_per_rollout_step: blend(self.ms_per_rollout_step, measured),
-            carry_ms,
+            carry_ms_per_step: per_step(carry_ms),
             fit_ms: last(Work::Fit, self.fit_ms),
             search_ms: last(Work::Search, self.search_ms),
+            other_ms_per_step: per_step(other).max(0.5 * self.other_ms_per_step),
         }
     }
 }
@@ -76,6 +87,8 @@ pub struct Meter {
     nanos: AtomicU64,
     /// Longest fit and search, ns (0: none).
     longest: [AtomicU64; 2],
+    /// All fits' and searches' time, ns.
+    spent: [AtomicU64; 2],
 }
 
 impl Meter {
@@ -91,6 +104,12 @@ impl Meter {
     pub fn time(&self, work: Work, started: Instant) {
         let ns = started.elapsed().as_nanos() as u64 + 1;
         self.longest[work as usize].fetch_max(ns, Ordering::Relaxed);
+        self.spent[work as usize].fetch_add(ns, Ordering::Relaxed);
+    }
+
+    /// The time all `work` of the step took, ms.
+    fn spent(&self, work: Work) -> f64 {
+        self.spent[work as usize].load(Ordering::Relaxed) as f64 * 1e-6
     }
 
     /// The longest `work` of the step, ms (`None`: none was done).
@@ -118,6 +137,8 @@ pub struct Budget {
     /// A cold start searches for modes whatever the deadline (the pre-start plan: among
     /// killing sets a plan without them is no plan).
     pub cold_search: bool,
+    /// The step's horizon in steps (for the reserve of its carry and other work).
+    pub steps: usize,
 }
 
 impl Budget {
@@ -132,14 +153,15 @@ impl Budget {
     }
 
     /// Wall ms left for draws and fits: to the deadline, less the carry reserved after the
-    /// estimate (infinite without a deadline).
+    /// estimate and the step's other work (infinite without a deadline).
     pub fn left_ms(&self) -> f64 {
         match self.deadline {
             None => f64::INFINITY,
             Some(d) => {
                 let now = Instant::now();
                 let left = d.saturating_duration_since(now).as_secs_f64() * 1e3;
-                left - SAFETY * self.pace.carry_ms
+                let reserve = self.pace.carry_ms_per_step + self.pace.other_ms_per_step;
+                left - SAFETY * reserve * self.steps as f64
             }
         }
     }
@@ -182,12 +204,13 @@ mod tests {
 
     #[test]
     fn a_draw_is_sized_to_the_time_left_and_never_below_the_floor() {
-        let pace = Pace::default().updated(&metered(10_000, 10.0), 0.0);
+        let pace = Pace::default().updated(&metered(10_000, 10.0), 100, 10.0, 0.0);
         assert_eq!(pace.ms_per_rollout_step, Some(1e-3));
         let budget = Budget {
             deadline: Some(Instant::now() + Duration::from_secs(60)),
             pace,
             cold_search: false,
+            steps: 100,
         };
         // 100 steps at 1 us each (1.5 with the margin): 12 ms buys 80 rollouts.
         assert_eq!(budget.samples_within(200, 100, 12.0), 80);
@@ -200,15 +223,21 @@ mod tests {
 
     #[test]
     fn the_pace_averages_the_measured_costs() {
-        let p = Pace::default().updated(&Meter::default(), 1.0);
+        let p = Pace::default().updated(&Meter::default(), 10, 0.0, 1.0);
         assert_eq!(p.ms_per_rollout_step, None);
         let fitted = metered(100, 1.0);
         fitted.longest[Work::Fit as usize].store(4_000_000, Ordering::Relaxed);
-        let p = p.updated(&fitted, 2.0).updated(&metered(100, 3.0), 0.5);
+        fitted.spent[Work::Fit as usize].store(4_000_000, Ordering::Relaxed);
+        // 1 ms of draws and 4 of fitting in a 7 ms step over 10 steps: 0.2 ms of other work
+        // per step.
+        let p = p.updated(&fitted, 10, 7.0, 2.0);
+        assert!((p.other_ms_per_step - 0.2).abs() < 1e-9, "{p:?}");
+        let p = p.updated(&metered(100, 3.0), 10, 3.5, 0.5);
         assert_eq!(p.ms_per_rollout_step, Some(0.02));
-        assert_eq!(p.carry_ms, 0.5);
-        // A step without a fit keeps the last one measured.
+        assert_eq!(p.carry_ms_per_step, 0.05);
+        // A step without a fit keeps the last one measured; other work decays by half.
         assert_eq!(p.fit_ms, 4.0);
         assert_eq!(p.search_ms, 0.0);
+        assert!((p.other_ms_per_step - 0.1).abs() < 1e-9, "{p:?}");
     }
 }
