@@ -153,8 +153,6 @@ struct TruePlant<'a, 'o, P: Plant> {
     /// Under `realtime`: the control that was late, and the plant steps left before it
     /// applies (the last applied control is held until then).
     late: Option<(Vec<f64>, usize)>,
-    /// The control applied last.
-    held: Vec<f64>,
 }
 
 impl<P: Plant> TruePlant<'_, '_, P> {
@@ -174,7 +172,11 @@ impl<P: Plant> TruePlant<'_, '_, P> {
                 Some(report.peak_effort_fraction.unwrap_or(0.0).max(peak));
         }
         report.controls.push(u.to_vec());
-        self.held = u.to_vec();
+    }
+
+    /// The control applied last (held while a late one is computed).
+    fn held(&self) -> Vec<f64> {
+        self.report.controls.last().cloned().unwrap_or_default()
     }
 }
 
@@ -208,7 +210,7 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
             } else {
                 self.late = Some((u, left - 1));
                 self.report.held_steps += 1;
-                self.held.clone()
+                self.held()
             };
             self.apply(state, poses, &u, input);
             return true;
@@ -224,7 +226,6 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
         let took_ms = clock.elapsed().as_secs_f64() * 1e3;
         let report = &mut self.report;
         report.step_ms.push(took_ms);
-        let problem = self.controller.problem();
         let u = outcome.estimate.control.clone();
         report.dead_steps += outcome.all_dead as usize;
         report.fallback_steps += outcome.fallback as usize;
@@ -232,26 +233,6 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
         report.unreliable_steps += !outcome.estimate.reliable as usize;
         report.mean_draws += outcome.draws as f64;
         report.diverged_rollouts += outcome.estimate.diverged;
-        if let Some(obs) = self.observer.as_deref_mut() {
-            world.link_poses(0, &mut self.links);
-            let view = StepView {
-                step: k,
-                time,
-                state,
-                probe_poses: poses,
-                link_poses: &self.links,
-                trace: world.trace_point(0, poses),
-                outcome: &outcome,
-                cost_so_far: report.control_cost
-                    + report.running_cost
-                    + (problem.noise.control_cost_rate(&u) + running_rate(problem, state, poses))
-                        * dt,
-            };
-            if let Err(e) = obs.step(&view) {
-                self.error = Some(e);
-                return false;
-            }
-        }
         // A control that took longer than a step comes late: the plant holds the last one
         // for the steps that passed meanwhile, and the controller's warm start moves on.
         let late_steps = if self.clock.is_some() {
@@ -263,11 +244,29 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
             self.report.late_controls += 1;
             self.report.held_steps += 1;
             self.controller.skip(late_steps);
-            self.late = Some((u, late_steps - 1));
-            let held = self.held.clone();
+            let held = self.held();
             self.apply(state, poses, &held, input);
+            self.late = Some((u, late_steps - 1));
         } else {
             self.apply(state, poses, &u, input);
+        }
+        let report = &self.report;
+        if let Some(obs) = self.observer.as_deref_mut() {
+            world.link_poses(0, &mut self.links);
+            let view = StepView {
+                step: k,
+                time,
+                state,
+                probe_poses: poses,
+                link_poses: &self.links,
+                trace: world.trace_point(0, poses),
+                outcome: &outcome,
+                cost_so_far: report.control_cost + report.running_cost,
+            };
+            if let Err(e) = obs.step(&view) {
+                self.error = Some(e);
+                return false;
+            }
         }
         true
     }
@@ -366,7 +365,6 @@ pub fn run_episode<P: Plant>(
         error: None,
         clock: None,
         late: None,
-        held: vec![0.0; m],
     };
     let starts = [crate::engine::Start {
         step: 0,

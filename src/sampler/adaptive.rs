@@ -121,13 +121,15 @@ impl Policy {
         }
     }
 
-    /// The law one step later (the receding horizon's next control step).
-    fn shifted(mut self, m: usize) -> Self {
+    /// The law `steps` control steps later (of `m` channels; one: the receding horizon's
+    /// next control step).
+    fn shifted(mut self, m: usize, steps: usize) -> Self {
         let n = self.n;
-        self.drift.drain(..m.min(self.drift.len()));
-        self.gains.drain(..(m * n).min(self.gains.len()));
-        self.reference.drain(..n.min(self.reference.len()));
-        self.shaping = self.shaping.map(|s| s.shifted());
+        self.drift.drain(..(steps * m).min(self.drift.len()));
+        self.gains.drain(..(steps * m * n).min(self.gains.len()));
+        self.reference
+            .drain(..(steps * n).min(self.reference.len()));
+        self.shaping = self.shaping.map(|s| s.shifted(steps));
         self
     }
 
@@ -620,13 +622,6 @@ fn cheap_gradient<P: Plant>(ctx: &StepContext<P>) -> bool {
 /// Empty if no sequence survives.
 fn search_modes<P: Plant>(ctx: &StepContext<P>, draw: usize) -> Vec<Policy> {
     let started = std::time::Instant::now();
-    let found = search(ctx, draw);
-    ctx.meter.time(Work::Search, started);
-    found
-}
-
-/// [`search_modes`], untimed.
-fn search<P: Plant>(ctx: &StepContext<P>, draw: usize) -> Vec<Policy> {
     let key = StreamKey {
         index: (draw as u64) << 32,
         ..ctx.key
@@ -663,7 +658,7 @@ fn search<P: Plant>(ctx: &StepContext<P>, draw: usize) -> Vec<Policy> {
         .iter()
         .map(|k| (-(k.action - best) / lambda).exp())
         .sum();
-    modes
+    let laws = modes
         .into_iter()
         .map(|mode| {
             let feedback =
@@ -676,7 +671,9 @@ fn search<P: Plant>(ctx: &StepContext<P>, draw: usize) -> Vec<Policy> {
                 ..Policy::zero(1.0, feedback.n)
             }
         })
-        .collect()
+        .collect();
+    ctx.meter.time(Work::Search, started);
+    laws
 }
 
 impl Adaptive {
@@ -907,12 +904,10 @@ impl<P: Plant> Sampler<P> for Adaptive {
     }
 
     fn skip(&mut self, steps: usize, channels: usize) {
-        for _ in 0..steps {
-            self.carried = std::mem::take(&mut self.carried)
-                .into_iter()
-                .map(|p| p.shifted(channels))
-                .collect();
-        }
+        self.carried = std::mem::take(&mut self.carried)
+            .into_iter()
+            .map(|p| p.shifted(channels, steps))
+            .collect();
     }
 }
 
@@ -944,12 +939,7 @@ impl Adaptive {
                 .result()
                 .unwrap_or_default()
                 .into_iter()
-                .map(|mut law| {
-                    for _ in 0..lag {
-                        law = law.shifted(m);
-                    }
-                    law
-                })
+                .map(|law| law.shifted(m, lag))
                 .filter(|law| !law.drift.is_empty())
                 .collect();
             if !modes.is_empty() {
@@ -1022,7 +1012,7 @@ impl Adaptive {
         self.carried = fitted
             .unwrap_or_default()
             .into_iter()
-            .map(|p| if shift { p.shifted(m) } else { p })
+            .map(|p| p.shifted(m, shift as usize))
             .collect();
     }
 }

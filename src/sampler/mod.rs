@@ -374,14 +374,14 @@ impl NoiseShaping {
             .map(|d| (&self.precision[k * m * m..(k + 1) * m * m], *d))
     }
 
-    /// The shaping one step later.
-    pub fn shifted(&self) -> Self {
-        let mm = self.m * self.m;
+    /// The shaping `steps` steps later.
+    pub fn shifted(&self, steps: usize) -> Self {
+        let mm = steps * self.m * self.m;
         Self {
             m: self.m,
             transform: self.transform.get(mm..).unwrap_or_default().to_vec(),
             precision: self.precision.get(mm..).unwrap_or_default().to_vec(),
-            log_det: self.log_det.get(1..).unwrap_or_default().to_vec(),
+            log_det: self.log_det.get(steps..).unwrap_or_default().to_vec(),
         }
     }
 }
