@@ -2,8 +2,8 @@
 """MuJoCo rollout throughput on the project's two 7-dof arms: the reference numbers for
 `cargo bench --bench arms`.
 
-    python3 -m venv /tmp/mjvenv && /tmp/mjvenv/bin/pip install mujoco numpy
-    /tmp/mjvenv/bin/python benches/mujoco_arms.py [--json FILE] [--help for the options]
+    python3 -m venv target/mujoco-venv && target/mujoco-venv/bin/pip install mujoco numpy
+    target/mujoco-venv/bin/python benches/mujoco_arms.py [--json FILE] [--help for the options]
 
 What it measures
 ----------------

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The viewer screenshots of README.md, made from the bundled scenarios:
+# The viewer screenshots of README.md and docs/recordings.md, made from the bundled scenarios:
 #
 #   docs/make_screenshots.sh            # writes docs/viewer_double_slit.png, docs/viewer_arm_reach.png
 #
@@ -28,7 +28,7 @@ for scenario in double_slit arm_reach; do
   XDG_DATA_HOME="$out/state" timeout 180 xvfb-run -a -s "-screen 0 1600x900x24" "$rerun" "$out/$scenario.rrd" \
     --renderer vulkan --window-size 1600x900 --screenshot-to "$shot" >"$out/$scenario.log" 2>&1 || true
   [ -s "$shot" ] || { echo "no screenshot of $scenario; the viewer said:" >&2; tail "$out/$scenario.log" >&2; exit 1; }
-  # The viewer renders at twice the window size: README's copy is halved.
+  # The viewer renders at twice the window size: the docs' copy is halved.
   python3 docs/halve_png.py "$shot" "$png"
   echo "wrote $png"
 done

@@ -66,7 +66,7 @@ pub struct Scene {
     pub dt: f64,
 }
 
-/// Entity paths, in one place so that the layout, the README and the test agree.
+/// Entity paths, in one place so that the layout, docs/recordings.md and the test agree.
 pub mod entity {
     /// Killing sets, static (children `boxes`, `balls`, `capsules`, `other`).
     pub const OBSTACLES: &str = "world/obstacles";
