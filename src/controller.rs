@@ -11,7 +11,7 @@ use crate::rng::{Purpose, StreamKey};
 use crate::rollout::Rollout;
 use crate::sampler::budget::{Budget, Meter, Pace};
 use crate::sampler::{AdaptiveSettings, Proposal, Sampler, SamplerKind, StepContext};
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 /// How the controller samples.
 #[derive(Clone, Debug)]
@@ -311,14 +311,14 @@ impl<P: Plant> Controller<P> {
     /// What a step over a horizon of `steps` starting now may spend: `ms` on the wall clock
     /// under `realtime`, else no limit.
     fn budget(&self, ms: f64, steps: usize) -> Budget {
-        Budget {
-            deadline: self
-                .settings
-                .realtime
-                .then(|| Instant::now() + Duration::from_secs_f64(ms * 1e-3)),
-            pace: self.pace,
-            cold_search: false,
-            steps,
+        if self.settings.realtime {
+            Budget::within(ms, self.pace, steps)
+        } else {
+            Budget {
+                pace: self.pace,
+                steps,
+                ..Budget::unlimited()
+            }
         }
     }
 

@@ -39,7 +39,9 @@ pub struct EpisodeReport {
     pub step_times: crate::timing::StepTimes,
     /// Median over control steps of the estimate's effective sample size.
     pub median_ess: f64,
-    /// `median_ess` as a fraction of the rollouts per step.
+    /// Median over control steps of the estimate's effective sample size as a fraction of
+    /// the rollouts it weighs: an estimate that pools several draws (the adaptive sampler's)
+    /// counts every rollout pooled, a draw sized to a deadline its own.
     pub median_ess_fraction: f64,
     /// Control steps whose estimate had an effective sample size below
     /// [`crate::estimator::RELIABLE_ESS`] (its error bars mean little).
@@ -71,6 +73,9 @@ pub struct EpisodeReport {
     /// Effective sample size of each control step.
     #[serde(skip)]
     pub ess: Vec<f64>,
+    /// Each control step's effective sample size over the rollouts its estimate weighs.
+    #[serde(skip)]
+    pub ess_fraction: Vec<f64>,
     /// Wall time of each control step, milliseconds.
     #[serde(skip)]
     pub step_ms: Vec<f64>,
@@ -230,6 +235,8 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
         report.dead_steps += outcome.all_dead as usize;
         report.fallback_steps += outcome.fallback as usize;
         report.ess.push(outcome.estimate.ess);
+        let weighed = outcome.estimate.samples.max(1) as f64;
+        report.ess_fraction.push(outcome.estimate.ess / weighed);
         report.unreliable_steps += !outcome.estimate.reliable as usize;
         report.mean_draws += outcome.draws as f64;
         report.diverged_rollouts += outcome.estimate.diverged;
@@ -344,6 +351,7 @@ pub fn run_episode<P: Plant>(
         peak_effort_fraction: None,
         mean_squared_jerk: None,
         ess: Vec::with_capacity(total_steps),
+        ess_fraction: Vec::with_capacity(total_steps),
         step_ms: Vec::with_capacity(total_steps),
         states: vec![start.clone()],
         controls: Vec::with_capacity(total_steps),
@@ -401,8 +409,7 @@ pub fn run_episode<P: Plant>(
     );
     report.mean_squared_jerk = crate::motion::mean_squared_jerk(&report.states, dt);
     report.median_ess = median(&report.ess);
-    let samples = controller.settings().samples as f64;
-    report.median_ess_fraction = report.median_ess / samples;
+    report.median_ess_fraction = median(&report.ess_fraction);
     if !report.step_ms.is_empty() {
         report.mean_draws /= report.step_ms.len() as f64;
     }

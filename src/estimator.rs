@@ -53,6 +53,11 @@ pub struct Estimate {
     /// Standard error of `J` (`lambda se(psi)/psi`); `inf` when no rollout survived.
     #[serde(serialize_with = "crate::report::finite_or_string")]
     pub std_error: f64,
+    /// The bias of `J = -lambda log psi` from the noise of `psi` (log is concave): to second
+    /// order `E[J] - J = lambda Var(psi) / (2 psi^2) = std_error^2 / (2 lambda)`, so `J`
+    /// comes out high by about this much; `inf` when no rollout survived.
+    #[serde(serialize_with = "crate::report::finite_or_string")]
+    pub cost_to_go_bias: f64,
     /// Number of rollouts.
     pub samples: usize,
 }
@@ -72,6 +77,7 @@ impl Estimate {
             alive_fraction: if cost_to_go.is_finite() { 1.0 } else { 0.0 },
             diverged: 0,
             std_error: 0.0,
+            cost_to_go_bias: 0.0,
             samples: 0,
         }
     }
@@ -140,6 +146,7 @@ pub fn estimate(rollouts: &[Rollout], lambda: f64, fallback: &[f64], window: usi
         alive_fraction,
         diverged,
         std_error: f64::INFINITY,
+        cost_to_go_bias: f64::INFINITY,
         samples: n,
     };
     let max = rollouts
@@ -204,6 +211,7 @@ pub fn estimate(rollouts: &[Rollout], lambda: f64, fallback: &[f64], window: usi
         alive_fraction,
         diverged,
         std_error: lambda * rel_se,
+        cost_to_go_bias: 0.5 * lambda * rel_se * rel_se,
         samples: n,
     }
 }
@@ -277,6 +285,47 @@ fn forward_average(x: &[f64], channels: usize, window: usize) -> Vec<f64> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `J = -lambda log psi` of `N = 50` weights drawn i.i.d. exponential (so `psi = 1`,
+    /// `J = 0` at `lambda = 1`) is biased: its mean is exactly `ln N - digamma(N) = 0.010033`
+    /// (the sum of the weights is Gamma(N, 1)). Over 100,000 replicates (standard error of a
+    /// mean of `J` about `1/sqrt(N R) = 4.5e-4`) the mean lies within 4 standard errors of
+    /// that, and `J - cost_to_go_bias` within 4 standard errors plus the third-order remainder
+    /// (`1/N^2 = 4e-4`) of the true 0: the reported bias accounts for the bias.
+    #[test]
+    fn the_reported_bias_of_j_accounts_for_the_log_of_a_noisy_psi() {
+        use rand::SeedableRng;
+        use rand_distr::Distribution;
+        const N: usize = 50;
+        const R: usize = 100_000;
+        let mut rng = rand::rngs::StdRng::seed_from_u64(27);
+        let (mut sum_j, mut sum_jj, mut sum_corrected) = (0.0, 0.0, 0.0);
+        for _ in 0..R {
+            let rollouts: Vec<Rollout> = (0..N)
+                .map(|_| {
+                    let w: f64 = rand_distr::Exp1.sample(&mut rng);
+                    Rollout::weighted(w.ln())
+                })
+                .collect();
+            let e = estimate(&rollouts, 1.0, &[0.0], 1);
+            sum_j += e.cost_to_go;
+            sum_jj += e.cost_to_go * e.cost_to_go;
+            sum_corrected += e.cost_to_go - e.cost_to_go_bias;
+        }
+        let mean = sum_j / R as f64;
+        let se = ((sum_jj / R as f64 - mean * mean) / R as f64).sqrt();
+        let exact = (N as f64).ln() - 3.901_989_673_427_892;
+        assert!(
+            (mean - exact).abs() <= 4.0 * se,
+            "mean J {mean}, exact {exact}, se {se}"
+        );
+        let corrected = sum_corrected / R as f64;
+        let remainder = 1.0 / (N * N) as f64;
+        assert!(
+            corrected.abs() <= 4.0 * se + remainder,
+            "mean of J less its reported bias {corrected} (se {se}); J's own mean {mean}"
+        );
+    }
 
     fn rollout(log_weight: f64, input: f64) -> Rollout {
         Rollout {

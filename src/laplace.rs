@@ -25,6 +25,7 @@ use parry3d::math::Pose;
 use rand::Rng;
 use rand_distr::StandardNormal;
 use rayon::prelude::*;
+use std::time::Instant;
 
 /// How hard the mode search works.
 #[derive(Clone, Debug)]
@@ -381,7 +382,7 @@ pub fn laplace<P: Plant>(
             if warm_step {
                 refine_last_stage(problem, start, steps, x, settings)
             } else {
-                refine_fully(problem, start, steps, x, settings)
+                refine_fully(problem, start, steps, x, settings, None)
             }
         })
         .collect();
@@ -759,23 +760,23 @@ pub fn refine_warm<P: Plant>(
 }
 
 /// Refines a start with every barrier stage of the Laplace search (`iterations` each), as
-/// [`laplace`] refines its cluster leaders. `None` if it does not survive.
+/// [`laplace`] refines its cluster leaders, stopping at `stop` if it comes first (a search
+/// under a deadline: the path is then as far as the iterations took it). `None` if it does
+/// not survive.
 pub fn refine_fully<P: Plant>(
     problem: &Problem<P>,
     start: &PlantState,
     steps: usize,
     x: Vec<f64>,
     settings: &LaplaceSettings,
+    stop: Option<Instant>,
 ) -> Option<Mode> {
-    refine(
-        problem,
-        start,
-        steps,
-        x,
-        &STAGES,
-        settings.iterations,
-        settings,
-    )
+    let schedule = Schedule {
+        stages: &STAGES,
+        iterations: settings.iterations,
+        stop,
+    };
+    refine(problem, start, steps, x, &schedule, settings)
 }
 
 /// Only the last barrier stage, for `warm_iterations`: a warm start is already a minimiser of
@@ -787,15 +788,20 @@ fn refine_last_stage<P: Plant>(
     x: Vec<f64>,
     settings: &LaplaceSettings,
 ) -> Option<Mode> {
-    refine(
-        problem,
-        start,
-        steps,
-        x,
-        &[1e-3],
-        settings.warm_iterations,
-        settings,
-    )
+    let schedule = Schedule {
+        stages: &[1e-3],
+        iterations: settings.warm_iterations,
+        stop: None,
+    };
+    refine(problem, start, steps, x, &schedule, settings)
+}
+
+/// How a refinement proceeds: L-BFGS iterations per barrier stage, until `stop` at most.
+struct Schedule<'a> {
+    /// Barrier weights over `lambda`, in turn.
+    stages: &'a [f64],
+    iterations: usize,
+    stop: Option<Instant>,
 }
 
 /// L-BFGS on `S + mu B` with `mu = lambda * stage` for each stage in turn, from an alive
@@ -805,10 +811,14 @@ fn refine<P: Plant>(
     start: &PlantState,
     steps: usize,
     x: Vec<f64>,
-    stages: &[f64],
-    iterations: usize,
+    schedule: &Schedule,
     settings: &LaplaceSettings,
 ) -> Option<Mode> {
+    let Schedule {
+        stages,
+        iterations,
+        stop,
+    } = *schedule;
     let lambda = problem.noise.lambda();
     let range = settings.barrier_range;
     // Without killing sets the barrier is zero: every stage would minimise the same action.
@@ -827,7 +837,7 @@ fn refine<P: Plant>(
             mu,
             units: &units,
         };
-        w = lbfgs(&objective, w, iterations);
+        w = lbfgs(&objective, w, iterations, stop);
     }
     let x = units.controls(&w);
     let t = simulate(problem, start, steps, std::slice::from_ref(&x), None, true).pop()?;
@@ -1011,7 +1021,12 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// Limited-memory BFGS with a backtracking line search whose trial points are one batch.
-fn lbfgs<P: Plant>(f: &Objective<P>, mut x: Vec<f64>, iterations: usize) -> Vec<f64> {
+fn lbfgs<P: Plant>(
+    f: &Objective<P>,
+    mut x: Vec<f64>,
+    iterations: usize,
+    stop: Option<Instant>,
+) -> Vec<f64> {
     const MEMORY: usize = 8;
     let mut fx = f.values(std::slice::from_ref(&x))[0];
     if !fx.is_finite() {
@@ -1020,6 +1035,9 @@ fn lbfgs<P: Plant>(f: &Objective<P>, mut x: Vec<f64>, iterations: usize) -> Vec<
     let mut g = f.gradient(&x, fx);
     let mut history: Vec<(Vec<f64>, Vec<f64>, f64)> = Vec::new();
     for _ in 0..iterations {
+        if stop.is_some_and(|t| Instant::now() >= t) {
+            break;
+        }
         // Two-loop recursion: d = -H g.
         let mut q = g.clone();
         let mut alphas = Vec::with_capacity(history.len());

@@ -65,12 +65,14 @@ struct InspectArgs {
     /// Also searched: each ROS_PACKAGE_PATH entry, the URDF's folder and the folders above.
     #[arg(long = "package-path", value_name = "DIR")]
     package_paths: Vec<PathBuf>,
-    /// Joint values NAME=VALUE,... (rad or m); unset joints are at 0. Values outside the
-    /// limits are used as given, with a warning.
+    /// Joint values NAME=VALUE,... (rad or m); unset joints are at 0, or at the nearer limit
+    /// when 0 is outside their limits. Values given outside the limits are used as given,
+    /// with a warning.
     #[arg(long, value_delimiter = ',', value_parser = parse_assignment)]
     q: Vec<(String, f64)>,
     /// The link whose world pose is reported (any link, frames on fixed joints too)
-    /// [default: the last link of the file].
+    /// [default: the tool frame: the end of the longest chain of revolute and continuous
+    /// joints, as far along fixed joints as any; the file's last link if none].
     #[arg(long)]
     link: Option<String>,
     /// Vertex budget of mesh links' collision hulls, or `all` to keep them whole (as the
@@ -352,9 +354,29 @@ struct RecordArgs {
     /// the rest); the control always uses all of them.
     #[arg(long, value_name = "K", default_value_t = 100)]
     record_rollouts: usize,
-    /// Which episode is recorded (0-based).
-    #[arg(long, value_name = "N", default_value_t = 0)]
-    record_episode: usize,
+    /// Which episode is recorded: its index (0-based), or `first-survivor`, the first episode
+    /// that survives (run once more, with the same noise, once every episode has run; episode
+    /// 0 when none survives).
+    #[arg(long, value_name = "N|first-survivor", default_value = "0", value_parser = parse_record_episode)]
+    record_episode: RecordEpisode,
+}
+
+/// Which episode a recording shows.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum RecordEpisode {
+    /// This one (0-based).
+    Index(usize),
+    /// The first that survives.
+    FirstSurvivor,
+}
+
+fn parse_record_episode(s: &str) -> std::result::Result<RecordEpisode, String> {
+    if s == "first-survivor" {
+        return Ok(RecordEpisode::FirstSurvivor);
+    }
+    s.parse()
+        .map(RecordEpisode::Index)
+        .map_err(|_| format!("`{s}` is neither an episode index (0, 1, ...) nor `first-survivor`"))
 }
 
 fn parse_vec3(s: &str) -> std::result::Result<[f64; 3], String> {
@@ -512,6 +534,10 @@ fn estimate_with<P: Plant>(
         Readable(e.cost_to_go, 6),
         Readable(e.std_error, 6)
     );
+    println!(
+        "cost_to_go_bias {} (-lambda log of a noisy psi comes out high by about this)",
+        Readable(e.cost_to_go_bias, 3)
+    );
     for (i, name) in channels.iter().enumerate() {
         println!(
             "control {:<7} {} (std error {})",
@@ -532,7 +558,7 @@ fn estimate_with<P: Plant>(
     println!("alive_fraction  {:.6}", e.alive_fraction);
     if outcome.draws > 1 {
         println!(
-            "draws           {} (the estimate combines the draws of fitted laws, see README)",
+            "draws           {} (the estimate combines the draws of fitted laws, see docs/theory.md)",
             outcome.draws
         );
     }
@@ -550,7 +576,8 @@ fn estimate_with<P: Plant>(
     }
     if outcome.fallback {
         println!(
-            "every rollout of the {} proposal died: rollouts were drawn again from the uncontrolled diffusion",
+            "every rollout of the {} proposal died: rollouts were drawn again from the uncontrolled \
+             diffusion (psi is then biased up by the chance that every proposal rollout dies)",
             out.sampler
         );
     }
@@ -614,13 +641,13 @@ fn run(args: &RunArgs) -> Result<()> {
         seed: scenario.settings.seed,
         start: &start.q,
         episodes: &episodes,
-        summary: summarize(&episodes, scenario.settings.samples, deadline_ms),
+        summary: summarize(&episodes, deadline_ms),
         deterministic: deterministic
             .as_deref()
-            .map(|d| BaselineReport::new(d, scenario.settings.samples, deadline_ms)),
+            .map(|d| BaselineReport::new(d, deadline_ms)),
         exact: exact
             .as_deref()
-            .map(|d| BaselineReport::new(d, scenario.settings.samples, deadline_ms)),
+            .map(|d| BaselineReport::new(d, deadline_ms)),
         comparison,
     };
     if args.common.json {
@@ -672,7 +699,7 @@ fn run(args: &RunArgs) -> Result<()> {
 #[cfg(feature = "rerun")]
 struct Recording {
     settings: pathint::record::RecordSettings,
-    episode: usize,
+    episode: RecordEpisode,
 }
 #[cfg(not(feature = "rerun"))]
 enum Recording {}
@@ -681,10 +708,11 @@ fn recording(args: &RecordArgs, episodes: usize) -> Result<Option<Recording>> {
     if args.record.is_none() && !args.spawn && args.connect.is_none() {
         return Ok(None);
     }
-    if args.record_episode >= episodes {
+    if let RecordEpisode::Index(e) = args.record_episode
+        && e >= episodes
+    {
         return Err(Error::Input(format!(
-            "--record-episode {} is not among the {episodes} episode(s) run",
-            args.record_episode
+            "--record-episode {e} is not among the {episodes} episode(s) run"
         )));
     }
     if let Some(path) = &args.record
@@ -725,6 +753,7 @@ fn recorder<P: Plant>(
     scenario: &Scenario,
     controller: &Controller<P>,
     recording: &Recording,
+    episode: usize,
 ) -> Result<pathint::record::Recorder> {
     use pathint::record::{RecordSettings, Recorder, Scene};
     let problem = controller.problem();
@@ -740,7 +769,7 @@ fn recorder<P: Plant>(
         seed: controller.settings().seed,
         ..recording.settings.clone()
     };
-    Recorder::new(scene, settings, recording.episode as u64)
+    Recorder::new(scene, settings, episode as u64)
 }
 
 fn run_episodes(
@@ -814,7 +843,9 @@ fn episodes_with<P: Plant>(
     for e in 0..count {
         #[cfg(feature = "rerun")]
         let mut recorder = match recording {
-            Some(r) if r.episode == e => Some(recorder(scenario, &controller, r)?),
+            Some(r) if r.episode == RecordEpisode::Index(e) => {
+                Some(recorder(scenario, &controller, r, e)?)
+            }
             _ => None,
         };
         #[cfg(feature = "rerun")]
@@ -835,6 +866,21 @@ fn episodes_with<P: Plant>(
             e as u64,
             Some(&mut shown),
         )?);
+    }
+    // The first survivor, run again with the recorder: an episode's noise is its own
+    // streams', so the second run is the first (under `--realtime` only nearly: its steps'
+    // draws depend on the wall clock).
+    #[cfg(feature = "rerun")]
+    if let Some(r) = recording.filter(|r| r.episode == RecordEpisode::FirstSurvivor) {
+        let e = episodes.iter().position(|e| e.survived).unwrap_or(0);
+        let mut recorder = recorder(scenario, &controller, r, e)?;
+        run_episode(&mut controller, start, e as u64, Some(&mut recorder))?;
+        let which = if episodes[e].survived {
+            "the first that survived"
+        } else {
+            "none survived"
+        };
+        eprintln!("recorded episode {e} ({which})");
     }
     Ok(episodes)
 }
@@ -974,7 +1020,7 @@ fn print_episodes(title: &str, episodes: &[EpisodeReport], s: &RunSummary) {
     }
     if s.mean_draws > 0.0 {
         println!(
-            "median_ess           {:.1} ({:.1}% of the rollouts per step; {:.2} draws per step)",
+            "median_ess           {:.1} (median {:.1}% of the rollouts a step weighs; {:.2} draws per step)",
             s.median_ess,
             100.0 * s.median_ess_fraction,
             s.mean_draws

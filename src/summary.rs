@@ -78,7 +78,9 @@ pub struct RunSummary {
     pub held_steps: usize,
     /// Median over every control step of every episode of the effective sample size.
     pub median_ess: f64,
-    /// `median_ess` over the rollouts per step.
+    /// Median over every control step of every episode of the effective sample size as a
+    /// fraction of the rollouts the step's estimate weighs (see
+    /// [`crate::episode::EpisodeReport::median_ess_fraction`]).
     pub median_ess_fraction: f64,
     /// Control steps run, over every episode.
     pub steps: usize,
@@ -142,19 +144,17 @@ pub struct BaselineReport<'a> {
 }
 
 impl<'a> BaselineReport<'a> {
-    /// The episodes with their summary (`samples` rollouts per step, steps timed against
-    /// `deadline_ms`).
-    pub fn new(episodes: &'a [EpisodeReport], samples: usize, deadline_ms: f64) -> Self {
+    /// The episodes with their summary (steps timed against `deadline_ms`).
+    pub fn new(episodes: &'a [EpisodeReport], deadline_ms: f64) -> Self {
         Self {
             episodes,
-            summary: summarize(episodes, samples, deadline_ms),
+            summary: summarize(episodes, deadline_ms),
         }
     }
 }
 
-/// Summarises episodes run with `samples` rollouts per control step, their step times
-/// against `deadline_ms`.
-pub fn summarize(episodes: &[EpisodeReport], samples: usize, deadline_ms: f64) -> RunSummary {
+/// Summarises episodes, their step times against `deadline_ms`.
+pub fn summarize(episodes: &[EpisodeReport], deadline_ms: f64) -> RunSummary {
     let costs: Vec<f64> = episodes
         .iter()
         .filter(|e| e.survived)
@@ -193,7 +193,12 @@ pub fn summarize(episodes: &[EpisodeReport], samples: usize, deadline_ms: f64) -
     let control_steps: usize = episodes.iter().map(|e| e.step_ms.len()).sum();
     RunSummary {
         median_ess: median(&all_ess),
-        median_ess_fraction: median(&all_ess) / samples as f64,
+        median_ess_fraction: median(
+            &episodes
+                .iter()
+                .flat_map(|e| e.ess_fraction.iter().copied())
+                .collect::<Vec<f64>>(),
+        ),
         unreliable_steps: episodes.iter().map(|e| e.unreliable_steps).sum(),
         mean_draws: if control_steps == 0 {
             0.0

@@ -118,9 +118,9 @@ fn fig2_grid_at_100_samples_seed_1() {
 }
 
 /// The same over seeds 1 to 10: the mean of the largest errors at most 0.05 (ten minutes,
-/// so not in the default run; README quotes it).
+/// so not in the default run; docs/results.md quotes it).
 #[test]
-#[ignore = "ten minutes; README quotes the result"]
+#[ignore = "ten minutes; docs/results.md quotes the result"]
 fn fig2_grid_at_100_samples_over_ten_seeds() {
     let scenario = bundled("double_slit.toml");
     let worst: Vec<(f64, f64)> = (1..=10)

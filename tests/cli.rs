@@ -200,9 +200,11 @@ fn closed_loop_double_slit_survives_at_near_optimal_cost() {
 }
 
 /// The main job with the scenario's own settings (the default adaptive sampler) from `y = 0`,
-/// four standard deviations from both openings: at least the survival of the exact
-/// continuous-time control at this dt (0.786 over many episodes), the survivors' mean cost
-/// within 10% of the exact J(0, 0) = 1.9454, and healthy weights.
+/// four standard deviations from both openings, against the exact continuous-time control on
+/// the same plant noise (40 episodes each): survival not below the exact control's by more
+/// than 3 standard errors of the paired per-episode difference (one-sided, 0.13% at any seed
+/// if the two were equal; with no differing episode, not below at all), the survivors' mean
+/// cost within 10% of the exact J(0, 0) = 1.9454, and healthy weights.
 #[test]
 fn main_job_steers_through_from_y_0() {
     let v = json(&pathint(&[
@@ -210,6 +212,8 @@ fn main_job_steers_through_from_y_0() {
         "scenarios/double_slit.toml",
         "--episodes",
         "40",
+        "--compare",
+        "exact",
         "--json",
     ]));
     let s = &v["summary"];
@@ -217,7 +221,26 @@ fn main_job_steers_through_from_y_0() {
     let cost = s["mean_cost_survivors"].as_f64().unwrap();
     let exact =
         -0.1 * common::slit_log_psi(0.0, 0.1, 1.0, 1.0, 1.0, &[(-6.0, -4.0), (6.0, 8.0)], 1.0);
-    assert!(survival >= 0.786, "survival {survival}");
+    let survived = |episodes: &serde_json::Value| -> Vec<f64> {
+        episodes
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| f64::from(u8::from(e["survived"] == true)))
+            .collect()
+    };
+    let ours = survived(&v["episodes"]);
+    let theirs = survived(&v["exact"]["episodes"]);
+    assert_eq!((ours.len(), theirs.len()), (40, 40));
+    let d: Vec<f64> = ours.iter().zip(&theirs).map(|(a, b)| a - b).collect();
+    let n = d.len() as f64;
+    let mean = d.iter().sum::<f64>() / n;
+    let se = (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    assert!(
+        mean >= -3.0 * se,
+        "survival {survival} against the exact control's on the same noise: paired difference \
+         {mean} (se {se})"
+    );
     assert!(
         (cost - exact).abs() <= 0.1 * exact,
         "mean cost {cost} vs exact {exact}"

@@ -33,7 +33,7 @@ fn stochastic_control_delays_the_choice() {
     assert!(diff < -3.0 * se, "difference {diff} (se {se})");
 }
 
-/// The acceptance run: 200 episodes (about 7 minutes on two cores; README quotes it).
+/// The acceptance run: 200 episodes (about 7 minutes on two cores; docs/results.md quotes it).
 #[test]
 #[ignore]
 fn stochastic_control_delays_the_choice_200_episodes() {

@@ -86,9 +86,9 @@ fn draw(rng: &mut ChaCha8Rng, index: usize) -> Drawn {
 /// cost (problem 2: 6%), so a controller that matches the exact one would fail a plain 10%
 /// bar often, and one 30% worse than it still fails this one.
 ///
-/// Five minutes on two cores, so not in the default suite: the README quotes its last run.
+/// Five minutes on two cores, so not in the default suite: docs/results.md quotes its last run.
 #[test]
-#[ignore = "a five-minute study; the README quotes its last run"]
+#[ignore = "a five-minute study; docs/results.md quotes its last run"]
 fn random_slit_scenarios_with_default_settings() {
     let mut rng = ChaCha8Rng::seed_from_u64(2026);
     let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"));

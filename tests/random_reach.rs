@@ -438,10 +438,10 @@ fn the_laplace_search_reaches_torque_driven_targets() {
 }
 
 /// The same draws with a ball of radius 2 cm in the straight way (halfway, 3 cm clear of the
-/// arm at both ends), twelve of them (seed 7): a study, not a pass mark, that README.md
+/// arm at both ends), twelve of them (seed 7): a study, not a pass mark, that docs/urdf_arms.md
 /// quotes (`cargo test --release --test random_reach -- --ignored --nocapture`).
 #[test]
-#[ignore = "a study of a few minutes; README.md quotes its last run"]
+#[ignore = "a study of a few minutes; docs/urdf_arms.md quotes its last run"]
 fn random_reaches_around_a_ball() {
     fetch_example_robot_data();
     let mut rng = ChaCha8Rng::seed_from_u64(7);

@@ -160,3 +160,21 @@ fn mesh_hulls_cut_to_the_budget_contain_the_meshes_hulls() {
         }
     }
 }
+
+/// `inspect` of the Panda without `--link`: its tool frame `panda_hand_tcp` (past the hand,
+/// on fixed joints), not the file's last link (a finger on a slider).
+#[test]
+fn inspect_of_the_panda_reports_its_tool_frame() {
+    fetch();
+    let urdf = "robots/example-robot-data/robots/panda_description/urdf/panda.urdf";
+    let out = pathint(&["inspect", urdf, "--json"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.contains("warning: joint"), "{err}");
+    let v = json(&out);
+    assert_eq!(v["link"], "panda_hand_tcp");
+    assert_ne!(
+        v["links"].as_array().unwrap().last().unwrap(),
+        "panda_hand_tcp"
+    );
+}

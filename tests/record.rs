@@ -193,6 +193,25 @@ fn laplace_modes_and_the_rollout_cap_are_recorded() {
     assert_eq!(count(&rows, entity::LAPLACE, "LineStrips3D"), steps);
 }
 
+/// `--record-episode first-survivor` records the first episode that gets through, alone: at
+/// seed 1 the main job's episode 0 dies at the wall (50 steps) and a later one survives (100).
+#[test]
+fn first_survivor_records_the_first_episode_that_gets_through() {
+    let (file, report) = record(
+        "first_survivor.rrd",
+        &["--episodes", "3", "--record-episode", "first-survivor"],
+    );
+    let episodes = report["episodes"].as_array().unwrap();
+    assert_eq!(episodes[0]["survived"], false, "{report}");
+    let first = episodes
+        .iter()
+        .find(|e| e["survived"] == true)
+        .expect("a survivor among 3 episodes at seed 1");
+    let steps = first["steps"].as_u64().unwrap() as usize;
+    assert_eq!(steps, 100);
+    check_rows(&file, steps);
+}
+
 #[test]
 fn bad_recording_options_are_input_errors() {
     let run = |args: &[&str]| pathint(&[&["run", "scenarios/double_slit.toml"], args].concat());
@@ -205,6 +224,10 @@ fn bad_recording_options_are_input_errors() {
         (
             &["--record", "x.rrd", "--record-episode", "1"][..],
             "--record-episode 1",
+        ),
+        (
+            &["--record", "x.rrd", "--record-episode", "last"][..],
+            "neither an episode index",
         ),
     ] {
         let out = run(args);

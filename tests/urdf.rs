@@ -241,6 +241,34 @@ fn inspect_reports_the_pose_of_a_merged_frame_and_warns_outside_limits() {
     );
 }
 
+/// Without `--link` and `--q`, `inspect` reports the tool frame (the arm7's `arm7_tcp`, on
+/// fixed joints past its seventh hinge) at the default pose, whose
+/// joint4 sits at its upper limit -0.0698 since 0 is outside [-3.07, -0.0698]: no warning.
+#[test]
+fn inspect_defaults_to_the_tool_frame_at_a_pose_inside_the_limits() {
+    let out = pathint(&[
+        "inspect",
+        "robots/arm7_description/urdf/arm7.urdf",
+        "--json",
+    ]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(!err.contains("warning"), "{err}");
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["link"], "arm7_tcp");
+    let joint4 = v["joints"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|j| j["name"] == "joint4")
+        .expect("joint4");
+    let upper = joint4["upper"].as_f64().unwrap();
+    assert!(upper < 0.0, "{joint4}");
+    let q = v["q"].as_array().unwrap();
+    let q4 = q.iter().find(|p| p[0] == "joint4").expect("joint4's value");
+    assert_eq!(q4[1].as_f64().unwrap(), upper, "{q:?}");
+}
+
 #[test]
 fn bad_robot_files_are_input_errors() {
     for (file, needle) in [

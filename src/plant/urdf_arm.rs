@@ -401,9 +401,17 @@ impl UrdfArm {
         self.probe_links.iter().map(|(l, _)| *l).collect()
     }
 
-    /// A state at rest with the given joint positions (unnamed joints at 0).
+    /// A state at rest with the given joint positions; unnamed joints at 0, or at the nearer
+    /// limit when 0 is outside their limits (the Panda's fourth joint lies in [-3.07, -0.07]).
     pub fn state_at(&self, positions: &[(String, f64)]) -> Result<PlantState> {
-        let mut q = vec![0.0; self.dofs.len()];
+        let mut q: Vec<f64> = self
+            .dofs
+            .iter()
+            .map(|d| match d.limits {
+                Some((lo, hi)) if lo <= hi => 0.0f64.clamp(lo, hi),
+                _ => 0.0,
+            })
+            .collect();
         for (name, value) in positions {
             let i = self
                 .dof_names

@@ -638,9 +638,20 @@ fn search_modes<P: Plant>(ctx: &StepContext<P>, draw: usize) -> Vec<Policy> {
     );
     let full = cheap_gradient(ctx);
     let mut modes: Vec<crate::laplace::Mode> = Vec::new();
-    for sequence in found {
+    // Under a deadline (the pre-start plan's) the refinements share half the time left
+    // equally, best region first; the draws and fits after the search take the rest.
+    let refine_by = ctx.budget.deadline.map(|d| {
+        let now = std::time::Instant::now();
+        now + d.saturating_duration_since(now) / 2
+    });
+    let regions = found.len();
+    for (i, sequence) in found.into_iter().enumerate() {
+        let stop = refine_by.map(|t| {
+            let now = std::time::Instant::now();
+            now + t.saturating_duration_since(now) / (regions - i) as u32
+        });
         let refined = if full {
-            crate::laplace::refine_fully(problem, state, steps, sequence, settings)
+            crate::laplace::refine_fully(problem, state, steps, sequence, settings, stop)
         } else {
             crate::laplace::unrefined(problem, state, steps, sequence)
         };

@@ -22,15 +22,22 @@ pub const MIN_DRAW: usize = 16;
 /// horizon, rollouts that die early, the machine's other work). On arm_reach_around_obstacle
 /// under `--realtime` single draws ran up to 1.4 times the pace's prediction.
 const SAFETY: f64 = 1.5;
+/// Fraction of a step's time kept free of planned work: what no prediction from earlier
+/// steps can see (a shared machine's pauses). On panda_reach under `--realtime` (150 steps)
+/// single draws ran up to 1.6 times the pace's prediction and carries up to 3 times the
+/// last one, each in about one step of a hundred; the two together overran a 20 ms step
+/// planned to its end by 1.3 ms.
+pub const HEADROOM: f64 = 0.15;
 
 /// Measured costs, carried from step to step by the controller.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct Pace {
     /// Wall ms per rollout-step of the draws so far (a moving average; `None` before any).
     pub ms_per_rollout_step: Option<f64>,
-    /// Wall ms the sampler last took to carry its law forward after a step, per step of
-    /// that step's horizon (a carry's work grows with the horizon, which shrinks along an
-    /// episode and is whole again at the next one's start).
+    /// Wall ms the sampler took to carry its law forward after a step, per step of that
+    /// step's horizon (a carry's work grows with the horizon, which shrinks along an episode
+    /// and is whole again at the next one's start): the largest of the last step's and half
+    /// the one before, as `other_ms_per_step`.
     pub carry_ms_per_step: f64,
     /// Wall ms of the longest refit of a law between two draws of the last step that made
     /// one (0 before any).
@@ -63,7 +70,7 @@ impl Pace {
         let other = (step_ms - draw_ms - timed).max(0.0);
         Self {
             ms_per_rollout_step: blend(self.ms_per_rollout_step, measured),
-            carry_ms_per_step: per_step(carry_ms),
+            carry_ms_per_step: per_step(carry_ms).max(0.5 * self.carry_ms_per_step),
             fit_ms: last(Work::Fit, self.fit_ms),
             search_ms: last(Work::Search, self.search_ms),
             other_ms_per_step: per_step(other).max(0.5 * self.other_ms_per_step),
@@ -145,6 +152,18 @@ impl Budget {
     /// No deadline: every step does the work its settings ask.
     pub fn unlimited() -> Self {
         Self::default()
+    }
+
+    /// A step that starts now and must end within `ms`: its planned work ends by
+    /// `1 - HEADROOM` of that.
+    pub fn within(ms: f64, pace: Pace, steps: usize) -> Self {
+        let planned = (ms * (1.0 - HEADROOM)).max(0.0) * 1e-3;
+        Self {
+            deadline: Some(Instant::now() + std::time::Duration::from_secs_f64(planned)),
+            pace,
+            cold_search: false,
+            steps,
+        }
     }
 
     /// Whether the step has a deadline.
@@ -234,7 +253,8 @@ mod tests {
         assert!((p.other_ms_per_step - 0.2).abs() < 1e-9, "{p:?}");
         let p = p.updated(&metered(100, 3.0), 10, 3.5, 0.5);
         assert_eq!(p.ms_per_rollout_step, Some(0.02));
-        assert_eq!(p.carry_ms_per_step, 0.05);
+        // The carry's 0.05 ms per step is below half the last one's 0.2.
+        assert_eq!(p.carry_ms_per_step, 0.1);
         // A step without a fit keeps the last one measured; other work decays by half.
         assert_eq!(p.fit_ms, 4.0);
         assert_eq!(p.search_ms, 0.0);

@@ -69,9 +69,33 @@ pub struct Inspection {
     pub warnings: Vec<String>,
 }
 
+/// The arm's tool frame: the link at the end of the longest chain of hinges (revolute and
+/// continuous joints, fixed ones between them) from the root, as deep along fixed joints past
+/// the last hinge as any; the first such link in the file. Fingers on sliders do not count.
+/// The last link of the file when no link hangs on a hinge.
+fn tool_link(model: &RobotModel) -> usize {
+    // (hinges, joints) on the way from the root; `None` past a slider.
+    let depth = |link: usize| -> Option<(usize, usize)> {
+        let chain = model.chain(link);
+        let kinds = chain.iter().map(|&j| model.joints[j].kind);
+        if kinds.clone().any(|k| k == JointKind::Prismatic) {
+            return None;
+        }
+        let hinges = kinds
+            .filter(|k| matches!(k, JointKind::Revolute | JointKind::Continuous))
+            .count();
+        Some((hinges, chain.len()))
+    };
+    (0..model.links.len())
+        .filter_map(|l| depth(l).map(|d| (d, l)))
+        .filter(|((hinges, _), _)| *hinges > 0)
+        .max_by(|(a, la), (b, lb)| a.cmp(b).then(lb.cmp(la)))
+        .map_or(model.links.len() - 1, |(_, l)| l)
+}
+
 /// Loads `urdf` with mesh hulls cut down to `hull_vertices` (`None`: whole), sets the named
-/// joints (others at 0) and reads back the pose of `link` (the last link of the file when
-/// `None`).
+/// joints (others at 0, or at the nearer limit when 0 is outside them) and reads back the
+/// pose of `link` (the tool frame, [`tool_link`], when `None`).
 pub fn inspect(
     urdf: &Path,
     packages: &PackagePaths,
@@ -88,7 +112,7 @@ pub fn inspect(
                 model.links.join(", ")
             ))
         })?,
-        None => model.links.len() - 1,
+        None => tool_link(&model),
     };
     let joints = model
         .joints
