@@ -17,7 +17,8 @@
 //! the first table's realtime rows only.
 
 use pathint::controller::Controller;
-use pathint::episode::{EpisodeReport, median, run_episode};
+use pathint::episode::{EpisodeReport, run_episode};
+use pathint::math::median;
 use pathint::plant::Plant;
 use pathint::problem::Problem;
 use pathint::scenario::{ProblemTask, Scenario};

@@ -32,7 +32,7 @@ fn run(args: &[&str]) -> (f64, f64) {
 }
 
 fn median(xs: &[f64]) -> f64 {
-    pathint::episode::median(xs)
+    pathint::math::median(xs)
 }
 
 fn main() {

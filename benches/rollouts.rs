@@ -15,7 +15,7 @@ const STEPS: usize = 100;
 const BODIES: usize = 64;
 
 fn median(xs: Vec<f64>) -> f64 {
-    pathint::episode::median(&xs)
+    pathint::math::median(&xs)
 }
 
 fn bench_rollouts(file: &str, threads: usize, warmup: usize, repeats: usize) -> Timing {

@@ -4,6 +4,7 @@
 use crate::controller::{Controller, StepOutcome};
 use crate::engine::{At, Fate};
 use crate::error::Result;
+use crate::math::median;
 use crate::plant::{Plant, PlantState, RolloutBatch};
 use crate::rng::{Purpose, StreamKey};
 use crate::rollout::running_rate;
@@ -44,8 +45,19 @@ pub struct EpisodeReport {
     /// counts every rollout pooled, a draw sized to a deadline its own.
     pub median_ess_fraction: f64,
     /// Control steps whose estimate had an effective sample size below
-    /// [`crate::estimator::RELIABLE_ESS`] (its error bars mean little).
+    /// [`crate::estimator::RELIABLE_ESS`] or a weight tail heavier than
+    /// [`crate::pareto::RELIABLE_K`] (its error bars mean little).
     pub unreliable_steps: usize,
+    /// Control steps whose weights' tail shape exceeded [`crate::pareto::RELIABLE_K`]
+    /// (counted among `unreliable_steps`).
+    pub heavy_tailed_steps: usize,
+    /// Median over control steps of the weights' tail shape ([`crate::pareto::pareto_k`]).
+    #[serde(serialize_with = "crate::report::finite_or_string")]
+    pub median_pareto_k: f64,
+    /// Each control step's weight tail shape (`"inf"` where fewer than five rollouts
+    /// survived).
+    #[serde(serialize_with = "crate::report::finite_or_string_vec")]
+    pub pareto_k: Vec<f64>,
     /// Mean number of draws of rollouts per control step (the adaptive sampler's iterations).
     pub mean_draws: f64,
     /// Wall ms of the pre-start plan before the first step (0 when it is turned off).
@@ -238,6 +250,9 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
         let weighed = outcome.estimate.samples.max(1) as f64;
         report.ess_fraction.push(outcome.estimate.ess / weighed);
         report.unreliable_steps += !outcome.estimate.reliable as usize;
+        report.pareto_k.push(outcome.estimate.pareto_k);
+        report.heavy_tailed_steps +=
+            (outcome.estimate.pareto_k > crate::pareto::RELIABLE_K) as usize;
         report.mean_draws += outcome.draws as f64;
         report.diverged_rollouts += outcome.estimate.diverged;
         // A control that took longer than a step comes late: the plant holds the last one
@@ -342,6 +357,9 @@ pub fn run_episode<P: Plant>(
         median_ess: 0.0,
         median_ess_fraction: 0.0,
         unreliable_steps: 0,
+        heavy_tailed_steps: 0,
+        median_pareto_k: 0.0,
+        pareto_k: Vec::with_capacity(total_steps),
         mean_draws: 0.0,
         warmup_ms,
         late_controls: 0,
@@ -410,6 +428,7 @@ pub fn run_episode<P: Plant>(
     report.mean_squared_jerk = crate::motion::mean_squared_jerk(&report.states, dt);
     report.median_ess = median(&report.ess);
     report.median_ess_fraction = median(&report.ess_fraction);
+    report.median_pareto_k = median(&report.pareto_k);
     if !report.step_ms.is_empty() {
         report.mean_draws /= report.step_ms.len() as f64;
     }
@@ -431,21 +450,6 @@ pub fn run_episode<P: Plant>(
         obs.finish(&end, &report)?;
     }
     Ok(report)
-}
-
-/// Median of a sample (0 for an empty one).
-pub fn median(xs: &[f64]) -> f64 {
-    if xs.is_empty() {
-        return 0.0;
-    }
-    let mut v = xs.to_vec();
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
 }
 
 /// Mean control magnitude `|u|` over the executed steps before `until` (e.g. the first half

@@ -19,15 +19,6 @@ use serde::Serialize;
 /// zero whatever the truth).
 pub const RELIABLE_ESS: f64 = 10.0;
 
-/// `log sum exp` of the terms, stable for large magnitudes; `-inf` for none or all `-inf`.
-pub fn log_sum_exp(terms: impl Iterator<Item = f64> + Clone) -> f64 {
-    let max = terms.clone().fold(f64::NEG_INFINITY, f64::max);
-    if max == f64::NEG_INFINITY {
-        return max;
-    }
-    max + terms.map(|t| (t - max).exp()).sum::<f64>().ln()
-}
-
 /// The estimate at one state and time.
 #[derive(Clone, Debug, Serialize)]
 pub struct Estimate {
@@ -44,7 +35,13 @@ pub struct Estimate {
     pub control_std_error: Vec<f64>,
     /// Effective sample size `(sum w)^2 / sum w^2`.
     pub ess: f64,
-    /// `ess` is at least [`RELIABLE_ESS`]: below it the standard errors mean little.
+    /// The shape of the weights' tail ([`crate::pareto::pareto_k`]): above 1/2 their
+    /// variance is infinite and `std_error` and `ess` cannot be trusted; `inf` with fewer
+    /// than five survivors, 0 for a flat tail.
+    #[serde(serialize_with = "crate::report::finite_or_string")]
+    pub pareto_k: f64,
+    /// `ess` is at least [`RELIABLE_ESS`] and `pareto_k` at most
+    /// [`crate::pareto::RELIABLE_K`]: otherwise the standard errors mean little.
     pub reliable: bool,
     /// Fraction of rollouts not killed.
     pub alive_fraction: f64,
@@ -73,6 +70,7 @@ impl Estimate {
             control,
             control_std_error: vec![0.0; m],
             ess: 0.0,
+            pareto_k: f64::INFINITY,
             reliable: false,
             alive_fraction: if cost_to_go.is_finite() { 1.0 } else { 0.0 },
             diverged: 0,
@@ -142,6 +140,7 @@ pub fn estimate(rollouts: &[Rollout], lambda: f64, fallback: &[f64], window: usi
         control: fallback.to_vec(),
         control_std_error: vec![f64::INFINITY; m],
         ess: 0.0,
+        pareto_k: f64::INFINITY,
         reliable: false,
         alive_fraction,
         diverged,
@@ -166,6 +165,8 @@ pub fn estimate(rollouts: &[Rollout], lambda: f64, fallback: &[f64], window: usi
     let nf = n as f64;
     let log_psi = max + (sum / nf).ln();
     let ess = sum * sum / sum_sq;
+    let log_weights: Vec<f64> = rollouts.iter().map(|r| r.log_weight).collect();
+    let pareto_k = crate::pareto::pareto_k(&log_weights);
 
     // se(psi)/psi with the unbiased sample variance of w.
     let var = if n > 1 {
@@ -207,7 +208,8 @@ pub fn estimate(rollouts: &[Rollout], lambda: f64, fallback: &[f64], window: usi
         control,
         control_std_error,
         ess,
-        reliable: ess >= RELIABLE_ESS,
+        pareto_k,
+        reliable: ess >= RELIABLE_ESS && pareto_k <= crate::pareto::RELIABLE_K,
         alive_fraction,
         diverged,
         std_error: lambda * rel_se,
@@ -344,16 +346,6 @@ mod tests {
             component: None,
             log_ratios: vec![],
         }
-    }
-
-    #[test]
-    fn log_sum_exp_is_stable() {
-        let v = [1000.0, 1000.0];
-        assert!((log_sum_exp(v.iter().copied()) - (1000.0 + 2f64.ln())).abs() < 1e-12);
-        assert_eq!(
-            log_sum_exp([f64::NEG_INFINITY].into_iter()),
-            f64::NEG_INFINITY
-        );
     }
 
     #[test]

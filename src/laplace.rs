@@ -15,7 +15,7 @@
 //! 3. refined paths that end up within `merge_distance` of a better one are merged.
 
 use crate::engine::{At, Driver, Fate, Start};
-use crate::estimator::log_sum_exp;
+use crate::math::log_sum_exp;
 use crate::plant::{Plant, PlantState, RolloutBatch};
 use crate::problem::Problem;
 use crate::rng::{Purpose, StreamKey};

@@ -36,11 +36,14 @@ pub mod exact;
 pub mod figure;
 pub mod laplace;
 pub mod lqr;
+pub mod math;
 pub mod motion;
 pub mod noise;
+pub mod pareto;
 pub mod plant;
 pub mod problem;
 pub mod progress;
+pub mod proposal;
 #[cfg(feature = "rerun")]
 pub mod record;
 pub mod report;

@@ -1,22 +1,17 @@
 //! Forking sampled rollouts of the plant: the diffusion process of the paper.
 //!
 //! Rollouts are simulated in batches of replicas per Rapier world ([`Plant::batch_size`], at
-//! most [`BATCH`]), in parallel with rayon. Batch `b` always holds the same rollouts, and every
+//! most [`crate::plant::BATCH`]), in parallel with rayon. Batch `b` always holds the same rollouts, and every
 //! rollout draws from its own stream, so the result does not depend on the thread count. A rollout that touches a killing
 //! set dies there: it is retired from its world and stops costing time.
 
 use crate::engine::{At, Fate};
 use crate::plant::{Plant, PlantState, RolloutBatch};
 use crate::problem::Problem;
+use crate::proposal::{NoiseShaping, Proposal};
 use crate::rng::StreamKey;
-use crate::sampler::{NoiseShaping, Proposal};
 use parry3d::math::Pose;
 use rayon::prelude::*;
-
-/// Replicas per Rapier world at most (and for plants whose world step has a fixed cost). Large
-/// enough to amortise the fixed cost of a pipeline step, small enough to balance work across
-/// threads.
-pub const BATCH: usize = 64;
 
 /// What to sample.
 pub struct RolloutRequest<'a> {
@@ -132,6 +127,12 @@ struct Slot {
     rng: rand_chacha::ChaCha8Rng,
     cost: f64,
     rollout: Rollout,
+    /// Draws the plant's own noise around its component's drift, though the component
+    /// shapes its noise (the defensive part of a shaped component; see
+    /// [`crate::proposal::DEFENSIVE_SHARE`]).
+    defensive: bool,
+    /// `log q_j/p0` of each component's defensive part, summed over the steps so far.
+    defensive_log_ratios: Vec<f64>,
 }
 
 /// A batch of sampled rollouts, as the replica engine drives it.
@@ -146,6 +147,8 @@ struct Sampling<'a, P: Plant> {
     eps: Vec<f64>,
     scales: Vec<f64>,
     kept: usize,
+    /// Rollouts of each component drawn with the plant's own noise (its defensive part).
+    defensive: Vec<usize>,
 }
 
 impl<P: Plant> crate::engine::Driver<P> for Sampling<'_, P> {
@@ -197,7 +200,9 @@ impl<P: Plant> crate::engine::Driver<P> for Sampling<'_, P> {
                 for e in eps.iter_mut() {
                     *e *= widen;
                 }
-                if let Some(shaping) = &proposal.components()[c].shaping {
+                if let Some(shaping) = &proposal.components()[c].shaping
+                    && !slot.defensive
+                {
                     shaping.transform(k, eps);
                 }
                 for i in 0..m {
@@ -211,6 +216,10 @@ impl<P: Plant> crate::engine::Driver<P> for Sampling<'_, P> {
             let shaping = proposal.components()[j].shaping.as_ref();
             slot.rollout.log_ratios[j] +=
                 step_log_ratio(problem, d, self.scales[j], shaping.map(|s| (s, k)), input);
+            if self.defensive[j] > 0 {
+                slot.defensive_log_ratios[j] +=
+                    step_log_ratio(problem, d, self.scales[j], None, input);
+            }
         }
         true
     }
@@ -253,11 +262,36 @@ fn simulate_batch<P: Plant>(
     let ncomp = proposal.components().len();
     let kept = request.kept_inputs.min(request.steps);
     let n = request.start.q.len() + request.start.v.len();
+    // Component j's rollouts are the block of `counts[j]` from `starts[j]` (the stratified
+    // allocation), the first `defensive[j]` of them its defensive part.
+    let starts: Vec<usize> = counts
+        .iter()
+        .scan(0, |at, c| {
+            let start = *at;
+            *at += c;
+            Some(start)
+        })
+        .collect();
+    let defensive: Vec<usize> = proposal
+        .components()
+        .iter()
+        .zip(counts)
+        .map(|(c, &count)| match c.shaping {
+            Some(_) if !request.noise_free => {
+                let share = crate::proposal::DEFENSIVE_SHARE * count as f64;
+                (share.round() as usize).clamp(count.min(1), count)
+            }
+            _ => 0,
+        })
+        .collect();
 
     let slots: Vec<Slot> = (0..len)
         .map(|s| {
             let index = first + s;
+            let component = proposal.component_of(index, request.samples);
             Slot {
+                defensive: component.is_some_and(|j| index - starts[j] < defensive[j]),
+                defensive_log_ratios: vec![0.0; ncomp],
                 rng: StreamKey {
                     index: request.key.index + index as u64,
                     ..request.key
@@ -281,7 +315,7 @@ fn simulate_batch<P: Plant>(
                     } else {
                         Vec::new()
                     },
-                    component: proposal.component_of(index, request.samples),
+                    component,
                     log_ratios: vec![0.0; ncomp],
                 },
             }
@@ -300,6 +334,7 @@ fn simulate_batch<P: Plant>(
             .map(|c| c.noise_scale)
             .collect(),
         kept,
+        defensive,
     };
     let starts = vec![
         crate::engine::Start {
@@ -317,6 +352,20 @@ fn simulate_batch<P: Plant>(
         .zip(ended.states.iter().zip(&ended.alive))
         .enumerate()
         .map(|(s, (mut slot, (state, &alive)))| {
+            // Each shaped component's density is the mixture of its two parts, in the
+            // proportions drawn (the balance heuristic within the component).
+            for (j, &plain) in sampling.defensive.iter().enumerate() {
+                if plain > 0 {
+                    let a = plain as f64 / counts[j] as f64;
+                    slot.rollout.log_ratios[j] = crate::math::log_sum_exp(
+                        [
+                            (1.0 - a).ln() + slot.rollout.log_ratios[j],
+                            a.ln() + slot.defensive_log_ratios[j],
+                        ]
+                        .into_iter(),
+                    );
+                }
+            }
             if alive {
                 let state_cost = slot.cost + problem.terminal_cost(world, s, state);
                 let log_weight = -state_cost * lambda_inv
@@ -409,5 +458,5 @@ pub fn mixture_log_ratio(counts: &[usize], samples: usize, log_ratio: &[f64]) ->
         .zip(log_ratio)
         .filter(|(c, _)| **c > 0)
         .map(|(c, g)| (*c as f64 / n).ln() + g);
-    crate::estimator::log_sum_exp(terms)
+    crate::math::log_sum_exp(terms)
 }

@@ -28,7 +28,7 @@ impl StepTimes {
         let mut sorted = ms.to_vec();
         sorted.sort_by(f64::total_cmp);
         Self {
-            median_step_ms: crate::episode::median(&sorted),
+            median_step_ms: crate::math::median(&sorted),
             p90_step_ms: quantile(&sorted, 0.90),
             p99_step_ms: quantile(&sorted, 0.99),
             max_step_ms: sorted[sorted.len() - 1],

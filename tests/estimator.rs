@@ -4,7 +4,7 @@
 
 mod common;
 use common::*;
-use pathint::estimator::log_sum_exp;
+use pathint::math::log_sum_exp;
 use pathint::rng::{Purpose, StreamKey};
 use pathint::rollout::{self, RolloutRequest};
 use pathint::sampler::{Component, Proposal};

@@ -7,11 +7,12 @@
 //! `PROPTEST_CASES` (default 1000 per test, 2000 in all); `cargo test --release --test
 //! properties -- --ignored` runs 20000 of each.
 
+mod common;
+use common::{cases, runner};
 use pathint::controller::Controller;
 use pathint::error::Error;
 use pathint::scenario::Scenario;
 use proptest::prelude::*;
-use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
 use std::path::{Path, PathBuf};
 
 /// Values that have broken parsers and numerics elsewhere.
@@ -293,23 +294,6 @@ fn load_and_estimate(text: &str, path: &Path) -> Result<(), String> {
         Err(Error::Input(_)) | Err(Error::Io { .. }) => Ok(()),
         Err(e) => Err(format!("not an input error: {e}")),
     }
-}
-
-fn cases(default: u32) -> u32 {
-    std::env::var("PROPTEST_CASES")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(default)
-}
-
-/// A runner with a fixed seed: the same cases on every run.
-fn runner(cases: u32) -> TestRunner {
-    let config = Config {
-        cases,
-        failure_persistence: None,
-        ..Config::default()
-    };
-    TestRunner::new_with_rng(config, TestRng::deterministic_rng(RngAlgorithm::ChaCha))
 }
 
 fn scenarios_never_panic(cases: u32) {

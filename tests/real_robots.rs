@@ -178,3 +178,35 @@ fn inspect_of_the_panda_reports_its_tool_frame() {
         "panda_hand_tcp"
     );
 }
+
+/// `inspect --q default` takes the Panda's SRDF group state `default` (found in its package's
+/// `srdf/`), as a scenario's `plant.start = "default"` does; an unknown name lists those there
+/// are.
+#[test]
+fn inspect_takes_a_group_state_by_name() {
+    fetch();
+    let urdf = "robots/example-robot-data/robots/panda_description/urdf/panda.urdf";
+    let out = pathint(&["inspect", urdf, "--q", "default", "--json"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    let v = json(&out);
+    let q: Vec<(String, f64)> = v["q"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| (p[0].as_str().unwrap().to_string(), p[1].as_f64().unwrap()))
+        .collect();
+    let value = |name: &str| q.iter().find(|(n, _)| n == name).map(|(_, v)| *v);
+    // The SRDF's own digits (not pi/4).
+    let srdf_joint2: f64 = "-0.785398".parse().unwrap();
+    assert_eq!(value("panda_joint2"), Some(srdf_joint2), "{q:?}");
+    assert_eq!(value("panda_joint4"), Some(-2.35619), "{q:?}");
+
+    let out = pathint(&["inspect", urdf, "--q", "ready"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(
+        err.contains("no group state `ready`") && err.contains("default"),
+        "{err}"
+    );
+}

@@ -133,6 +133,7 @@ fn check_rows(file: &Path, steps: usize) -> BTreeMap<(String, String), usize> {
         entity::COST_TO_GO,
         entity::ESS,
         entity::ESS_LAST_DRAW,
+        entity::PARETO_K,
         entity::ALIVE_FRACTION,
         entity::COST,
         "control/y",

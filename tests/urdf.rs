@@ -269,6 +269,23 @@ fn inspect_defaults_to_the_tool_frame_at_a_pose_inside_the_limits() {
     assert_eq!(q4[1].as_f64().unwrap(), upper, "{q:?}");
 }
 
+/// `--q STATE` on a robot without an SRDF, or mixed with joint values, is an input error
+/// that says what to give instead.
+#[test]
+fn inspect_refuses_a_group_state_it_cannot_find() {
+    let urdf = "robots/arm7_description/urdf/arm7.urdf";
+    for (args, needle) in [
+        (vec!["--q", "home"], "--srdf FILE"),
+        (vec!["--q", "home,joint1=0.1"], "stands alone"),
+        (vec!["--q", "home,ready"], "2 group states"),
+    ] {
+        let out = pathint(&[vec!["inspect", urdf], args.clone()].concat());
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
+
 #[test]
 fn bad_robot_files_are_input_errors() {
     for (file, needle) in [

@@ -115,5 +115,5 @@ pub fn time_sample<P: Plant>(
 
 /// The median of some numbers.
 pub fn median(values: impl IntoIterator<Item = f64>) -> f64 {
-    pathint::episode::median(&values.into_iter().collect::<Vec<_>>())
+    pathint::math::median(&values.into_iter().collect::<Vec<_>>())
 }

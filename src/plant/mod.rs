@@ -72,6 +72,11 @@ pub fn check_representable(
     Ok(())
 }
 
+/// Replicas per Rapier world at most (and for plants whose world step has a fixed cost). Large
+/// enough to amortise the fixed cost of a pipeline step, small enough to balance work across
+/// threads.
+pub const BATCH: usize = 64;
+
 /// A robot model that can be replicated into rollout worlds.
 pub trait Plant: Send + Sync + 'static {
     /// The Rapier world of a batch of replicas.
@@ -168,7 +173,7 @@ pub trait Plant: Send + Sync + 'static {
     /// gets several. Results do not depend on it: every rollout draws from its own stream and
     /// starts from an exactly restored replica.
     fn batch_size(&self, samples: usize) -> usize {
-        crate::rollout::BATCH.min(samples.max(1))
+        BATCH.min(samples.max(1))
     }
 
     /// World poses of the probes at `state`, read back from a Rapier world of one replica.

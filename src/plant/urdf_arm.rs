@@ -690,7 +690,7 @@ impl Plant for UrdfArm {
     fn batch_size(&self, samples: usize) -> usize {
         samples
             .div_ceil(32)
-            .clamp(4, crate::rollout::BATCH)
+            .clamp(4, super::BATCH)
             .min(samples.max(1))
     }
 }

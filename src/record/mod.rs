@@ -90,6 +90,9 @@ pub mod entity {
     /// Effective sample size of the step's last draw alone (plotted with [`ESS`]: a step
     /// that pools several draws can exceed the samples of one).
     pub const ESS_LAST_DRAW: &str = "metrics/ess/last_draw";
+    /// Shape of the tail of the step's weights ([`crate::pareto::pareto_k`]; above 0.7 the
+    /// step is unreliable; a gap where fewer than five rollouts survived).
+    pub const PARETO_K: &str = "metrics/pareto_k";
     /// Fraction of the step's rollouts that survived.
     pub const ALIVE_FRACTION: &str = "metrics/alive_fraction";
     /// Cost accumulated by the episode so far.
@@ -228,7 +231,7 @@ struct Frame {
     modes: Option<(Vec<Strip>, Vec<String>)>,
     /// J, ESS, the last draw's ESS, alive fraction and the cost so far (see
     /// [`Writer::draw`]).
-    metrics: Option<[f64; 5]>,
+    metrics: Option<[f64; 6]>,
     /// The executed control, per channel.
     control: Vec<f64>,
 }
@@ -401,6 +404,7 @@ impl EpisodeObserver for Recorder {
             e.cost_to_go,
             e.ess,
             outcome.last_draw_ess,
+            e.pareto_k,
             e.alive_fraction,
             view.cost_so_far,
         ]);
@@ -482,6 +486,7 @@ impl Writer {
             "ESS of the last draw",
             [188, 189, 34],
         )?;
+        series(entity::PARETO_K, "weight tail shape k", [23, 190, 207])?;
         series(entity::ALIVE_FRACTION, "alive fraction", [214, 39, 40])?;
         series(entity::COST, "cost so far", [148, 103, 189])?;
         for name in &self.scene.channels {
@@ -600,6 +605,7 @@ impl Writer {
             entity::COST_TO_GO,
             entity::ESS,
             entity::ESS_LAST_DRAW,
+            entity::PARETO_K,
             entity::ALIVE_FRACTION,
             entity::COST,
         ];

@@ -145,6 +145,7 @@ fn plots(channels: &[String]) -> Vec<ContainerLike> {
     let mut plots: Vec<ContainerLike> = [
         (entity::COST_TO_GO, "cost-to-go J"),
         (entity::ESS, "effective sample size"),
+        (entity::PARETO_K, "weight tail shape k"),
         (entity::ALIVE_FRACTION, "alive fraction"),
         (entity::COST, "cost so far"),
     ]

@@ -29,11 +29,11 @@
 //! say where the openings are; the law fitted to them is sampled with the plant's own noise
 //! again.
 
+use super::StepOutcome;
 use super::budget::{Meter, Work};
 use super::combine::Combination;
 use super::planner::Planned;
 use super::{Component, NoiseShaping, Proposal, Sampler, SamplerKind, StepContext, aligned};
-use crate::controller::StepOutcome;
 use crate::error::Result;
 use crate::lqr::{self, Feedback};
 use crate::plant::{Plant, PlantState};

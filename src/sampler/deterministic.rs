@@ -2,8 +2,8 @@
 //! path-integral control on the same plant noise: the first control of the lowest-action
 //! Laplace mode, re-optimised from the last step's mode every step; no rollouts.
 
+use super::StepOutcome;
 use super::{Proposal, Sampler, SamplerKind, StepContext};
-use crate::controller::StepOutcome;
 use crate::error::Result;
 use crate::estimator::Estimate;
 use crate::laplace::{self, Laplace};

@@ -2,8 +2,8 @@
 //! (`u = nu d/dy log psi`, [`crate::exact::SlitProblem`]): the yardstick the sampled controls
 //! are compared with on the same plant noise (`run --compare exact`). No rollouts.
 
+use super::StepOutcome;
 use super::{Proposal, Sampler, SamplerKind, StepContext};
-use crate::controller::StepOutcome;
 use crate::error::Result;
 use crate::estimator::Estimate;
 use crate::exact::SlitProblem;

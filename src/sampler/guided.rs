@@ -1,12 +1,15 @@
 //! The paper's Laplace-guided sampler: a mixture with one component per Laplace mode, each
 //! following its mode with the LQR feedback of its Gaussian fluctuations.
 
+use super::StepOutcome;
 use super::nominal::next_plan;
 use super::{Proposal, Sampler, SamplerKind, StepContext, aligned};
-use crate::controller::StepOutcome;
 use crate::error::Result;
-use crate::laplace;
+use crate::laplace::{self, Laplace};
+use crate::lqr;
 use crate::plant::Plant;
+use crate::problem::Problem;
+use crate::proposal::{Component, NoiseShaping};
 
 /// `laplace`: the mode search runs every step, warm-started from the last step's modes.
 #[derive(Clone, Debug, Default)]
@@ -71,5 +74,51 @@ impl<P: Plant> Sampler<P> for Guided {
         for mode in &mut self.modes {
             super::skip_steps(mode, steps, channels);
         }
+    }
+}
+
+impl Proposal {
+    /// One component per Laplace mode: the Gaussian of the mode's linear-quadratic expansion
+    /// ([`lqr::linear_law`]), following the mode with the LQR feedback and drawing each step's
+    /// noise with that law's covariance `lambda Q_uu^-1` (the plant's `nu/dt` narrowed where
+    /// the costs ahead are sharp). With the plant's own `nu/dt` the weights of a 7-joint arm's
+    /// 350 inputs collapsed (median ESS 11 of 200 on arm_reach, against 185 with it). Shares
+    /// are proportional to the modes' Laplace weights `exp(-S/lambda)` but at least a
+    /// twentieth of an equal share: the Laplace weights are off by the modes' fluctuation
+    /// terms, and a mode that gets no samples cannot correct them. Any shares keep `psi`
+    /// unbiased (balance heuristic; the exact Gaussian density ratio weighs the narrowed
+    /// noise).
+    pub fn laplace<P: Plant>(problem: &Problem<P>, laplace: &Laplace) -> Self {
+        let modes = &laplace.modes;
+        if modes.is_empty() {
+            return Self::naive();
+        }
+        let lambda = problem.noise.lambda();
+        let best = modes.iter().map(|m| m.action).fold(f64::INFINITY, f64::min);
+        let weights: Vec<f64> = modes
+            .iter()
+            .map(|m| (-(m.action - best) / lambda).exp())
+            .collect();
+        let total: f64 = weights.iter().sum();
+        let floor = 0.05 / modes.len() as f64;
+        let components = modes
+            .iter()
+            .zip(&weights)
+            .map(|(mode, w)| {
+                let law = lqr::linear_law(problem, &mode.states, &mode.controls, None);
+                Component {
+                    drift: mode.controls.clone(),
+                    share: (w / total).max(floor),
+                    feedback: Some(law.feedback),
+                    noise_scale: 1.0,
+                    shaping: NoiseShaping::from_covariances(
+                        problem.noise.nu(),
+                        problem.dt,
+                        &law.covariance,
+                    ),
+                }
+            })
+            .collect();
+        Self::mixture(components).expect("positive shares")
     }
 }

@@ -1,8 +1,8 @@
 //! The paper's sampler and its warm-started variant: rollouts follow the uncontrolled
 //! diffusion (`naive`) or the last step's weighted control sequence, shifted (`nominal`).
 
+use super::StepOutcome;
 use super::{Proposal, Sampler, SamplerKind, StepContext, aligned};
-use crate::controller::StepOutcome;
 use crate::error::Result;
 use crate::estimator;
 use crate::plant::Plant;

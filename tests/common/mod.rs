@@ -198,3 +198,22 @@ pub fn slit_laplace(
     let sum: f64 = actions.iter().map(|s| (-(s - min) / lambda).exp()).sum();
     (min - lambda * sum.ln(), actions)
 }
+
+/// Property-test cases per test: `PROPTEST_CASES`, or `default`.
+pub fn cases(default: u32) -> u32 {
+    std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(default)
+}
+
+/// A property-test runner with a fixed seed: the same cases on every run.
+pub fn runner(cases: u32) -> proptest::test_runner::TestRunner {
+    use proptest::test_runner::{Config, RngAlgorithm, TestRng, TestRunner};
+    let config = Config {
+        cases,
+        failure_persistence: None,
+        ..Config::default()
+    };
+    TestRunner::new_with_rng(config, TestRng::deterministic_rng(RngAlgorithm::ChaCha))
+}

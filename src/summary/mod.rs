@@ -2,8 +2,11 @@
 //! same structures the text reports print), the summary of a set of episodes, and the
 //! comparison with a baseline controller on the same plant noise.
 
-use crate::episode::{EpisodeReport, median};
+mod readable;
+
+use crate::episode::EpisodeReport;
 use crate::estimator::Estimate;
+use crate::math::median;
 use serde::Serialize;
 
 /// `estimate --json`.
@@ -40,6 +43,9 @@ pub struct EstimateReport<'a> {
     pub draws: usize,
     /// The control window in steps.
     pub control_window: usize,
+    /// Steps of each rollout (to the end of the horizon).
+    #[serde(skip)]
+    pub rollout_steps: usize,
 }
 
 /// The Laplace modes of an estimate.
@@ -84,8 +90,14 @@ pub struct RunSummary {
     pub median_ess_fraction: f64,
     /// Control steps run, over every episode.
     pub steps: usize,
-    /// Control steps whose estimate was flagged unreliable (ESS below 10).
+    /// Control steps whose estimate was flagged unreliable (ESS below 10, or a weight tail
+    /// shape above 0.7).
     pub unreliable_steps: usize,
+    /// Control steps whose weight tail shape was above 0.7 (among `unreliable_steps`).
+    pub heavy_tailed_steps: usize,
+    /// Median over every control step of every episode of the weights' tail shape.
+    #[serde(serialize_with = "crate::report::finite_or_string")]
+    pub median_pareto_k: f64,
     /// Mean draws of rollouts per control step.
     pub mean_draws: f64,
     /// Control steps where every rollout died.
@@ -200,6 +212,13 @@ pub fn summarize(episodes: &[EpisodeReport], deadline_ms: f64) -> RunSummary {
                 .collect::<Vec<f64>>(),
         ),
         unreliable_steps: episodes.iter().map(|e| e.unreliable_steps).sum(),
+        heavy_tailed_steps: episodes.iter().map(|e| e.heavy_tailed_steps).sum(),
+        median_pareto_k: median(
+            &episodes
+                .iter()
+                .flat_map(|e| e.pareto_k.iter().copied())
+                .collect::<Vec<f64>>(),
+        ),
         mean_draws: if control_steps == 0 {
             0.0
         } else {

@@ -1,0 +1,326 @@
+//! The text the command line prints for its reports: each report's `Display` is what
+//! `estimate` and `run` print without `--json`. A baseline that draws no rollouts (the
+//! deterministic and the exact control) prints only what means something for it.
+
+use super::{EstimateReport, RunReport, RunSummary};
+use crate::episode::EpisodeReport;
+use crate::report::Readable;
+use std::fmt::{self, Display, Formatter};
+
+impl Display for EstimateReport<'_> {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        let e = self.estimate;
+        writeln!(f, "scenario        {}", self.scenario)?;
+        writeln!(
+            f,
+            "state           q = {:?} at t = {}",
+            self.state, self.time
+        )?;
+        writeln!(
+            f,
+            "sampler         {} ({} rollouts of {} steps, seed {})",
+            self.sampler, e.samples, self.rollout_steps, self.seed
+        )?;
+        writeln!(f, "log_psi         {}", Readable(e.log_psi, 6))?;
+        writeln!(
+            f,
+            "cost_to_go      {} (std error {})",
+            Readable(e.cost_to_go, 6),
+            Readable(e.std_error, 6)
+        )?;
+        writeln!(
+            f,
+            "cost_to_go_bias {} (-lambda log of a noisy psi comes out high by about this)",
+            Readable(e.cost_to_go_bias, 3)
+        )?;
+        for (i, name) in self.channels.iter().enumerate() {
+            writeln!(
+                f,
+                "control {:<7} {} (std error {})",
+                name,
+                Readable(e.control[i], 6),
+                Readable(e.control_std_error[i], 6)
+            )?;
+        }
+        let low_ess = e.ess < crate::estimator::RELIABLE_ESS;
+        writeln!(
+            f,
+            "ess             {:.2}{}",
+            e.ess,
+            if low_ess {
+                " (unreliable: below 10 the standard errors above mean little)"
+            } else {
+                ""
+            }
+        )?;
+        writeln!(
+            f,
+            "pareto_k        {}{}",
+            Readable(e.pareto_k, 3),
+            if e.pareto_k > crate::pareto::RELIABLE_K {
+                " (unreliable: a weight tail this heavy has no finite variance, and the std errors and ess mislead)"
+            } else {
+                ""
+            }
+        )?;
+        writeln!(f, "alive_fraction  {:.6}", e.alive_fraction)?;
+        if self.draws > 1 {
+            writeln!(
+                f,
+                "draws           {} (the estimate combines the draws of fitted laws, see docs/theory.md)",
+                self.draws
+            )?;
+        }
+        if e.diverged > 0 {
+            writeln!(
+                f,
+                "diverged        {} rollouts (state or cost stopped being finite; counted as dead)",
+                e.diverged
+            )?;
+        }
+        if let (Some(j), Some(modes)) = (self.laplace_cost_to_go, &self.modes) {
+            writeln!(
+                f,
+                "laplace J       {j:.6} ({} modes, actions {:?})",
+                modes.count, modes.actions
+            )?;
+        }
+        if self.fallback {
+            writeln!(
+                f,
+                "every rollout of the {} proposal died: rollouts were drawn again from the uncontrolled \
+                 diffusion (psi is then biased up by the chance that every proposal rollout dies)",
+                self.sampler
+            )?;
+        }
+        if e.log_psi == f64::NEG_INFINITY {
+            writeln!(
+                f,
+                "every rollout died: J is infinite for this sample; try more samples or another sampler"
+            )?;
+        }
+        Ok(())
+    }
+}
+
+impl Display for RunReport<'_> {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "scenario  {} (sampler {}, {} rollouts per step, seed {})",
+            self.scenario, self.sampler, self.samples, self.seed
+        )?;
+        writeln!(f, "start     {:?}", self.start)?;
+        Episodes {
+            title: "path-integral control",
+            episodes: self.episodes,
+            summary: &self.summary,
+        }
+        .fmt(f)?;
+        if let Some(d) = &self.deterministic {
+            Episodes {
+                title: "deterministic control (same plant noise)",
+                episodes: d.episodes,
+                summary: &d.summary,
+            }
+            .fmt(f)?;
+        }
+        if let Some(d) = &self.exact {
+            Episodes {
+                title: "exact optimal control (the closed form's; same plant noise)",
+                episodes: d.episodes,
+                summary: &d.summary,
+            }
+            .fmt(f)?;
+        }
+        if let Some(c) = &self.comparison {
+            writeln!(f, "mean |u| over the first half of each episode:")?;
+            writeln!(
+                f,
+                "  path-integral  {:.4} (std error {:.4})",
+                c.stochastic_mean_abs_control, c.stochastic_std_error
+            )?;
+            writeln!(
+                f,
+                "  deterministic  {:.4} (std error {:.4})",
+                c.deterministic_mean_abs_control, c.deterministic_std_error
+            )?;
+            writeln!(
+                f,
+                "  difference     {:.4} (std error {:.4}, paired)",
+                c.difference, c.difference_std_error
+            )?;
+        }
+        Ok(())
+    }
+}
+
+/// One controller's table of episodes and its summary lines.
+struct Episodes<'a> {
+    title: &'a str,
+    episodes: &'a [EpisodeReport],
+    summary: &'a RunSummary,
+}
+
+impl Episodes<'_> {
+    /// A line of values per episode, where any episode has one.
+    fn per_episode(
+        &self,
+        f: &mut Formatter<'_>,
+        name: &str,
+        unit: &str,
+        value: impl Fn(&EpisodeReport) -> Option<f64>,
+    ) -> fmt::Result {
+        if self.episodes.iter().all(|e| value(e).is_none()) {
+            return Ok(());
+        }
+        let values: Vec<String> = self
+            .episodes
+            .iter()
+            .map(|e| value(e).map_or("-".into(), |v| Readable(v, 4).to_string()))
+            .collect();
+        writeln!(f, "{name} ({unit}): {}", values.join(" "))
+    }
+}
+
+impl Display for Episodes<'_> {
+    fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        let s = self.summary;
+        // A controller that draws no rollouts has no step times worth a column (it computes
+        // a closed form), no ESS, no dead or fallback steps.
+        let sampled = s.mean_draws > 0.0;
+        writeln!(f, "{}:", self.title)?;
+        write!(
+            f,
+            "{:>7} {:>8} {:>10} {:>10} {:>10} {:>6}",
+            "episode", "survived", "cost", "control", "terminal", "steps"
+        )?;
+        if sampled {
+            write!(f, " {:>6} {:>9} {:>8}", "dead", "step ms", "ESS")?;
+        }
+        writeln!(f)?;
+        for (i, e) in self.episodes.iter().enumerate() {
+            write!(
+                f,
+                "{:>7} {:>8} {:>10} {:>10} {:>10} {:>6}",
+                i,
+                e.survived,
+                Readable(e.cost, 4),
+                Readable(e.control_cost, 4),
+                Readable(e.terminal_cost, 4),
+                e.steps,
+            )?;
+            if sampled {
+                write!(
+                    f,
+                    " {:>6} {:>9.3} {:>8.1}",
+                    e.dead_steps, e.step_times.median_step_ms, e.median_ess
+                )?;
+            }
+            writeln!(f)?;
+        }
+        self.per_episode(f, "reach error", "m, end of each episode", |e| {
+            e.reach_error
+        })?;
+        self.per_episode(f, "orientation error", "rad, end of each episode", |e| {
+            e.orientation_error
+        })?;
+        self.per_episode(
+            f,
+            "peak speed",
+            "fraction of the URDF velocity limit, each episode",
+            |e| e.peak_speed_fraction,
+        )?;
+        self.per_episode(
+            f,
+            "peak effort",
+            "fraction of the URDF effort limit, each episode",
+            |e| e.peak_effort_fraction,
+        )?;
+        for (i, e) in self.episodes.iter().enumerate() {
+            if let Some(d) = &e.death {
+                writeln!(f, "episode {i} died: {d}")?;
+            }
+        }
+        writeln!(f, "survival_fraction    {:.4}", s.survival_fraction)?;
+        writeln!(
+            f,
+            "mean_cost_survivors  {} (std error {})",
+            Readable(s.mean_cost_survivors, 4),
+            Readable(s.std_error_cost, 4)
+        )?;
+        let t = &s.step_times;
+        if sampled {
+            writeln!(
+                f,
+                "step_ms              median {:.3}, p90 {:.3}, p99 {:.3}, max {:.3}",
+                t.median_step_ms, t.p90_step_ms, t.p99_step_ms, t.max_step_ms
+            )?;
+            writeln!(
+                f,
+                "deadline_misses      {} of {} steps over {:.3} ms",
+                t.deadline_misses, s.steps, s.deadline_ms
+            )?;
+            if s.warmup_ms >= 0.1 {
+                writeln!(
+                    f,
+                    "warmup_ms            {:.1} (the longest pre-start plan)",
+                    s.warmup_ms
+                )?;
+            }
+            if s.late_controls > 0 {
+                writeln!(
+                    f,
+                    "late_controls        {} (the plant held the previous control for {} steps)",
+                    s.late_controls, s.held_steps
+                )?;
+            }
+        }
+        if let Some(jerk) = s.mean_squared_jerk {
+            writeln!(
+                f,
+                "mean_squared_jerk    {} (per step and coordinate, (d3q/dt3)^2; mean over episodes)",
+                Readable(jerk, 4)
+            )?;
+        }
+        if !sampled {
+            return Ok(());
+        }
+        writeln!(
+            f,
+            "median_ess           {:.1} (median {:.1}% of the rollouts a step weighs; {:.2} draws per step)",
+            s.median_ess,
+            100.0 * s.median_ess_fraction,
+            s.mean_draws
+        )?;
+        writeln!(
+            f,
+            "median_pareto_k      {} (the weights' tail shape; above 0.7 a step is unreliable)",
+            Readable(s.median_pareto_k, 3)
+        )?;
+        if s.unreliable_steps > 0 {
+            writeln!(
+                f,
+                "unreliable_steps     {} (control steps with ESS below 10 or pareto_k above 0.7, {} of them the latter: their error bars mean little)",
+                s.unreliable_steps, s.heavy_tailed_steps
+            )?;
+        }
+        if s.diverged_rollouts > 0 {
+            writeln!(
+                f,
+                "diverged_rollouts    {} (state or cost stopped being finite; counted as dead)",
+                s.diverged_rollouts
+            )?;
+        }
+        writeln!(
+            f,
+            "fallback_steps       {} (control steps where every rollout of the proposal died; redrawn from the uncontrolled diffusion)",
+            s.fallback_steps
+        )?;
+        writeln!(
+            f,
+            "dead_steps           {} (control steps where every rollout died; the warm start was applied)",
+            s.dead_steps
+        )
+    }
+}
