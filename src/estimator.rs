@@ -55,6 +55,9 @@ pub struct Estimate {
     /// comes out high by about this much; `inf` when no rollout survived.
     #[serde(serialize_with = "crate::report::finite_or_string")]
     pub cost_to_go_bias: f64,
+    /// `cost_to_go - cost_to_go_bias`: J corrected for that bias to second order.
+    #[serde(serialize_with = "crate::report::finite_or_string")]
+    pub cost_to_go_corrected: f64,
     /// Number of rollouts.
     pub samples: usize,
 }
@@ -76,6 +79,7 @@ impl Estimate {
             diverged: 0,
             std_error: 0.0,
             cost_to_go_bias: 0.0,
+            cost_to_go_corrected: cost_to_go,
             samples: 0,
         }
     }
@@ -146,6 +150,7 @@ pub fn estimate(rollouts: &[Rollout], lambda: f64, fallback: &[f64], window: usi
         diverged,
         std_error: f64::INFINITY,
         cost_to_go_bias: f64::INFINITY,
+        cost_to_go_corrected: f64::INFINITY,
         samples: n,
     };
     let max = rollouts
@@ -214,6 +219,7 @@ pub fn estimate(rollouts: &[Rollout], lambda: f64, fallback: &[f64], window: usi
         diverged,
         std_error: lambda * rel_se,
         cost_to_go_bias: 0.5 * lambda * rel_se * rel_se,
+        cost_to_go_corrected: -lambda * log_psi - 0.5 * lambda * rel_se * rel_se,
         samples: n,
     }
 }
@@ -312,7 +318,7 @@ mod tests {
             let e = estimate(&rollouts, 1.0, &[0.0], 1);
             sum_j += e.cost_to_go;
             sum_jj += e.cost_to_go * e.cost_to_go;
-            sum_corrected += e.cost_to_go - e.cost_to_go_bias;
+            sum_corrected += e.cost_to_go_corrected;
         }
         let mean = sum_j / R as f64;
         let se = ((sum_jj / R as f64 - mean * mean) / R as f64).sqrt();

@@ -30,8 +30,9 @@ impl Display for EstimateReport<'_> {
         )?;
         writeln!(
             f,
-            "cost_to_go_bias {} (-lambda log of a noisy psi comes out high by about this)",
-            Readable(e.cost_to_go_bias, 3)
+            "cost_to_go_bias {} (-lambda log of a noisy psi comes out high by about this; J less it: {})",
+            Readable(e.cost_to_go_bias, 3),
+            Readable(e.cost_to_go_corrected, 6)
         )?;
         for (i, name) in self.channels.iter().enumerate() {
             writeln!(
