@@ -27,6 +27,27 @@ fn free_problem() -> (Scenario, Problem<PointMass>) {
     (scenario, problem)
 }
 
+/// 10,000 rollouts of `STEPS` steps from `start`, drawn from `proposal` with `seed`'s streams.
+fn draw(
+    problem: &Problem<PointMass>,
+    start: &pathint::plant::PlantState,
+    proposal: &Proposal,
+    seed: u64,
+) -> Vec<pathint::rollout::Rollout> {
+    let request = RolloutRequest {
+        start,
+        steps: STEPS,
+        proposal,
+        samples: 10_000,
+        key: rollout_key(seed),
+        kept_inputs: 1,
+        keep_paths: false,
+        keep_states: false,
+        noise_free: false,
+    };
+    rollout::sample(problem, &request)
+}
+
 /// A drift that turns, a feedback towards a moving reference, noise widened, and noise shaped
 /// (narrowed to a twentieth of the plant's in a rotated direction, widened in the other)
 /// with its defensive part: each alone and all mixed.
@@ -122,18 +143,7 @@ fn every_proposal_estimates_psi_one_without_bias() {
     for (name, proposal) in proposals(&problem) {
         let psi: Vec<f64> = (0..40)
             .map(|seed| {
-                let request = RolloutRequest {
-                    start: &start,
-                    steps: STEPS,
-                    proposal: &proposal,
-                    samples: 10_000,
-                    key: rollout_key(500 + seed),
-                    kept_inputs: 1,
-                    keep_paths: false,
-                    keep_states: false,
-                    noise_free: false,
-                };
-                let rollouts = rollout::sample(&problem, &request);
+                let rollouts = draw(&problem, &start, &proposal, 500 + seed);
                 estimator::estimate(&rollouts, problem.noise.lambda(), &[0.0; M], 1)
                     .log_psi
                     .exp()
@@ -173,18 +183,7 @@ fn a_defended_shaped_proposal_has_bounded_weights() {
     .expect("one component");
     let bound = (1.0 / pathint::sampler::DEFENSIVE_SHARE).ln();
     for seed in 0..10 {
-        let request = RolloutRequest {
-            start: &start,
-            steps: STEPS,
-            proposal: &proposal,
-            samples: 10_000,
-            key: rollout_key(900 + seed),
-            kept_inputs: 1,
-            keep_paths: false,
-            keep_states: false,
-            noise_free: false,
-        };
-        let rollouts = rollout::sample(&problem, &request);
+        let rollouts = draw(&problem, &start, &proposal, 900 + seed);
         let e = estimator::estimate(&rollouts, problem.noise.lambda(), &[0.0; M], 1);
         let largest = rollouts
             .iter()

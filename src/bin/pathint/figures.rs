@@ -95,10 +95,7 @@ pub(crate) fn sweep(args: &SweepArgs) -> Result<()> {
         pathint::figure::write_table(table, &report.rows)?;
     }
     if args.json {
-        println!(
-            "{}",
-            serde_json::to_string(&report).expect("sweeps serialise")
-        );
+        print_json(&report);
         return Ok(());
     }
     println!(

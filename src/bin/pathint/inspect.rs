@@ -16,10 +16,7 @@ pub(crate) fn inspect(args: &InspectArgs) -> Result<()> {
         eprintln!("warning: {w}");
     }
     if args.json {
-        println!(
-            "{}",
-            serde_json::to_string(&report).expect("reports serialise")
-        );
+        print_json(&report);
         return Ok(());
     }
     println!(

@@ -94,6 +94,14 @@ fn dispatch(cli: Cli) -> Result<()> {
     }
 }
 
+/// A report as one JSON object on stdout (`--json`).
+fn print_json(report: &impl serde::Serialize) {
+    println!(
+        "{}",
+        serde_json::to_string(report).expect("reports serialise")
+    );
+}
+
 /// The most worker threads a command starts.
 const MAX_THREADS: usize = 1024;
 

@@ -50,10 +50,7 @@ fn estimate_with<P: Plant>(
         rollout_steps: outcome.rollout_steps,
     };
     if args.common.json {
-        println!(
-            "{}",
-            serde_json::to_string(&out).expect("estimates serialise")
-        );
+        print_json(&out);
         return Ok(());
     }
     print!("{out}");
@@ -122,10 +119,7 @@ pub(crate) fn run(args: &RunArgs) -> Result<()> {
         comparison,
     };
     if args.common.json {
-        println!(
-            "{}",
-            serde_json::to_string(&out).expect("reports serialise")
-        );
+        print_json(&out);
         return Ok(());
     }
     print!("{out}");
