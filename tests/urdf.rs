@@ -1293,6 +1293,129 @@ fn joint_space_dynamics_match_rapiers_multibody() {
     }
 }
 
+/// A spatial chain with a moving prismatic joint: a shoulder about z, an elbow about y
+/// (gravity acts on it), a slider along the forearm and a wrist about x, every link's centre
+/// of mass off its joint's axis and its inertia not diagonal in the joint's frame.
+const SLIDER_CHAIN: &str = r#"<?xml version="1.0"?>
+<robot name="slider_chain">
+  <link name="base"><inertial><mass value="2"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial></link>
+  <link name="upper"><inertial><origin xyz="0.05 0.02 0.15" rpy="0.1 0 0.2"/><mass value="1.5"/><inertia ixx="0.012" ixy="0.001" ixz="0" iyy="0.011" iyz="0.0005" izz="0.004"/></inertial></link>
+  <link name="fore"><inertial><origin xyz="0.12 0 0.01" rpy="0 0.3 0"/><mass value="0.9"/><inertia ixx="0.002" ixy="0" ixz="0.0003" iyy="0.006" iyz="0" izz="0.0055"/></inertial></link>
+  <link name="slide"><inertial><origin xyz="0.04 0.01 0" rpy="0 0 0"/><mass value="0.6"/><inertia ixx="0.0008" ixy="0.0001" ixz="0" iyy="0.0012" iyz="0" izz="0.001"/></inertial></link>
+  <link name="hand"><inertial><origin xyz="0.03 0.02 0.01" rpy="0.2 0.1 0"/><mass value="0.4"/><inertia ixx="0.0004" ixy="0" ixz="0" iyy="0.0005" iyz="0.00005" izz="0.0003"/></inertial></link>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/><origin xyz="0 0 0.1"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="50" velocity="20"/></joint>
+  <joint name="elbow" type="revolute"><parent link="upper"/><child link="fore"/><origin xyz="0.02 0 0.3"/><axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="50" velocity="20"/></joint>
+  <joint name="slider" type="prismatic"><parent link="fore"/><child link="slide"/><origin xyz="0.2 0 0"/><axis xyz="1 0 0"/><limit lower="-1" upper="1" effort="50" velocity="5"/></joint>
+  <joint name="wrist" type="revolute"><parent link="slide"/><child link="hand"/><origin xyz="0.08 0 0"/><axis xyz="1 0 0"/><limit lower="-3" upper="3" effort="50" velocity="20"/></joint>
+</robot>
+"#;
+
+/// The joint-space step against Rapier's multibody pipeline along 200-step trajectories of
+/// the slider chain (a moving prismatic joint), Rapier's own, under random torques, from
+/// joint speeds up to 10 rad/s (1 m/s on the slider), under gravity: at every state of each
+/// trajectory the two steps' accelerations `a` and `a_R` are compared as a force, the
+/// residual `M (a - a_R)` per joint with `M` Rapier's own (read from its responses to unit
+/// torques), against the largest generalised force `f` at stake there (the torques, and the
+/// bias forces `tau - M a_R`: Coriolis and gravity).
+///
+/// The bound: the two integrators differ in how the velocity-dependent forces enter the
+/// step (Rapier semi-implicit in the Coriolis terms, ours linearised implicit), by about
+/// `dt |dC/dv| |dv|` in force, `dt |v|` times the forces at stake (`C` is quadratic in
+/// `v`): 1e-3 x 10 = 1% at 10 rad/s (gravity and the torques take the light wrist faster
+/// along the way). The bound is three times that at each state's fastest joint, plus 0.1%
+/// for f32 rounding; a wrong inertia, axis, sign or lever is of order one.
+#[test]
+fn joint_space_dynamics_match_rapier_along_fast_trajectories_with_a_slider() {
+    use pathint::plant::ArmDynamics;
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("articulated");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("slider_chain.urdf");
+    std::fs::write(&path, SLIDER_CHAIN).unwrap();
+    let arm = |dynamics| {
+        UrdfArm::new(
+            load(&path),
+            ArmOptions {
+                control: ArmControl::Torque,
+                limits: pathint::plant::LimitHandling::Ignore,
+                dynamics,
+                ..ArmOptions::default()
+            },
+        )
+        .unwrap()
+    };
+    let (ours, rapier) = (arm(ArmDynamics::JointSpace), arm(ArmDynamics::Rapier));
+    let n = ours.dof_names().len();
+    assert_eq!((n, ours.channels().len()), (4, 4));
+    let slider = ours.dof_names().iter().position(|d| d == "slider").unwrap();
+    let dt = 1e-3;
+    let step = |plant: &UrdfArm, x: &PlantState, tau: &[f64]| -> PlantState {
+        let mut batch = plant.batch(1, dt);
+        batch.restore(0, x);
+        batch.apply(0, tau);
+        batch.step();
+        let mut after = x.clone();
+        batch.read(0, &mut after);
+        after
+    };
+    let accel = |plant: &UrdfArm, x: &PlantState, tau: &[f64]| -> nalgebra::DVector<f64> {
+        let after = step(plant, x, tau);
+        nalgebra::DVector::from_iterator(n, (0..n).map(|i| (after.v[i] - x.v[i]) / dt))
+    };
+    let mut rng = rand::rngs::StdRng::seed_from_u64(27);
+    // Torques of the order each joint's inertia asks for (N m, N on the slider): about
+    // 100 rad/s^2 at most, so that the states stay near the speeds they start at.
+    let torque_scale = [3.0, 3.0, 1.0, 0.05];
+    let (mut worst, mut fastest, mut slid) = (0.0f64, 0.0f64, 0.0f64);
+    for trajectory in 0..4 {
+        let mut x = ours.state_at(&[]).unwrap();
+        for i in 0..n {
+            let (q, v) = if i == slider {
+                (0.05, 1.0)
+            } else {
+                (1.0, 10.0)
+            };
+            x.q[i] += rng.random_range(-q..q);
+            x.v[i] = rng.random_range(-v..v);
+        }
+        for k in 0..200 {
+            let tau: Vec<f64> = torque_scale
+                .iter()
+                .map(|s| s * rng.random_range(-1.0..1.0))
+                .collect();
+            let (a, a_r) = (accel(&ours, &x, &tau), accel(&rapier, &x, &tau));
+            // Rapier's mass matrix (with its implicit terms) from its responses to unit
+            // torques: column j of its inverse is the change of a_R per unit of tau_j.
+            let mut inverse = nalgebra::DMatrix::zeros(n, n);
+            for j in 0..n {
+                let mut pushed = tau.clone();
+                pushed[j] += 1.0;
+                inverse.set_column(j, &(accel(&rapier, &x, &pushed) - &a_r));
+            }
+            let mass = inverse.try_inverse().expect("an invertible mass matrix");
+            let bias = nalgebra::DVector::from_column_slice(&tau) - &mass * &a_r;
+            let at_stake = tau
+                .iter()
+                .chain(bias.iter())
+                .fold(0.0f64, |m, f| m.max(f.abs()));
+            let residual = &mass * (&a - &a_r);
+            let relative = residual.amax() / at_stake;
+            let speed = x.v.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let bound = 3.0 * dt * speed + 1e-3;
+            worst = worst.max(relative / bound);
+            fastest = fastest.max(speed);
+            slid = slid.max(x.v[slider].abs());
+            assert!(
+                relative <= bound,
+                "trajectory {trajectory}, step {k}: residual {residual} against {at_stake} \
+                 (bound {bound})\nstate {x:?}\nours {a}\nrapier {a_r}"
+            );
+            x = step(&rapier, &x, &tau);
+        }
+    }
+    assert!(fastest > 8.0 && slid > 0.5, "{fastest} rad/s, {slid} m/s");
+    eprintln!("worst residual {worst:.2} of its bound; up to {fastest:.1} rad/s");
+}
+
 /// Self-collision is swept, as obstacle kills are: the planar 3-link arm folded back over
 /// its first link (joint2 = 2.5) swings its last link across the first within one step
 /// (joint3 from 1.31 to 3.11 rad). At both ends the two links are apart; half-way, link3

@@ -160,14 +160,23 @@ fn translation(pose: &Pose) -> Vector3<f64> {
     Vector3::new(t.x as f64, t.y as f64, t.z as f64)
 }
 
+/// Pivots below this fraction of the system's largest entry make it singular: beyond
+/// `1e12` the condition leaves no digit of the solution in f64.
+const SINGULAR_PIVOT: f64 = 1e-12;
+
 /// Solves `a x = b` in place (`a` row-major `n x n`, `x` into `b`) by Gaussian elimination
-/// with partial pivoting; `false` when a pivot vanishes or the result is not finite.
+/// with partial pivoting; `false` when a pivot is below [`SINGULAR_PIVOT`] of the largest
+/// entry or the result is not finite.
 fn solve(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
+    let scale = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+    if !scale.is_finite() {
+        return false;
+    }
     for col in 0..n {
         let pivot = (col..n)
             .max_by(|&i, &j| a[i * n + col].abs().total_cmp(&a[j * n + col].abs()))
             .unwrap_or(col);
-        if a[pivot * n + col].abs() <= f64::MIN_POSITIVE || !a[pivot * n + col].is_finite() {
+        if a[pivot * n + col].abs() <= SINGULAR_PIVOT * scale || !a[pivot * n + col].is_finite() {
             return false;
         }
         if pivot != col {
@@ -269,7 +278,8 @@ impl Tree {
     /// (world frame, by link) and generalised velocities `qd`, under generalised forces `tau`
     /// (both by coordinate) and `gravity`. Written to `dv` by coordinate; coordinates of no
     /// moving joint of the tree are left alone. Should the linearised implicit system be
-    /// singular, the step is explicit in the bias forces.
+    /// singular, the step is explicit in the bias forces; should the mass matrix be singular
+    /// too, `dv` is NaN (the caller's replica diverges).
     pub fn velocity_change(
         &mut self,
         poses: &[Pose],
@@ -302,7 +312,11 @@ impl Tree {
         w.solution.copy_from_slice(&w.rhs);
         if !solve(&mut w.system, &mut w.solution, m) {
             w.solution.copy_from_slice(&w.rhs);
-            solve(&mut w.plain, &mut w.solution, m);
+            if !solve(&mut w.plain, &mut w.solution, m) {
+                // A mass matrix without an inverse (a joint that moves no inertia) has no
+                // acceleration to give: the replica diverges, and is counted so.
+                w.solution.fill(f64::NAN);
+            }
         }
         for k in 0..m {
             dv[self.coordinate[k]] = w.solution[k];
@@ -505,6 +519,31 @@ mod tests {
                     "q {q:?} v {v:?}: {dv:?} vs {want}"
                 );
             }
+        }
+    }
+
+    /// A joint that moves no inertia (the second link's point mass on its own hinge's axis)
+    /// makes the mass matrix singular: the step has no acceleration to give, and says so
+    /// with NaN instead of a finite guess. With the mass off the axis the step is finite.
+    #[test]
+    fn a_singular_mass_matrix_gives_no_velocity_change() {
+        for (length, singular) in [(0.0, true), (0.3, false)] {
+            let (mut tree, poses) = two_link([1.0, 0.5], [0.6, length], [0.4, 0.2]);
+            let mut dv = [0.0; 2];
+            tree.velocity_change(
+                &poses,
+                &[0.1, 0.2],
+                &[0.5, 0.1],
+                &Vector3::zeros(),
+                0.01,
+                &mut dv,
+            );
+            assert_eq!(
+                dv.iter().any(|x| x.is_nan()),
+                singular,
+                "length {length}: {dv:?}"
+            );
+            assert!(singular || dv.iter().all(|x| x.is_finite()), "{dv:?}");
         }
     }
 
