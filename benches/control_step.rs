@@ -7,7 +7,8 @@
 //!   deadline, `dt`, on the wall clock, and the plant holds the last control while a late
 //!   one is computed): the median, 90th and 99th percentile and largest control step (the
 //!   pre-start plan apart: its median and largest), the steps over the deadline, the late
-//!   controls, the median ESS, and the episodes that survived and, for a reach, ended within
+//!   controls, the steps whose last draw was abandoned at the deadline (and, of them, those
+//!   with no estimate), the median ESS, and the episodes that survived and, for a reach, ended within
 //!   2 cm;
 //! - the bundled double slit from `y = 0` against the rollouts per draw and the draw budget:
 //!   median and p90 step, mean draws per step, median ESS fraction, survival and mean survivor
@@ -56,9 +57,9 @@ impl ProblemTask for Episodes {
 
 fn scenario_table(modes: &[bool]) {
     println!(
-        "| scenario | mode | median ms | p90 | p99 | max | warmup median / max | misses (deadline) | late | median ESS | survived | within 2 cm |"
+        "| scenario | mode | median ms | p90 | p99 | max | warmup median / max | misses (deadline) | late | abandoned (no estimate) | median ESS | survived | within 2 cm |"
     );
-    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     for name in SCENARIOS {
         for &realtime in modes {
             let path = format!("{}/scenarios/{name}", env!("CARGO_MANIFEST_DIR"));
@@ -72,6 +73,8 @@ fn scenario_table(modes: &[bool]) {
             let t = StepTimes::of(&steps, deadline);
             let survived = reports.iter().filter(|r| r.survived).count();
             let late: usize = reports.iter().map(|r| r.late_controls).sum();
+            let abandoned: usize = reports.iter().map(|r| r.abandoned_steps).sum();
+            let unestimated: usize = reports.iter().map(|r| r.unestimated_steps).sum();
             let reached = reports
                 .iter()
                 .filter(|r| r.survived && r.reach_error.is_some_and(|d| d < 0.02))
@@ -82,7 +85,7 @@ fn scenario_table(modes: &[bool]) {
                 "-".to_string()
             };
             println!(
-                "| {name} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.0} / {:.0} | {} ({deadline} ms) | {late} | {:.0} | {survived}/{EPISODES} | {reach} |",
+                "| {name} | {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.0} / {:.0} | {} ({deadline} ms) | {late} | {abandoned} ({unestimated}) | {:.0} | {survived}/{EPISODES} | {reach} |",
                 if realtime { "realtime" } else { "as bundled" },
                 t.median_step_ms,
                 t.p90_step_ms,

@@ -73,6 +73,12 @@ pub trait Driver<P: Plant> {
     /// A replica came out of a step (`at` is after it), its probes moved from `from`
     /// (`at.poses` is `from` when it diverged: there are no finite poses to report).
     fn stepped(&mut self, _at: &At<P::Batch>, _from: &[Pose], _fate: Fate) {}
+
+    /// Whether to stop the whole batch before its next step (a draw abandoned at its
+    /// deadline); its replicas' results are then incomplete, and the caller discards them.
+    fn halted(&mut self) -> bool {
+        false
+    }
 }
 
 /// Where the replicas ended: final states, and which are alive.
@@ -140,6 +146,9 @@ pub fn run<P: Plant, D: Driver<P>>(
         world.retire(s);
     }
     for k in 0..steps {
+        if driver.halted() {
+            break;
+        }
         let (mut active, mut pending) = (false, false);
         for s in 0..n {
             if waiting[s] && starts[s].step == k {

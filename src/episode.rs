@@ -67,6 +67,12 @@ pub struct EpisodeReport {
     pub late_controls: usize,
     /// See `late_controls`.
     pub held_steps: usize,
+    /// Under `realtime`: control steps in which a draw was still running when the time for
+    /// draws ran out, and was abandoned whole (the estimate is the draws' before it).
+    pub abandoned_steps: usize,
+    /// Among `abandoned_steps`, those in which no draw had finished: no estimate, the warm
+    /// start's control was applied.
+    pub unestimated_steps: usize,
     /// Rollouts whose state or cost stopped being finite, over all control steps.
     pub diverged_rollouts: usize,
     /// Largest `|v_i| / limit_i` over the episode's states, for the coordinates with a speed
@@ -245,6 +251,8 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
         report.step_ms.push(took_ms);
         let u = outcome.estimate.control.clone();
         report.dead_steps += outcome.all_dead as usize;
+        report.abandoned_steps += outcome.abandoned as usize;
+        report.unestimated_steps += (outcome.abandoned && outcome.draws == 0) as usize;
         report.fallback_steps += outcome.fallback as usize;
         report.ess.push(outcome.estimate.ess);
         let weighed = outcome.estimate.samples.max(1) as f64;
@@ -364,6 +372,8 @@ pub fn run_episode<P: Plant>(
         warmup_ms,
         late_controls: 0,
         held_steps: 0,
+        abandoned_steps: 0,
+        unestimated_steps: 0,
         diverged_rollouts: 0,
         peak_speed_fraction: None,
         peak_effort_fraction: None,

@@ -12,6 +12,7 @@ use crate::proposal::{NoiseShaping, Proposal};
 use crate::rng::StreamKey;
 use parry3d::math::Pose;
 use rayon::prelude::*;
+use std::time::Instant;
 
 /// What to sample.
 pub struct RolloutRequest<'a> {
@@ -108,18 +109,40 @@ impl Rollout {
 
 /// Samples `request.samples` rollouts from `request.start`.
 pub fn sample<P: Plant>(problem: &Problem<P>, request: &RolloutRequest) -> Vec<Rollout> {
+    // Never abandoned without a time to abandon at.
+    sample_within(problem, request, None).unwrap_or_default()
+}
+
+/// [`sample`], abandoned when the wall clock reaches `abandon_at`: `Err` if any batch was
+/// still running then (the draw is discarded whole; a part of it would be the rollouts that
+/// ran fastest, not a sample of the proposal), with the rollout-steps it had simulated, as
+/// rollouts times steps reached (for the pace of later draws).
+pub fn sample_within<P: Plant>(
+    problem: &Problem<P>,
+    request: &RolloutRequest,
+    abandon_at: Option<Instant>,
+) -> Result<Vec<Rollout>, usize> {
     let size = problem.plant.batch_size(request.samples);
     let batches = request.samples.div_ceil(size);
     let counts = request.proposal.counts(request.samples);
-    let per_batch: Vec<Vec<Rollout>> = (0..batches)
+    let per_batch: Vec<Result<Vec<Rollout>, usize>> = (0..batches)
         .into_par_iter()
         .map_init(
             // A world no larger than the request: an arm's retired slots still cost a step.
             || problem.plant.batch(size, problem.dt),
-            |world, b| simulate_batch(problem, request, &counts, world, b * size),
+            |world, b| simulate_batch(problem, request, &counts, world, b * size, abandon_at),
         )
         .collect();
-    per_batch.into_iter().flatten().collect()
+    if per_batch.iter().all(Result::is_ok) {
+        return Ok(per_batch.into_iter().flatten().flatten().collect());
+    }
+    Err(per_batch
+        .iter()
+        .map(|b| match b {
+            Ok(rollouts) => rollouts.len() * request.steps,
+            Err(done) => *done,
+        })
+        .sum())
 }
 
 /// Per-slot bookkeeping of one batch.
@@ -149,6 +172,11 @@ struct Sampling<'a, P: Plant> {
     kept: usize,
     /// Rollouts of each component drawn with the plant's own noise (its defensive part).
     defensive: Vec<usize>,
+    /// When to abandon the batch (see [`sample_within`]), whether it was, and the steps
+    /// the world had begun by then.
+    abandon_at: Option<Instant>,
+    abandoned: bool,
+    steps_begun: usize,
 }
 
 impl<P: Plant> crate::engine::Driver<P> for Sampling<'_, P> {
@@ -236,6 +264,12 @@ impl<P: Plant> crate::engine::Driver<P> for Sampling<'_, P> {
         self.slots[s].cost.is_finite()
     }
 
+    fn halted(&mut self) -> bool {
+        self.steps_begun += 1;
+        self.abandoned = self.abandon_at.is_some_and(|at| Instant::now() >= at);
+        self.abandoned
+    }
+
     fn stepped(&mut self, at: &At<P::Batch>, _from: &[Pose], fate: Fate) {
         let rollout = &mut self.slots[at.slot].rollout;
         if fate != Fate::Diverged && self.request.keep_paths {
@@ -254,7 +288,8 @@ fn simulate_batch<P: Plant>(
     counts: &[usize],
     world: &mut P::Batch,
     first: usize,
-) -> Vec<Rollout> {
+    abandon_at: Option<Instant>,
+) -> Result<Vec<Rollout>, usize> {
     let len = (request.samples - first).min(world.capacity());
     let m = problem.channels();
     let lambda = problem.noise.lambda();
@@ -335,6 +370,9 @@ fn simulate_batch<P: Plant>(
             .collect(),
         kept,
         defensive,
+        abandon_at,
+        abandoned: false,
+        steps_begun: 0,
     };
     let starts = vec![
         crate::engine::Start {
@@ -344,9 +382,12 @@ fn simulate_batch<P: Plant>(
         len
     ];
     let ended = crate::engine::run(world, &starts, request.steps, true, &mut sampling);
+    if sampling.abandoned {
+        return Err(len * sampling.steps_begun.saturating_sub(1));
+    }
 
     let lambda_inv = 1.0 / lambda;
-    sampling
+    let rollouts = sampling
         .slots
         .into_iter()
         .zip(ended.states.iter().zip(&ended.alive))
@@ -385,7 +426,8 @@ fn simulate_batch<P: Plant>(
             }
             slot.rollout
         })
-        .collect()
+        .collect();
+    Ok(rollouts)
 }
 
 /// `log q_j/p0` of one step's input `v` under a component with drift `d` and noise

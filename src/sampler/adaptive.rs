@@ -791,7 +791,42 @@ impl<P: Plant> Sampler<P> for Adaptive {
                 ..ctx.key
             };
             let coefficient = combination.coefficient(last, predicted, target);
-            let (rollouts, estimate) = ctx.draw_of(size, &proposal, key, true, &u0);
+            let Some((rollouts, estimate)) = ctx.draw_of(size, &proposal, key, true, &u0) else {
+                // The deadline came during the draw: the estimate is the draws' before it
+                // (their coefficients were fixed before each was drawn; the abandoned one's
+                // share is spread over them in proportion), else there is none.
+                return Ok(match combination.pooled_so_far(lineage) {
+                    Some((pooled, own, last_draw_size)) => {
+                        let estimate = crate::estimator::estimate(
+                            &pooled,
+                            ctx.problem.noise.lambda(),
+                            &u0,
+                            ctx.window,
+                        );
+                        let last_draw_ess = crate::estimator::estimate(
+                            &own[own.len() - last_draw_size..],
+                            ctx.problem.noise.lambda(),
+                            &u0,
+                            ctx.window,
+                        )
+                        .ess;
+                        StepOutcome {
+                            all_dead: !estimate.cost_to_go.is_finite(),
+                            estimate,
+                            rollouts: own,
+                            rollout_steps: ctx.steps,
+                            fallback: false,
+                            laplace: None,
+                            proposal,
+                            draws: draw,
+                            last_draw_ess,
+                            last_draw_size,
+                            abandoned: true,
+                        }
+                    }
+                    None => ctx.abandoned(proposal, &u0),
+                });
+            };
             combination.keep(&rollouts, coefficient, lineage);
             if last {
                 let (pooled, own) = combination.pooled(lineage);
@@ -816,6 +851,7 @@ impl<P: Plant> Sampler<P> for Adaptive {
                     draws: draw + 1,
                     last_draw_ess,
                     last_draw_size: size,
+                    abandoned: false,
                 });
             }
             // Where the killing sets decide the weights (most rollouts died, and the few
@@ -994,6 +1030,11 @@ impl Adaptive {
     /// later; else at the same time, for the pre-start plan).
     fn carry<P: Plant>(&mut self, ctx: &StepContext<P>, outcome: &StepOutcome, shift: bool) {
         let m = ctx.problem.channels();
+        if outcome.abandoned && outcome.rollouts.is_empty() {
+            // Nothing was drawn: the laws carried so far go on.
+            <Self as Sampler<P>>::skip(self, shift as usize, m);
+            return;
+        }
         // Under a deadline the carry keeps the gains and noise of the law the estimate was
         // drawn from (the draws the time allows are worth more than a new expansion).
         let drawn_from = ctx.budget.limited().then_some(&outcome.proposal);

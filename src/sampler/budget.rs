@@ -5,7 +5,9 @@
 //! whole draws whose coefficients were fixed before they were drawn (`combine`), so it stays
 //! exact however early the step has to stop. The costs come from the steps before: the wall
 //! time per rollout-step of their draws, and the time the sampler takes after its estimate
-//! to carry its law forward (reserved at the end of the step).
+//! to carry its law forward (reserved at the end of the step). A draw that runs past the
+//! time for draws all the same (a prediction is only a prediction) is abandoned whole
+//! ([`Budget::abandon_at`]): the estimate is then the earlier draws', or none at all.
 //!
 //! Only a controller told to honour the wall clock (`run --realtime`, or
 //! [`crate::controller::Settings::wall_clock`]) gets a deadline: its results then depend on
@@ -15,8 +17,8 @@
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
-/// Fewest rollouts a draw sized to a deadline keeps: fewer say nothing about the weights,
-/// and the step would rather be late.
+/// Fewest rollouts a draw sized to a deadline keeps: fewer say nothing about the weights.
+/// A draw that the deadline overtakes is abandoned whole ([`Budget::abandon_at`]).
 pub const MIN_DRAW: usize = 16;
 /// Margin on a predicted cost: a draw's time varies from step to step (the shrinking
 /// horizon, rollouts that die early, the machine's other work). On arm_reach_around_obstacle
@@ -183,6 +185,21 @@ impl Budget {
                 left - SAFETY * reserve * self.steps as f64
             }
         }
+    }
+
+    /// When a draw still running must be abandoned: when nothing is left of the time for
+    /// draws ([`Budget::left_ms`] reaches 0), so that the estimate of the draws before it and
+    /// the carry still end by the deadline. `None` without a deadline.
+    pub fn abandon_at(&self) -> Option<Instant> {
+        let left = self.left_ms();
+        self.deadline.map(|_| {
+            let now = Instant::now();
+            if left > 0.0 {
+                now + std::time::Duration::from_secs_f64(left * 1e-3)
+            } else {
+                now
+            }
+        })
     }
 
     /// The predicted wall ms of a draw of `samples` rollouts over `steps` steps (0 before any

@@ -74,6 +74,42 @@ impl Combination {
         }
         (Some(all), own)
     }
+
+    /// The estimate of the draws kept when the next, meant to follow, was abandoned at the
+    /// deadline: their coefficients scaled to sum to one (each was fixed before its draw), as
+    /// [`Combination::pooled`] pools them, with the size of the last one kept if it is of
+    /// `lineage` (else 0). `None` when no draw was kept.
+    pub(super) fn pooled_so_far(
+        mut self,
+        lineage: usize,
+    ) -> Option<(Vec<Rollout>, Vec<Rollout>, usize)> {
+        let given = 1.0 - self.remaining;
+        if self.draws.is_empty() || given <= 0.0 {
+            return None;
+        }
+        let last_size = self
+            .draws
+            .last()
+            .filter(|(_, _, l)| *l == lineage)
+            .map_or(0, |(r, _, _)| r.len());
+        for (_, c, _) in &mut self.draws {
+            *c /= given;
+        }
+        self.remaining = 0.0;
+        let (all, own) = if self.draws.len() == 1 {
+            let (rollouts, _, l) = self.draws.pop().expect("one draw");
+            let own = if l == lineage {
+                rollouts.clone()
+            } else {
+                Vec::new()
+            };
+            (rollouts, own)
+        } else {
+            let (all, own) = self.pooled(lineage);
+            (all.expect("several draws are pooled"), own)
+        };
+        Some((all, own, last_size))
+    }
 }
 
 #[cfg(test)]
@@ -124,6 +160,35 @@ mod tests {
         let all = all.expect("pooled");
         let mean: f64 = all.iter().map(|r| r.log_weight.exp()).sum::<f64>() / all.len() as f64;
         assert!((mean - (0.5 * 4.0 + 0.5 * 10.0)).abs() < 1e-12, "{mean}");
+    }
+
+    /// A combination cut short by an abandoned draw: the kept draws' coefficients, scaled
+    /// to sum to one, weigh them; with nothing kept there is no estimate.
+    #[test]
+    fn an_abandoned_draw_leaves_the_kept_ones_in_proportion() {
+        let mut c = Combination::new();
+        let first = c.coefficient(false, Some(20.0), 20.0);
+        c.keep(&draw(&[1.0, 3.0]), first, 0);
+        let second = c.coefficient(false, Some(20.0), 20.0);
+        c.keep(&draw(&[6.0, 10.0]), second, 1);
+        // 0.5 and 0.25 given: scaled to 2/3 and 1/3 of the mean of the two draws' psi.
+        let (all, own, last) = c.pooled_so_far(1).expect("two draws kept");
+        assert_eq!((all.len(), own.len(), last), (4, 2, 2));
+        let mean: f64 = all.iter().map(|r| r.log_weight.exp()).sum::<f64>() / all.len() as f64;
+        let expected = 2.0 / 3.0 * 2.0 + 1.0 / 3.0 * 8.0;
+        assert!((mean - expected).abs() < 1e-12, "{mean} vs {expected}");
+        let mut guessed = Combination::new();
+        guessed.keep(&draw(&[1.0]), guessed.coefficient(false, None, 20.0), 0);
+        assert!(guessed.pooled_so_far(0).is_none());
+        let mut one = Combination::new();
+        one.keep(
+            &draw(&[2.0, 4.0]),
+            one.coefficient(false, Some(5.0), 20.0),
+            0,
+        );
+        let (all, own, last) = one.pooled_so_far(0).expect("one draw kept");
+        assert_eq!((all.len(), own.len(), last), (2, 2, 2));
+        assert_eq!(all[1].log_weight, 4.0f64.ln());
     }
 
     /// One draw is returned unchanged.

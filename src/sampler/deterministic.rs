@@ -63,6 +63,7 @@ impl<P: Plant> Sampler<P> for Deterministic {
         Ok(StepOutcome {
             last_draw_ess: estimate.ess,
             last_draw_size: 0,
+            abandoned: false,
             estimate,
             rollouts: Vec::new(),
             rollout_steps: steps,

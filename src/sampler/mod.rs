@@ -147,18 +147,6 @@ impl<P: Plant> StepContext<'_, P> {
         }
     }
 
-    /// Draws the settings' number of rollouts from `proposal` with `key` and combines them;
-    /// `fallback` is the control reported if every rollout dies.
-    pub fn draw(
-        &self,
-        proposal: &Proposal,
-        key: StreamKey,
-        keep_states: bool,
-        fallback: &[f64],
-    ) -> (Vec<Rollout>, Estimate) {
-        self.draw_of(self.settings.samples, proposal, key, keep_states, fallback)
-    }
-
     /// The settings' number of rollouts, or as many of them as fit in the time left of a
     /// step with a deadline.
     pub fn affordable_samples(&self) -> usize {
@@ -166,7 +154,9 @@ impl<P: Plant> StepContext<'_, P> {
         budget.samples_within(self.settings.samples, self.steps, budget.left_ms())
     }
 
-    /// [`StepContext::draw`] of `samples` rollouts.
+    /// Draws `samples` rollouts from `proposal` with `key` and combines them; `fallback` is
+    /// the control reported if every rollout dies. `None`: the step's deadline came first
+    /// and the draw was abandoned whole ([`budget::Budget::abandon_at`]).
     pub fn draw_of(
         &self,
         samples: usize,
@@ -174,7 +164,7 @@ impl<P: Plant> StepContext<'_, P> {
         key: StreamKey,
         keep_states: bool,
         fallback: &[f64],
-    ) -> (Vec<Rollout>, Estimate) {
+    ) -> Option<(Vec<Rollout>, Estimate)> {
         let started = std::time::Instant::now();
         let request = RolloutRequest {
             start: self.state,
@@ -191,15 +181,43 @@ impl<P: Plant> StepContext<'_, P> {
             keep_states,
             noise_free: false,
         };
-        let rollouts = rollout::sample(self.problem, &request);
-        self.meter.count(samples * self.steps, started);
+        let rollouts =
+            match rollout::sample_within(self.problem, &request, self.budget.abandon_at()) {
+                Ok(rollouts) => {
+                    self.meter.count(samples * self.steps, started);
+                    rollouts
+                }
+                Err(done) => {
+                    self.meter.count(done, started);
+                    return None;
+                }
+            };
         let estimate = estimator::estimate(
             &rollouts,
             self.problem.noise.lambda(),
             fallback,
             self.window,
         );
-        (rollouts, estimate)
+        Some((rollouts, estimate))
+    }
+
+    /// The outcome of a step whose first draw was abandoned at the deadline: no rollouts,
+    /// and the warm start's control `fallback`.
+    pub fn abandoned(&self, proposal: Proposal, fallback: &[f64]) -> StepOutcome {
+        let estimate = estimator::estimate(&[], self.problem.noise.lambda(), fallback, self.window);
+        StepOutcome {
+            all_dead: false,
+            last_draw_ess: 0.0,
+            last_draw_size: 0,
+            estimate,
+            rollouts: Vec::new(),
+            rollout_steps: self.steps,
+            fallback: false,
+            laplace: None,
+            proposal,
+            draws: 0,
+            abandoned: true,
+        }
     }
 
     /// Draws from `proposal`; when every rollout of a drifted proposal dies, the proposal is
@@ -210,9 +228,13 @@ impl<P: Plant> StepContext<'_, P> {
     pub fn draw_with_fallback(&self, proposal: Proposal, plan: &[f64]) -> StepOutcome {
         let m = self.problem.channels();
         let samples = self.affordable_samples();
-        let (mut rollouts, mut estimate) =
-            self.draw_of(samples, &proposal, self.key, false, &plan[..m]);
+        let Some((mut rollouts, mut estimate)) =
+            self.draw_of(samples, &proposal, self.key, false, &plan[..m])
+        else {
+            return self.abandoned(proposal, &plan[..m]);
+        };
         let mut proposal = proposal;
+        let mut abandoned = false;
         // Under a deadline the redraw is made only if it fits.
         let fallback = !estimate.cost_to_go.is_finite()
             && !proposal.is_naive()
@@ -223,11 +245,14 @@ impl<P: Plant> StepContext<'_, P> {
                 purpose: Purpose::Fallback,
                 ..self.key
             };
-            let (retried, retried_estimate) = self.draw_of(samples, &naive, key, false, &plan[..m]);
-            if retried_estimate.cost_to_go.is_finite() {
-                rollouts = retried;
-                estimate = retried_estimate;
-                proposal = naive;
+            match self.draw_of(samples, &naive, key, false, &plan[..m]) {
+                Some((retried, retried_estimate)) if retried_estimate.cost_to_go.is_finite() => {
+                    rollouts = retried;
+                    estimate = retried_estimate;
+                    proposal = naive;
+                }
+                Some(_) => {}
+                None => abandoned = true,
             }
         }
         StepOutcome {
@@ -240,7 +265,8 @@ impl<P: Plant> StepContext<'_, P> {
             fallback,
             laplace: None,
             proposal,
-            draws: 1 + fallback as usize,
+            draws: 1 + (fallback && !abandoned) as usize,
+            abandoned,
         }
     }
 }

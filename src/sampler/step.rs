@@ -98,4 +98,9 @@ pub struct StepOutcome {
     /// Rollouts in the step's last draw: the settings' samples, or fewer in a draw sized to
     /// a deadline.
     pub last_draw_size: usize,
+    /// Under a deadline: a draw was still running when the time for draws ran out, and was
+    /// abandoned whole. The estimate is then that of the draws before it, or, if there were
+    /// none, no estimate at all: the control is the warm start's (`estimate.cost_to_go` is
+    /// not finite, and the step is not counted as one where every rollout died).
+    pub abandoned: bool,
 }

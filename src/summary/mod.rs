@@ -82,6 +82,10 @@ pub struct RunSummary {
     pub late_controls: usize,
     /// Under `--realtime`: plant steps that held the previous control.
     pub held_steps: usize,
+    /// Under `--realtime`: control steps whose last draw was abandoned at the deadline.
+    pub abandoned_steps: usize,
+    /// Among `abandoned_steps`, those with no finished draw (the warm start was applied).
+    pub unestimated_steps: usize,
     /// Median over every control step of every episode of the effective sample size.
     pub median_ess: f64,
     /// Median over every control step of every episode of the effective sample size as a
@@ -239,6 +243,8 @@ pub fn summarize(episodes: &[EpisodeReport], deadline_ms: f64) -> RunSummary {
         warmup_ms: episodes.iter().map(|e| e.warmup_ms).fold(0.0, f64::max),
         late_controls: episodes.iter().map(|e| e.late_controls).sum(),
         held_steps: episodes.iter().map(|e| e.held_steps).sum(),
+        abandoned_steps: episodes.iter().map(|e| e.abandoned_steps).sum(),
+        unestimated_steps: episodes.iter().map(|e| e.unestimated_steps).sum(),
         dead_steps: episodes.iter().map(|e| e.dead_steps).sum(),
         fallback_steps: episodes.iter().map(|e| e.fallback_steps).sum(),
         peak_speed_fraction: largest(|e| e.peak_speed_fraction),

@@ -276,6 +276,13 @@ impl Display for Episodes<'_> {
                     s.late_controls, s.held_steps
                 )?;
             }
+            if s.abandoned_steps > 0 {
+                writeln!(
+                    f,
+                    "abandoned_steps      {} (a draw still running at the deadline was dropped whole; in {} of them no draw had finished and the warm start was applied)",
+                    s.abandoned_steps, s.unestimated_steps
+                )?;
+            }
         }
         if let Some(jerk) = s.mean_squared_jerk {
             writeln!(
