@@ -44,6 +44,7 @@ fn main() -> pathint::error::Result<()> {
         hazards: Hazards {
             killing: vec![wall(-1000.0, -6.0), wall(-4.0, 6.0), wall(8.0, 1000.0)],
             potentials: vec![],
+            contact: None,
         },
     };
     let problem = Problem::new(plant.clone(), noise.clone(), costs, dt, 2.0)?;

@@ -64,6 +64,8 @@ pub struct Region {
     pose: Pose,
     aabb: Aabb,
     exact: Option<(Primitive, [f64; 3])>,
+    /// The distance by which `exact`'s primitive is grown (a region grown by a clearance).
+    grown: f64,
 }
 
 impl Region {
@@ -78,7 +80,43 @@ impl Region {
             pose,
             aabb,
             exact: None,
+            grown: 0.0,
         }
+    }
+
+    /// The region grown by `by` (m) in every direction: the set of points within `by` of it
+    /// (a box's corners and edges rounded). `None` for a region of another shape than a box,
+    /// ball or capsule, or for `by` not positive and finite.
+    pub fn grown(&self, by: f64) -> Option<Region> {
+        if !(by.is_finite() && by > 0.0) {
+            return None;
+        }
+        let (primitive, center) = self.exact?;
+        let total = self.grown + by;
+        let g = total as f32;
+        let shape = match primitive {
+            Primitive::Cuboid { half } => {
+                let [hx, hy, hz] = half.map(|h| h as f32);
+                SharedShape::round_cuboid(hx, hy, hz, g)
+            }
+            Primitive::Ball { radius } => SharedShape::ball(radius as f32 + g),
+            Primitive::Capsule {
+                half_height,
+                radius,
+                axis,
+            } => {
+                let (hh, rr) = (half_height as f32, radius as f32 + g);
+                match axis {
+                    0 => SharedShape::capsule_x(hh, rr),
+                    1 => SharedShape::capsule_y(hh, rr),
+                    _ => SharedShape::capsule_z(hh, rr),
+                }
+            }
+        };
+        let mut r = Self::new(shape, self.pose);
+        r.exact = Some((primitive, center));
+        r.grown = total;
+        Some(r)
     }
 
     /// An axis-aligned box.
@@ -118,7 +156,7 @@ impl Region {
     /// Centre and half extents when the region is an axis-aligned box.
     pub fn as_box(&self) -> Option<([f64; 3], [f64; 3])> {
         match self.exact {
-            Some((Primitive::Cuboid { half }, center)) => Some((center, half)),
+            Some((Primitive::Cuboid { half }, center)) if self.grown == 0.0 => Some((center, half)),
             _ => None,
         }
     }
@@ -148,7 +186,7 @@ impl Region {
                 primitive,
                 rel(from.translation),
                 rel(to.translation),
-                ball.radius as f64,
+                ball.radius as f64 + self.grown,
             );
         }
         let rotates = from.rotation.dot(to.rotation).abs() < 1.0 - 1e-7;
@@ -198,7 +236,7 @@ impl Region {
         }
         if let (Some((primitive, center)), Some(ball)) = (&self.exact, probe.as_ball()) {
             let rel = |p: Vector| [0, 1, 2].map(|i| p[i] as f64 - center[i]);
-            let r = ball.radius as f64;
+            let r = ball.radius as f64 + self.grown;
             let d = segment_distance(primitive, rel(from.translation), rel(to.translation), r);
             return (d - r).clamp(0.0, far);
         }
@@ -210,7 +248,7 @@ impl Region {
     pub fn contains(&self, probe: &dyn Shape, at: &Pose, probe_aabb: &Aabb) -> bool {
         if let (Some((primitive, center)), Some(ball)) = (&self.exact, probe.as_ball()) {
             let p = [0, 1, 2].map(|i| at.translation[i] as f64 - center[i]);
-            return primitive.distance(p) <= ball.radius as f64;
+            return primitive.distance(p) <= ball.radius as f64 + self.grown;
         }
         self.aabb.intersects(probe_aabb)
             && query::intersection_test(at, probe, &self.pose, &*self.shape)
@@ -326,32 +364,60 @@ fn world_bounds(probe: &dyn Shape, bounds: &Aabb, pose: &Pose) -> Aabb {
     }
 }
 
+/// The first of `regions` that `probe` (whose own bounding box is `bounds`) touches between
+/// two poses.
+fn first_hit(
+    regions: &[Region],
+    probe: &dyn Shape,
+    bounds: &Aabb,
+    from: &Pose,
+    to: &Pose,
+) -> Option<usize> {
+    if regions.is_empty() {
+        return None;
+    }
+    let swept = world_bounds(probe, bounds, from).merged(&world_bounds(probe, bounds, to));
+    regions
+        .iter()
+        .position(|r| r.swept_hit(probe, from, to, &swept))
+}
+
+/// The first probe that touches one of `regions`, and that region: `(probe, region index)`.
+fn first_probe_hit(
+    regions: &[Region],
+    probes: &ProbeSet,
+    from: &[Pose],
+    to: &[Pose],
+) -> Option<(usize, usize)> {
+    if regions.is_empty() {
+        return None;
+    }
+    probes
+        .iter()
+        .zip(from.iter().zip(to))
+        .enumerate()
+        .find_map(|(i, ((shape, bounds), (a, b)))| {
+            first_hit(regions, &**shape, bounds, a, b).map(|k| (i, k))
+        })
+}
+
 /// Killing sets and finite potentials of a task.
 #[derive(Clone, Default)]
 pub struct Hazards {
-    /// Regions with `V = infinity`: a rollout touching one dies.
+    /// Regions with `V = infinity`: a rollout touching one dies. An obstacle with a
+    /// clearance is here grown by it.
     pub killing: Vec<Region>,
     /// Regions with their rate `V` (cost per second while inside).
     pub potentials: Vec<(Region, f64)>,
+    /// The obstacles as they are, where some of `killing` are grown by a clearance (same
+    /// order): what the plant itself dies on, and what is drawn. `None`: `killing` itself.
+    pub contact: Option<Vec<Region>>,
 }
 
 impl Hazards {
     /// Does the probe touch a killing set between two consecutive poses?
     pub fn kills(&self, probe: &dyn Shape, from: &Pose, to: &Pose) -> bool {
-        self.killer(probe, &probe.compute_local_aabb(), from, to)
-            .is_some()
-    }
-
-    /// The first killing set (index into `killing`) the probe (whose own bounding box is
-    /// `bounds`) touches between two poses.
-    fn killer(&self, probe: &dyn Shape, bounds: &Aabb, from: &Pose, to: &Pose) -> Option<usize> {
-        if self.killing.is_empty() {
-            return None;
-        }
-        let swept = world_bounds(probe, bounds, from).merged(&world_bounds(probe, bounds, to));
-        self.killing
-            .iter()
-            .position(|r| r.swept_hit(probe, from, to, &swept))
+        first_hit(&self.killing, probe, &probe.compute_local_aabb(), from, to).is_some()
     }
 
     /// Does any of a plant's probes (`probes`, moving from poses `from` to `to`) touch a
@@ -367,12 +433,23 @@ impl Hazards {
         from: &[Pose],
         to: &[Pose],
     ) -> Option<(usize, usize)> {
-        if self.killing.is_empty() {
-            return None;
-        }
-        probes.iter().zip(from.iter().zip(to)).enumerate().find_map(
-            |(i, ((shape, bounds), (a, b)))| self.killer(&**shape, bounds, a, b).map(|k| (i, k)),
-        )
+        first_probe_hit(&self.killing, probes, from, to)
+    }
+
+    /// The first probe that touches an obstacle as it is (not grown by its clearance), and
+    /// that obstacle: `(probe, obstacle index)`.
+    pub fn first_contact(
+        &self,
+        probes: &ProbeSet,
+        from: &[Pose],
+        to: &[Pose],
+    ) -> Option<(usize, usize)> {
+        first_probe_hit(self.obstacles(), probes, from, to)
+    }
+
+    /// The obstacles as they are (see `contact`).
+    pub fn obstacles(&self) -> &[Region] {
+        self.contact.as_deref().unwrap_or(&self.killing)
     }
 
     /// Smallest clearance between the probes' swept volumes and the killing sets, capped at

@@ -74,6 +74,12 @@ pub trait Driver<P: Plant> {
     /// (`at.poses` is `from` when it diverged: there are no finite poses to report).
     fn stepped(&mut self, _at: &At<P::Batch>, _from: &[Pose], _fate: Fate) {}
 
+    /// Whether a replica dies between probe poses `from` and `to` (at `state`): by default
+    /// where the problem's rollouts die ([`Problem::dies`]).
+    fn dies(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> bool {
+        self.problem().dies(state, from, to)
+    }
+
     /// Whether to stop the whole batch before its next step (a draw abandoned at its
     /// deadline); its replicas' results are then incomplete, and the caller discards them.
     fn halted(&mut self) -> bool {
@@ -120,7 +126,7 @@ pub fn run<P: Plant, D: Driver<P>>(
     let start = |world: &mut P::Batch, s: usize, poses: &mut [Pose], driver: &mut D| {
         world.restore(s, starts[s].state);
         world.probe_poses(s, poses);
-        let dead = kills && driver.problem().dies(starts[s].state, poses, poses);
+        let dead = kills && driver.dies(starts[s].state, poses, poses);
         if dead {
             world.retire(s);
         }
@@ -200,7 +206,7 @@ pub fn run<P: Plant, D: Driver<P>>(
                 Fate::Diverged
             } else {
                 world.probe_poses(s, &mut next);
-                if kills && driver.problem().dies(&states[s], &poses[s], &next) {
+                if kills && driver.dies(&states[s], &poses[s], &next) {
                     Fate::Killed
                 } else {
                     Fate::Alive

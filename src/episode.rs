@@ -208,11 +208,16 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
         self.controller.problem()
     }
 
+    /// The plant dies on an obstacle as it is; its rollouts keep the obstacles' clearances.
+    fn dies(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> bool {
+        self.controller.problem().touches(state, from, to)
+    }
+
     fn started(&mut self, at: &At<P::Batch>, dead: bool) {
         self.poses.copy_from_slice(at.poses);
         if dead {
             let problem = self.controller.problem();
-            let why = problem.death_reason(at.state, at.poses, at.poses);
+            let why = problem.contact_reason(at.state, at.poses, at.poses);
             self.report.survived = false;
             self.report.death = why.map(|why| format!("{why} at the start"));
         }
@@ -315,7 +320,7 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
             Fate::Killed => self
                 .controller
                 .problem()
-                .death_reason(state, from, to)
+                .contact_reason(state, from, to)
                 .unwrap_or_else(|| "it touched a killing set".to_string()),
             Fate::Diverged => "the input or the state left the range the plant computes in \
                                (the plant diverged)"

@@ -130,6 +130,47 @@ impl<P: Plant> Problem<P> {
     /// which obstacle (numbered from 1 in the scenario's order), or what the plant forbids.
     pub fn death_reason(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> Option<String> {
         if let Some((probe, obstacle)) = self.costs.hazards.first_kill(&self.probes, from, to) {
+            let touched = self
+                .costs
+                .hazards
+                .first_contact(&self.probes, from, to)
+                .is_some_and(|(p, o)| (p, o) == (probe, obstacle));
+            let how = if touched || self.costs.hazards.contact.is_none() {
+                "touched"
+            } else {
+                "came within its clearance of"
+            };
+            return Some(format!(
+                "{} {how} obstacle {}",
+                self.plant.probe_name(probe),
+                obstacle + 1
+            ));
+        }
+        self.plant.forbidden_reason(state, from, to)
+    }
+
+    /// Does the plant itself die between probe poses `from` and `to`: an obstacle as it is
+    /// touched (not grown by its clearance, as rollouts see it), or a state the plant
+    /// forbids? Without clearances, [`Problem::dies`].
+    pub fn touches(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> bool {
+        match &self.costs.hazards.contact {
+            None => self.dies(state, from, to),
+            Some(_) => {
+                self.costs
+                    .hazards
+                    .first_contact(&self.probes, from, to)
+                    .is_some()
+                    || self.plant.forbidden(state, from, to)
+            }
+        }
+    }
+
+    /// Why [`Problem::touches`] is true, in words (`None` when it is false).
+    pub fn contact_reason(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> Option<String> {
+        if self.costs.hazards.contact.is_none() {
+            return self.death_reason(state, from, to);
+        }
+        if let Some((probe, obstacle)) = self.costs.hazards.first_contact(&self.probes, from, to) {
             return Some(format!(
                 "{} touched obstacle {}",
                 self.plant.probe_name(probe),

@@ -47,6 +47,20 @@ fn the_ur5_reaches_within_2_cm_in_10_of_10() {
     reaches_in_ten_of_ten("scenarios/ur5_reach.toml");
 }
 
+/// The bundled obstacle reaches, every controller setting at its default: 10 of 10 within
+/// 2 cm at seed 1, as for the free reaches (other seeds and the sampler compared with
+/// `nominal`: docs/theory.md, Clearance, and tests/random_reach.rs).
+#[test]
+fn the_obstacle_reaches_end_within_2_cm_in_10_of_10() {
+    for scenario in [
+        "scenarios/arm_reach_around_obstacle.toml",
+        "scenarios/panda_around_box.toml",
+        "scenarios/ur5_past_ball.toml",
+    ] {
+        reaches_in_ten_of_ten(scenario);
+    }
+}
+
 /// The Panda's ready pose with its fingers closed and free to move (not locked): they touch.
 /// Without the SRDF that is a start inside a killing set (exit 2, both fingers named); the
 /// SRDF, whose `disable_collisions` include the finger pair, makes it valid.

@@ -520,7 +520,7 @@ impl Writer {
         let hazards = &self.scene.hazards;
         let regions = || {
             hazards
-                .killing
+                .obstacles()
                 .iter()
                 .chain(hazards.potentials.iter().map(|(r, _)| r))
         };
@@ -535,7 +535,7 @@ impl Writer {
         }
         let bounds = bounds.padded();
         let rec = &self.stream;
-        for (i, region) in hazards.killing.iter().enumerate() {
+        for (i, region) in hazards.obstacles().iter().enumerate() {
             log_region(rec, entity::OBSTACLES, i, region, OBSTACLE, &bounds)?;
         }
         for (i, (region, _)) in hazards.potentials.iter().enumerate() {

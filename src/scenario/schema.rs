@@ -91,6 +91,9 @@ pub struct RawShape {
     pub axis: Option<Spanned<String>>,
     /// Only for `[[potential]]`: cost per second inside.
     pub rate: Option<Spanned<f64>>,
+    /// Only for `[[obstacle]]`: the distance (m) rollouts keep from it; the plant itself dies
+    /// on contact.
+    pub clearance: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -334,13 +334,42 @@ impl Context<'_> {
                         "an obstacle is a killing set; a finite `rate` belongs in [[potential]]",
                     ));
                 }
-                self.region(o.get_ref(), "obstacle")
+                let region = self.region(o.get_ref(), "obstacle")?;
+                let clearance = match &o.get_ref().clearance {
+                    Some(c) => self.non_negative(c, "obstacle.clearance")?,
+                    None => 0.0,
+                };
+                if clearance > GEOMETRY_LIMIT {
+                    let span = o.get_ref().clearance.as_ref().map_or(0..0, |c| c.span());
+                    return Err(self.err(
+                        span,
+                        "obstacle.clearance",
+                        format!("must be at most {GEOMETRY_LIMIT:e} m"),
+                    ));
+                }
+                let grown = region.grown(clearance).unwrap_or_else(|| region.clone());
+                Ok((grown, region))
             })
             .collect::<Result<Vec<_>>>()?;
+        let cleared = raw.obstacle.iter().any(|o| {
+            o.get_ref()
+                .clearance
+                .as_ref()
+                .is_some_and(|c| *c.get_ref() > 0.0)
+        });
+        let (killing, obstacles): (Vec<Region>, Vec<Region>) = killing.into_iter().unzip();
+        let contact = cleared.then_some(obstacles);
         let potentials = raw
             .potential
             .iter()
             .map(|p| {
+                if let Some(c) = &p.get_ref().clearance {
+                    return Err(self.err(
+                        c.span(),
+                        "potential.clearance",
+                        "applies only to an [[obstacle]] (a killing set rollouts keep clear of)",
+                    ));
+                }
                 let region = self.region(p.get_ref(), "potential")?;
                 let rate = p.get_ref().rate.as_ref().ok_or_else(|| {
                     self.err(
@@ -376,6 +405,7 @@ impl Context<'_> {
                 hazards: Hazards {
                     killing,
                     potentials,
+                    contact,
                 },
             },
             settings,
