@@ -201,3 +201,53 @@ fn planar_reach_slit_threads_the_tool_through_the_opening() {
     );
     assert!(reached(&report, 0.02, Some(0.1)) >= 9, "{report}");
 }
+
+/// `plant.dynamics = "rapier"` (Rapier's multibody pipeline steps the torque-driven arm)
+/// gives the cost-to-go of the default joint-space dynamics at arm_reach_torque's start:
+/// 1000 rollouts a draw of each, the two estimates within three standard errors of their
+/// difference (the two integrators differ by about `dt |v|` of the forces, far below that),
+/// each with most rollouts alive; and they are not the same numbers (another simulator ran).
+#[test]
+fn rapier_dynamics_give_the_joint_space_cost_to_go() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let text = std::fs::read_to_string(dir.join("arm_reach_torque.toml")).unwrap();
+    assert!(text.contains("control = \"torque\"\n"));
+    // Beside the bundled one, so that its relative paths hold.
+    let path = dir.join("arm_reach_torque_rapier_dynamics.toml");
+    std::fs::write(
+        &path,
+        text.replace(
+            "control = \"torque\"\n",
+            "control = \"torque\"\ndynamics = \"rapier\"\n",
+        ),
+    )
+    .unwrap();
+    let estimate = |scenario: &str| {
+        json(&pathint(&[
+            "estimate",
+            scenario,
+            "--samples",
+            "1000",
+            "--json",
+        ]))
+    };
+    let rapier = estimate(path.to_str().unwrap());
+    std::fs::remove_file(&path).unwrap();
+    let ours = estimate("scenarios/arm_reach_torque.toml");
+    let (j, j_rapier) = (
+        ours["cost_to_go"].as_f64().unwrap(),
+        rapier["cost_to_go"].as_f64().unwrap(),
+    );
+    let se = ours["std_error"]
+        .as_f64()
+        .unwrap()
+        .hypot(rapier["std_error"].as_f64().unwrap());
+    assert!(
+        (j - j_rapier).abs() <= 3.0 * se,
+        "J {j} (joint space) against {j_rapier} (Rapier), se of the difference {se}"
+    );
+    assert_ne!(j, j_rapier);
+    for e in [&ours, &rapier] {
+        assert!(e["alive_fraction"].as_f64().unwrap() > 0.5, "{e}");
+    }
+}
