@@ -2,7 +2,8 @@
 //! run on one machine.
 //!
 //! Run with `cargo bench --bench arms` (`-- --quick` for fewer repeats, `-- --no-mujoco` for
-//! pathint alone, `-- --parallel` for the parallel-efficiency table alone). The workload on both sides: N = 1000 rollouts of 50 steps of 0.02 s from the
+//! pathint alone, `-- --parallel` for the parallel-efficiency table alone, `-- --fingers` for
+//! the Panda with free fingers against locked alone). The workload on both sides: N = 1000 rollouts of 50 steps of 0.02 s from the
 //! Panda's ready pose, torque control under gravity with gravity compensation (pathint: the
 //! rollouts drift along `plant::holding_input`; MuJoCo: `gravcomp = 1` on every body) plus
 //! i.i.d. Gaussian torques of 1 N m per step and joint (pathint: `nu = 0.02` at dt = 0.02),
@@ -206,6 +207,52 @@ fn mujoco_python() -> Result<PathBuf, String> {
 /// caches, memory bandwidth and clocks). Each round times the three, one after the other, so
 /// a change of the host's load between rounds moves all three; the speed-up and the ceiling
 /// are the medians of the rounds' ratios.
+/// The Panda with its fingers free (a mimic joint: `panda_finger_joint2` follows
+/// `panda_finger_joint1`, solved in the leader's coordinate by the joint-space dynamics)
+/// against the same Panda with them locked: rollout-steps/s of each, rounds alternating, the
+/// ratio the median of the rounds' ratios; self-collision off (the free fingers touch at the
+/// ready pose).
+fn free_fingers(panda: &Path, repeats: usize) {
+    println!();
+    println!(
+        "The Panda's fingers free against locked, N = {N} rollouts x {STEPS} steps, {repeats} rounds (medians):"
+    );
+    println!();
+    println!(
+        "| threads | locked rollout-steps/s | free rollout-steps/s | steps simulated (free) | ratio |"
+    );
+    println!("| --- | --- | --- | --- | --- |");
+    let locked = scenario(
+        "fingers_locked",
+        panda,
+        "panda_joint",
+        "locked = [\"panda_finger_joint1\"]",
+        false,
+    );
+    let free = scenario("fingers_free", panda, "panda_joint", "", false);
+    let (locked, free) = (ArmJob::new(&locked), ArmJob::new(&free));
+    for threads in [1, 2] {
+        let (a, b) = (locked.timer(N, threads), free.timer(N, threads));
+        a.warm_up(1);
+        b.warm_up(1);
+        let mut rounds = Vec::new();
+        for r in 0..repeats as u64 {
+            let (la, _) = a.call(r + 1);
+            let (lb, simulated) = b.call(r + 1);
+            rounds.push(((N * STEPS) as f64 / la, (N * STEPS) as f64 / lb, simulated));
+        }
+        let simulated =
+            rounds.iter().map(|r| r.2).sum::<usize>() as f64 / (repeats * N * STEPS) as f64;
+        println!(
+            "| {threads} | {:.0} | {:.0} | {:.0}% | {:.2} |",
+            median(rounds.iter().map(|r| r.0)),
+            median(rounds.iter().map(|r| r.1)),
+            100.0 * simulated,
+            median(rounds.iter().map(|r| r.1 / r.0)),
+        );
+    }
+}
+
 fn parallel_efficiency(robots: &[(&str, PathBuf, &str, &str)], repeats: usize) {
     const SAMPLES: usize = 200;
     let rounds = 3 * repeats;
@@ -286,6 +333,10 @@ fn main() {
         parallel_efficiency(&robots, repeats);
         return;
     }
+    if args.iter().any(|a| a == "--fingers") {
+        free_fingers(&robots[0].1, repeats);
+        return;
+    }
 
     let mut reference = if with_mujoco {
         Mujoco::start()
@@ -353,5 +404,6 @@ fn main() {
         }
     }
     drop(reference);
+    free_fingers(&robots[0].1, repeats);
     parallel_efficiency(&robots, repeats);
 }

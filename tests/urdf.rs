@@ -1221,13 +1221,14 @@ fn joint_space_dynamics_match_rapiers_multibody() {
     )
     .unwrap();
     let panda = repo("robots/example-robot-data/robots/panda_description/urdf/panda.urdf");
-    let robots: [(&Path, Vec<String>, bool); 5] = [
+    let robots: [(&Path, Vec<String>, bool); 6] = [
         (
             &repo("robots/arm7_description/urdf/arm7.urdf"),
             vec![],
             false,
         ),
         (&panda, vec!["panda_finger_joint1".into()], false),
+        (&panda, vec![], false),
         (&panda, vec!["panda_finger_joint1".into()], true),
         (&damped, vec![], false),
         (

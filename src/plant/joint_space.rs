@@ -36,6 +36,10 @@ pub struct Joint {
     pub damping: f64,
     /// Index of the joint's coordinate in the generalised velocities and forces.
     pub coordinate: usize,
+    /// A mimic joint: the coordinate of the joint it follows and the multiplier
+    /// (`qd = multiplier qd_leader`). Its own coordinate's velocity must already follow so;
+    /// the step keeps it so, solving in the leaders' coordinates alone.
+    pub follows: Option<(usize, f64)>,
 }
 
 /// One rigid link of the tree.
@@ -101,6 +105,23 @@ pub struct Tree {
     subtree: Vec<Vec<usize>>,
     above: Vec<Vec<usize>>,
     work: Workspace,
+    /// With mimic joints: the system reduced to the leaders' coordinates.
+    reduced: Option<Reduction>,
+}
+
+/// The coordinates of a tree with mimic joints: each body's velocity is a multiple of one
+/// independent coordinate's (`G`, with one non-zero per row), and the step solves
+/// `G^T (M + dt B) G x = G^T rhs`.
+#[derive(Clone, Debug)]
+struct Reduction {
+    /// By body: its independent coordinate (an index of the reduced system) and multiplier.
+    of: Vec<usize>,
+    multiplier: Vec<f64>,
+    size: usize,
+    system: Vec<f64>,
+    plain: Vec<f64>,
+    rhs: Vec<f64>,
+    solution: Vec<f64>,
 }
 
 fn angular(v: &V6) -> Vector3<f64> {
@@ -205,7 +226,8 @@ impl Tree {
     /// A tree of `links`, each after its parent.
     ///
     /// # Panics
-    /// If a link's parent is not an earlier link (a topology error of the caller's).
+    /// If a link's parent is not an earlier link, or a mimic joint follows a coordinate that
+    /// no joint of the tree has (topology errors of the caller's).
     pub fn new(links: Vec<Link>) -> Self {
         let mut host: Vec<Option<usize>> = Vec::with_capacity(links.len());
         let mut joints = Vec::new();
@@ -241,7 +263,7 @@ impl Tree {
             })
             .collect();
         let joint = |&i: &usize| links[i].joint.as_ref().expect("a joint link");
-        let coordinate = joints.iter().map(|i| joint(i).coordinate).collect();
+        let coordinate: Vec<usize> = joints.iter().map(|i| joint(i).coordinate).collect();
         let damping = joints.iter().map(|i| joint(i).damping).collect();
         let zeros = || vec![V6::zeros(); m];
         let work = Workspace {
@@ -261,6 +283,32 @@ impl Tree {
             rhs: vec![0.0; m],
             solution: vec![0.0; m],
         };
+        let follows: Vec<Option<(usize, f64)>> = joints.iter().map(|i| joint(i).follows).collect();
+        let reduced = follows.iter().any(Option::is_some).then(|| {
+            let leaders: Vec<usize> = (0..m).filter(|&b| follows[b].is_none()).collect();
+            let index_of = |c: usize| {
+                leaders
+                    .iter()
+                    .position(|&b| coordinate[b] == c)
+                    .expect("a mimic joint follows a joint of the tree")
+            };
+            let (of, multiplier) = (0..m)
+                .map(|b| match follows[b] {
+                    None => (index_of(coordinate[b]), 1.0),
+                    Some((c, a)) => (index_of(c), a),
+                })
+                .unzip();
+            let size = leaders.len();
+            Reduction {
+                of,
+                multiplier,
+                size,
+                system: vec![0.0; size * size],
+                plain: vec![0.0; size * size],
+                rhs: vec![0.0; size],
+                solution: vec![0.0; size],
+            }
+        });
         Self {
             links,
             host,
@@ -271,7 +319,23 @@ impl Tree {
             subtree,
             above,
             work,
+            reduced,
         }
+    }
+
+    /// Whether a mimic joint follows one of `links`' coordinates that no joint of the tree
+    /// has (then [`Tree::new`] would panic).
+    pub fn follows_outside(links: &[Link]) -> bool {
+        let coordinates: Vec<usize> = links
+            .iter()
+            .filter_map(|l| l.joint.as_ref())
+            .filter(|j| j.follows.is_none())
+            .map(|j| j.coordinate)
+            .collect();
+        links
+            .iter()
+            .filter_map(|l| l.joint.as_ref()?.follows)
+            .any(|(c, _)| !coordinates.contains(&c))
     }
 
     /// The change of the joint velocities over one step of `dt` from link poses `poses`
@@ -309,6 +373,33 @@ impl Tree {
             self.add_bias_jacobian_column(k, dt);
         }
         let w = &mut self.work;
+        if let Some(r) = &mut self.reduced {
+            // G^T A G and G^T rhs, G one multiplier per row.
+            let n = r.size;
+            r.system.fill(0.0);
+            r.plain.fill(0.0);
+            r.rhs.fill(0.0);
+            for k in 0..m {
+                let (rk, ak) = (r.of[k], r.multiplier[k]);
+                r.rhs[rk] += ak * w.rhs[k];
+                for l in 0..m {
+                    let (rl, al) = (r.of[l], r.multiplier[l]);
+                    r.system[rk * n + rl] += ak * al * w.system[k * m + l];
+                    r.plain[rk * n + rl] += ak * al * w.plain[k * m + l];
+                }
+            }
+            r.solution.copy_from_slice(&r.rhs);
+            if !solve(&mut r.system, &mut r.solution, n) {
+                r.solution.copy_from_slice(&r.rhs);
+                if !solve(&mut r.plain, &mut r.solution, n) {
+                    r.solution.fill(f64::NAN);
+                }
+            }
+            for k in 0..m {
+                dv[self.coordinate[k]] = r.multiplier[k] * r.solution[r.of[k]];
+            }
+            return;
+        }
         w.solution.copy_from_slice(&w.rhs);
         if !solve(&mut w.system, &mut w.solution, m) {
             w.solution.copy_from_slice(&w.rhs);
@@ -440,6 +531,7 @@ mod tests {
                 prismatic: false,
                 damping: 0.0,
                 coordinate,
+                follows: None,
             }),
             mass,
             com: Vector3::new(length, 0.0, 0.0),
@@ -519,6 +611,36 @@ mod tests {
                     "q {q:?} v {v:?}: {dv:?} vs {want}"
                 );
             }
+        }
+    }
+
+    /// A mimic joint: the two-link arm's elbow following its shoulder (`qd2 = a qd1`). The
+    /// step solves the reduced system `G^T (M + dt B) G x = G^T dt (tau - b)`, `G = (1, a)`,
+    /// from the closed forms, and the elbow's velocity change is `a x`.
+    #[test]
+    fn a_mimic_joint_moves_with_its_leaders_coordinate() {
+        let (m, l, a) = ([1.3, 0.7], [0.6, 0.45], -0.6);
+        for (q, v1, dt) in [([0.3, 1.1], 0.0, 1e-3), ([-0.7, 2.0], 2.5, 0.02)] {
+            let (_, poses) = two_link(m, l, q);
+            let mut elbow = point_link(1, 1, m[1], l[1]);
+            if let Some(j) = &mut elbow.joint {
+                j.follows = Some((0, a));
+            }
+            let mut tree = Tree::new(vec![base(), point_link(0, 0, m[0], l[0]), elbow]);
+            let v = [v1, a * v1];
+            let tau = [0.8, 0.0];
+            let mut dv = [0.0; 2];
+            tree.velocity_change(&poses, &v, &tau, &Vector3::zeros(), dt, &mut dv);
+            let (mass, bias, jacobian) = two_link_closed_form(m, l, q, v);
+            let g = Vector2::new(1.0, a);
+            let lhs = g.dot(&((mass + jacobian * dt) * g));
+            let rhs = g.dot(&((Vector2::from(tau) - bias) * dt));
+            let want = rhs / lhs;
+            assert!(
+                (dv[0] - want).abs() < 1e-5 * want.abs().max(1e-3),
+                "{dv:?} vs {want}"
+            );
+            assert!((dv[1] - a * dv[0]).abs() < 1e-12, "{dv:?}");
         }
     }
 

@@ -8,7 +8,8 @@
 //! the joint velocity itself (`qd = u + eps`) on a kinematic joint; or, in acceleration mode,
 //! the joint acceleration (`dv = u dt + dxi`, `dq = v dt`) on a kinematic joint whose velocity
 //! is a noise-free state. Passive joints follow the
-//! dynamics, mimic joints their leader: through a Rapier DoF coupling in torque mode, and in
+//! dynamics, mimic joints their leader: in torque mode in the leader's coordinate (the
+//! joint-space dynamics) or through a Rapier DoF coupling (Rapier's pipeline), and in
 //! velocity and acceleration mode as kinematic joints driven at `multiplier` times their leader's velocity
 //! (Rapier's couplings cannot be solved in a multibody with kinematic joints). Locked joints,
 //! and the joints mimicking them, are kinematic at zero velocity in either mode: they stay
@@ -58,8 +59,8 @@ pub enum ArmDynamics {
     /// The joint-space dynamics of [`super::joint_space`] on the links' world poses: `M(q)`,
     /// the bias forces and their velocity Jacobian give each step's velocity change (linearly
     /// implicit Euler, damping implicit), and the joints then move as Rapier integrates
-    /// multibody coordinates (`q += v dt`). An arm with a mimic coupling to solve (a dynamic
-    /// mimic joint) uses Rapier's pipeline whatever this says.
+    /// multibody coordinates (`q += v dt`). A dynamic mimic joint moves with its leader's
+    /// coordinate (the system is solved in the independent coordinates).
     #[default]
     JointSpace,
     /// Rapier's multibody pipeline step: its dense mass matrix and constraint solver, with
@@ -796,14 +797,14 @@ struct JointSpace {
 }
 
 impl JointSpace {
-    /// The tree of replica `r`'s multibody, or `None` when a mimic coupling needs Rapier's
-    /// solver.
+    /// The tree of replica `r`'s multibody (`joint_frames`: each joint's axis and anchor in
+    /// its child's frame), or `None` where a mimic joint follows a joint outside the tree.
     fn new(
         arm: &UrdfArm,
         world: &mut PhysicsWorld,
         r: &Replica,
         kinematic: &[bool],
-        axes: &[(usize, usize, Vector, Vector)],
+        joint_frames: &[Option<(Vector, Vector)>],
         gravity: nalgebra::Vector3<f64>,
         capacity: usize,
     ) -> Option<Self> {
@@ -828,17 +829,29 @@ impl JointSpace {
                 .filter(|&j| model.joints[j].kind != JointKind::Fixed && !kinematic[j]);
             let joint = match joint {
                 None => None,
-                // A dynamic mimic joint is a coupling constraint.
-                Some(j) if model.joints[j].mimic.is_some() => return None,
+                // A dynamic mimic joint moves with its leader's coordinate.
+                Some(j) if model.joints[j].mimic.is_some() => {
+                    let m = r.mimics.iter().find(|m| m.joint == j)?;
+                    let (axis, anchor) = joint_frames[j]?;
+                    Some(super::joint_space::Joint {
+                        axis: to_f64(axis),
+                        anchor: to_f64(anchor),
+                        prismatic: m.prismatic,
+                        damping: model.joints[j].damping,
+                        coordinate: m.follower.assembly,
+                        follows: Some((m.leader.assembly, m.multiplier)),
+                    })
+                }
                 Some(j) => {
                     let d = arm.dofs.iter().position(|d| d.joint == j)?;
-                    let (_, _, axis, anchor) = axes[d];
+                    let (axis, anchor) = joint_frames[j]?;
                     Some(super::joint_space::Joint {
                         axis: to_f64(axis),
                         anchor: to_f64(anchor),
                         prismatic: arm.dofs[d].prismatic,
                         damping: model.joints[j].damping,
                         coordinate: r.dofs[d].assembly,
+                        follows: None,
                     })
                 }
             };
@@ -851,6 +864,9 @@ impl JointSpace {
                 com: to_f64(com),
                 inertia: nalgebra::Matrix3::from_fn(|i, j| inertia.col(j)[i] as f64),
             });
+        }
+        if Tree::follows_outside(&links) {
+            return None;
         }
         let coordinates = world.multibody_joints[multibody].ndofs();
         Some(Self {
@@ -963,6 +979,7 @@ impl ArmBatch {
             ..IntegrationParameters::default()
         };
         let mut axes = Vec::new();
+        let mut joint_frames = Vec::new();
         let mut replicas = Vec::with_capacity(capacity);
         for _ in 0..capacity {
             let robot = arm.template.clone();
@@ -1050,6 +1067,12 @@ impl ArmBatch {
                     });
                 }
             }
+            if joint_frames.is_empty() {
+                joint_frames = child_frames
+                    .iter()
+                    .map(|f| f.map(|f: Pose| (f.rotation * Vector::X, f.translation)))
+                    .collect();
+            }
             if axes.is_empty() {
                 axes = arm
                     .dofs
@@ -1102,7 +1125,15 @@ impl ArmBatch {
                     nalgebra::Vector3::new(g[0], g[1], g[2])
                 };
                 let r = replicas.first()?;
-                JointSpace::new(arm, &mut world, r, &kinematic, &axes, felt, capacity)
+                JointSpace::new(
+                    arm,
+                    &mut world,
+                    r,
+                    &kinematic,
+                    &joint_frames,
+                    felt,
+                    capacity,
+                )
             })
             .flatten();
         let stepping = match joint_space {
