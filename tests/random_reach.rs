@@ -438,10 +438,11 @@ fn the_laplace_search_reaches_torque_driven_targets() {
 }
 
 /// The same draws with a ball of radius 2 cm in the straight way (halfway, 3 cm clear of the
-/// arm at both ends), twelve of them (seed 7): a study, not a pass mark, that docs/urdf_arms.md
-/// quotes (`cargo test --release --test random_reach -- --ignored --nocapture`).
+/// arm at both ends), twelve of them (seed 7), one episode each, every setting at its
+/// default: at least 11 of the 12 end within 2 cm (the last run: 12; one death is allowed,
+/// since the optimal control itself risks one where no clearance is set, see
+/// docs/theory.md, Clearance). About 25 s; docs/urdf_arms.md quotes the table it prints.
 #[test]
-#[ignore = "a study of a few minutes; docs/urdf_arms.md quotes its last run"]
 fn random_reaches_around_a_ball() {
     fetch_example_robot_data();
     let mut rng = ChaCha8Rng::seed_from_u64(7);
@@ -460,6 +461,7 @@ fn random_reaches_around_a_ball() {
         );
     }
     println!("{reached} of 12 within 2 cm");
+    assert!(reached >= 11, "{reached} of 12 within 2 cm");
 }
 
 /// Whether each episode of a `run` report survived and ended within 2 cm, and its cost.
