@@ -1196,6 +1196,27 @@ fn collision_probes_keep_their_urdf_origin() {
     );
 }
 
+/// A torque-driven arm from `path`, limits ignored, with `locked` joints and `dynamics`.
+fn torque_arm(
+    path: &Path,
+    locked: &[String],
+    compensation: bool,
+    dynamics: pathint::plant::ArmDynamics,
+) -> UrdfArm {
+    UrdfArm::new(
+        load(path),
+        ArmOptions {
+            control: ArmControl::Torque,
+            locked: locked.to_vec(),
+            gravity_compensation: compensation,
+            limits: pathint::plant::LimitHandling::Ignore,
+            dynamics,
+            ..ArmOptions::default()
+        },
+    )
+    .unwrap()
+}
+
 /// The joint-space step against Rapier's multibody pipeline, an independent computation
 /// of the same dynamics (a dense mass matrix from body jacobians, factored): one step of `dt =
 /// 1e-3` from random states, velocities and torques, on arm7, the Panda (fingers locked, with
@@ -1240,20 +1261,7 @@ fn joint_space_dynamics_match_rapiers_multibody() {
     let dt = 1e-3;
     let mut rng = rand::rngs::StdRng::seed_from_u64(11);
     for (path, locked, compensation) in robots {
-        let arm = |dynamics| {
-            UrdfArm::new(
-                load(path),
-                ArmOptions {
-                    control: ArmControl::Torque,
-                    locked: locked.clone(),
-                    gravity_compensation: compensation,
-                    limits: pathint::plant::LimitHandling::Ignore,
-                    dynamics,
-                    ..ArmOptions::default()
-                },
-            )
-            .unwrap()
-        };
+        let arm = |dynamics| torque_arm(path, &locked, compensation, dynamics);
         let (ours, rapier) = (arm(ArmDynamics::JointSpace), arm(ArmDynamics::Rapier));
         let n = ours.dof_names().len();
         let m = ours.channels().len();
@@ -1332,18 +1340,7 @@ fn joint_space_dynamics_match_rapier_along_fast_trajectories_with_a_slider() {
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("slider_chain.urdf");
     std::fs::write(&path, SLIDER_CHAIN).unwrap();
-    let arm = |dynamics| {
-        UrdfArm::new(
-            load(&path),
-            ArmOptions {
-                control: ArmControl::Torque,
-                limits: pathint::plant::LimitHandling::Ignore,
-                dynamics,
-                ..ArmOptions::default()
-            },
-        )
-        .unwrap()
-    };
+    let arm = |dynamics| torque_arm(&path, &[], false, dynamics);
     let (ours, rapier) = (arm(ArmDynamics::JointSpace), arm(ArmDynamics::Rapier));
     let n = ours.dof_names().len();
     assert_eq!((n, ours.channels().len()), (4, 4));

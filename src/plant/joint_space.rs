@@ -222,6 +222,27 @@ fn solve(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
     b.iter().all(|x| x.is_finite())
 }
 
+/// Solves the linearly implicit system (`implicit`, `n x n`) for `rhs` into `solution`;
+/// where it is singular, the explicit one (`explicit`, the mass matrix and damping alone);
+/// where that is singular too (a joint that moves no inertia), NaN: there is no
+/// acceleration to give, and the replica diverges, counted so.
+fn implicit_or_explicit(
+    implicit: &mut [f64],
+    explicit: &mut [f64],
+    rhs: &[f64],
+    solution: &mut [f64],
+    n: usize,
+) {
+    solution.copy_from_slice(rhs);
+    if solve(implicit, solution, n) {
+        return;
+    }
+    solution.copy_from_slice(rhs);
+    if !solve(explicit, solution, n) {
+        solution.fill(f64::NAN);
+    }
+}
+
 impl Tree {
     /// A tree of `links`, each after its parent.
     ///
@@ -388,27 +409,13 @@ impl Tree {
                     r.plain[rk * n + rl] += ak * al * w.plain[k * m + l];
                 }
             }
-            r.solution.copy_from_slice(&r.rhs);
-            if !solve(&mut r.system, &mut r.solution, n) {
-                r.solution.copy_from_slice(&r.rhs);
-                if !solve(&mut r.plain, &mut r.solution, n) {
-                    r.solution.fill(f64::NAN);
-                }
-            }
+            implicit_or_explicit(&mut r.system, &mut r.plain, &r.rhs, &mut r.solution, n);
             for k in 0..m {
                 dv[self.coordinate[k]] = r.multiplier[k] * r.solution[r.of[k]];
             }
             return;
         }
-        w.solution.copy_from_slice(&w.rhs);
-        if !solve(&mut w.system, &mut w.solution, m) {
-            w.solution.copy_from_slice(&w.rhs);
-            if !solve(&mut w.plain, &mut w.solution, m) {
-                // A mass matrix without an inverse (a joint that moves no inertia) has no
-                // acceleration to give: the replica diverges, and is counted so.
-                w.solution.fill(f64::NAN);
-            }
-        }
+        implicit_or_explicit(&mut w.system, &mut w.plain, &w.rhs, &mut w.solution, m);
         for k in 0..m {
             dv[self.coordinate[k]] = w.solution[k];
         }

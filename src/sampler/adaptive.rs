@@ -791,38 +791,46 @@ impl<P: Plant> Sampler<P> for Adaptive {
                 ..ctx.key
             };
             let coefficient = combination.coefficient(last, predicted, target);
+            let weigh = |rollouts: &[Rollout]| {
+                crate::estimator::estimate(rollouts, ctx.problem.noise.lambda(), &u0, ctx.window)
+            };
+            // The outcome of the pooled `estimate`, with `own` the rollouts of the last laws.
+            let outcome = |estimate: crate::estimator::Estimate,
+                           own: Vec<Rollout>,
+                           proposal: Proposal,
+                           draws: usize,
+                           last_draw_ess: f64,
+                           last_draw_size: usize,
+                           abandoned: bool| StepOutcome {
+                all_dead: !estimate.cost_to_go.is_finite(),
+                estimate,
+                rollouts: own,
+                rollout_steps: ctx.steps,
+                fallback: false,
+                laplace: None,
+                proposal,
+                draws,
+                last_draw_ess,
+                last_draw_size,
+                abandoned,
+            };
             let Some((rollouts, estimate)) = ctx.draw_of(size, &proposal, key, true, &u0) else {
                 // The deadline came during the draw: the estimate is the draws' before it
                 // (their coefficients were fixed before each was drawn; the abandoned one's
                 // share is spread over them in proportion), else there is none.
                 return Ok(match combination.pooled_so_far(lineage) {
                     Some((pooled, own, last_draw_size)) => {
-                        let estimate = crate::estimator::estimate(
-                            &pooled,
-                            ctx.problem.noise.lambda(),
-                            &u0,
-                            ctx.window,
-                        );
-                        let last_draw_ess = crate::estimator::estimate(
-                            &own[own.len() - last_draw_size..],
-                            ctx.problem.noise.lambda(),
-                            &u0,
-                            ctx.window,
-                        )
-                        .ess;
-                        StepOutcome {
-                            all_dead: !estimate.cost_to_go.is_finite(),
+                        let last_draw_ess = weigh(&own[own.len() - last_draw_size..]).ess;
+                        let estimate = weigh(&pooled);
+                        outcome(
                             estimate,
-                            rollouts: own,
-                            rollout_steps: ctx.steps,
-                            fallback: false,
-                            laplace: None,
+                            own,
                             proposal,
-                            draws: draw,
+                            draw,
                             last_draw_ess,
                             last_draw_size,
-                            abandoned: true,
-                        }
+                            true,
+                        )
                     }
                     None => ctx.abandoned(proposal, &u0),
                 });
@@ -831,28 +839,16 @@ impl<P: Plant> Sampler<P> for Adaptive {
             if last {
                 let (pooled, own) = combination.pooled(lineage);
                 let last_draw_ess = estimate.ess;
-                let estimate = match pooled {
-                    None => estimate,
-                    Some(all) => crate::estimator::estimate(
-                        &all,
-                        ctx.problem.noise.lambda(),
-                        &u0,
-                        ctx.window,
-                    ),
-                };
-                return Ok(StepOutcome {
-                    all_dead: !estimate.cost_to_go.is_finite(),
+                let estimate = pooled.map_or(estimate, |all| weigh(&all));
+                return Ok(outcome(
                     estimate,
-                    rollouts: own,
-                    rollout_steps: ctx.steps,
-                    fallback: false,
-                    laplace: None,
+                    own,
                     proposal,
-                    draws: draw + 1,
+                    draw + 1,
                     last_draw_ess,
-                    last_draw_size: size,
-                    abandoned: false,
-                });
+                    size,
+                    false,
+                ));
             }
             // Where the killing sets decide the weights (most rollouts died, and the few
             // left say little), the smooth costs' Newton step cannot see what matters: search
