@@ -313,13 +313,6 @@ fn rotation_between(from: &Pose, to: &Pose) -> parry3d::math::Rotation {
     if delta.w < 0.0 { -delta } else { delta }
 }
 
-/// `|sin(angle / 2)|` of the turn from `from` to `to` (the length of its quaternion's vector
-/// part): the angle is at most pi times it.
-pub(crate) fn half_turn_sine(from: &Pose, to: &Pose) -> f32 {
-    let delta = to.rotation * from.rotation.inverse();
-    parry3d::math::Vector::new(delta.x, delta.y, delta.z).length()
-}
-
 /// The rigid motion that takes `from` to `to` in unit time, rotating about the probe origin
 /// the short way.
 pub(crate) fn rigid_motion(from: &Pose, to: &Pose) -> NonlinearRigidMotion {

@@ -8,7 +8,7 @@
 //! stopped being finite, and retires the dead. What each caller accumulates (costs, weights,
 //! paths, barriers) is the driver's.
 
-use crate::plant::{Plant, PlantState, RolloutBatch};
+use crate::plant::{Plant, PlantState, RolloutBatch, Transition};
 use crate::problem::Problem;
 use parry3d::math::Pose;
 
@@ -70,14 +70,14 @@ pub trait Driver<P: Plant> {
         true
     }
 
-    /// A replica came out of a step (`at` is after it), its probes moved from `from`
-    /// (`at.poses` is `from` when it diverged: there are no finite poses to report).
-    fn stepped(&mut self, _at: &At<P::Batch>, _from: &[Pose], _fate: Fate) {}
+    /// A replica came out of `step` (`at` is after it; when it diverged, `at.poses` and
+    /// `step.to` are its poses before it: there are no finite poses to report).
+    fn stepped(&mut self, _at: &At<P::Batch>, _step: &Transition, _fate: Fate) {}
 
-    /// Whether a replica dies between probe poses `from` and `to` (at `state`): by default
-    /// where the problem's rollouts die ([`Problem::dies`]).
-    fn dies(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> bool {
-        self.problem().dies(state, from, to)
+    /// Whether a replica dies in `step`: by default where the problem's rollouts die
+    /// ([`Problem::dies`]).
+    fn dies(&self, step: &Transition) -> bool {
+        self.problem().dies(step)
     }
 
     /// Whether to stop the whole batch before its next step (a draw abandoned at its
@@ -118,6 +118,9 @@ pub fn run<P: Plant, D: Driver<P>>(
     let n = starts.len();
     let probes = driver.problem().plant.probes().len();
     let mut states: Vec<PlantState> = starts.iter().map(|s| s.state.clone()).collect();
+    // Each replica's state before the step being taken (the self-collision sweep moves the
+    // links along the joints' arc between the two).
+    let mut before = states.clone();
     let mut poses = vec![vec![Pose::IDENTITY; probes]; n];
     let mut next = vec![Pose::IDENTITY; probes];
     let mut alive = vec![true; n];
@@ -126,7 +129,7 @@ pub fn run<P: Plant, D: Driver<P>>(
     let start = |world: &mut P::Batch, s: usize, poses: &mut [Pose], driver: &mut D| {
         world.restore(s, starts[s].state);
         world.probe_poses(s, poses);
-        let dead = kills && driver.dies(starts[s].state, poses, poses);
+        let dead = kills && driver.dies(&Transition::still(starts[s].state, poses));
         if dead {
             world.retire(s);
         }
@@ -177,7 +180,11 @@ pub fn run<P: Plant, D: Driver<P>>(
             };
             if !driver.input(&at, &mut input) || !representable(&input) {
                 // Rapier works in f32: an input beyond its range would be silently lost.
-                driver.stepped(&at, &poses[s], Fate::Diverged);
+                driver.stepped(
+                    &at,
+                    &Transition::still(&states[s], &poses[s]),
+                    Fate::Diverged,
+                );
                 alive[s] = false;
                 world.retire(s);
                 continue;
@@ -199,31 +206,35 @@ pub fn run<P: Plant, D: Driver<P>>(
             if waiting[s] || !alive[s] {
                 continue;
             }
+            std::mem::swap(&mut before[s], &mut states[s]);
             world.read(s, &mut states[s]);
             // A diverging plant dies before its non-finite poses reach the kill queries (an
             // AABB test with NaN bounds says "no contact").
-            let fate = if !finite(&states[s]) || !driver.healthy(s) {
-                Fate::Diverged
-            } else {
+            let diverged = !finite(&states[s]) || !driver.healthy(s);
+            if !diverged {
                 world.probe_poses(s, &mut next);
-                if kills && driver.dies(&states[s], &poses[s], &next) {
-                    Fate::Killed
-                } else {
-                    Fate::Alive
-                }
+            }
+            let step = Transition {
+                before: &before[s],
+                from: &poses[s],
+                after: &states[s],
+                to: if diverged { &poses[s] } else { &next },
+            };
+            let fate = if diverged {
+                Fate::Diverged
+            } else if kills && driver.dies(&step) {
+                Fate::Killed
+            } else {
+                Fate::Alive
             };
             let at = At {
                 slot: s,
                 step: k,
                 world: &*world,
-                state: &states[s],
-                poses: if fate == Fate::Diverged {
-                    &poses[s]
-                } else {
-                    &next
-                },
+                state: step.after,
+                poses: step.to,
             };
-            driver.stepped(&at, &poses[s], fate);
+            driver.stepped(&at, &step, fate);
             if fate != Fate::Diverged {
                 poses[s].copy_from_slice(&next);
             }

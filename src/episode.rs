@@ -5,7 +5,7 @@ use crate::controller::{Controller, StepOutcome};
 use crate::engine::{At, Fate};
 use crate::error::Result;
 use crate::math::median;
-use crate::plant::{Plant, PlantState, RolloutBatch};
+use crate::plant::{Plant, PlantState, RolloutBatch, Transition};
 use crate::rng::{Purpose, StreamKey};
 use crate::rollout::running_rate;
 use parry3d::math::Pose;
@@ -209,15 +209,15 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
     }
 
     /// The plant dies on an obstacle as it is; its rollouts keep the obstacles' clearances.
-    fn dies(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> bool {
-        self.controller.problem().touches(state, from, to)
+    fn dies(&self, step: &Transition) -> bool {
+        self.controller.problem().touches(step)
     }
 
     fn started(&mut self, at: &At<P::Batch>, dead: bool) {
         self.poses.copy_from_slice(at.poses);
         if dead {
             let problem = self.controller.problem();
-            let why = problem.contact_reason(at.state, at.poses, at.poses);
+            let why = problem.contact_reason(&Transition::still(at.state, at.poses));
             self.report.survived = false;
             self.report.death = why.map(|why| format!("{why} at the start"));
         }
@@ -306,7 +306,7 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
         true
     }
 
-    fn stepped(&mut self, at: &At<P::Batch>, from: &[Pose], fate: Fate) {
+    fn stepped(&mut self, at: &At<P::Batch>, step: &Transition, fate: Fate) {
         let (k, state, to) = (at.step, at.state, at.poses);
         if self.error.is_some() {
             return;
@@ -320,7 +320,7 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
             Fate::Killed => self
                 .controller
                 .problem()
-                .contact_reason(state, from, to)
+                .contact_reason(step)
                 .unwrap_or_else(|| "it touched a killing set".to_string()),
             Fate::Diverged => "the input or the state left the range the plant computes in \
                                (the plant diverged)"

@@ -16,12 +16,12 @@
 
 use crate::engine::{At, Driver, Fate, Start};
 use crate::math::log_sum_exp;
-use crate::plant::{Plant, PlantState, RolloutBatch};
+use crate::plant::{Plant, PlantState, RolloutBatch, Transition};
 use crate::problem::Problem;
 use crate::rng::{Purpose, StreamKey};
 use crate::rollout::running_rate;
 use nalgebra::{DMatrix, DVector, DVectorView};
-use parry3d::math::Pose;
+
 use rand::Rng;
 use rand_distr::StandardNormal;
 use rayon::prelude::*;
@@ -220,7 +220,7 @@ impl<P: Plant> Driver<P> for NoiseFree<'_, P> {
         true
     }
 
-    fn stepped(&mut self, at: &At<P::Batch>, from: &[Pose], fate: Fate) {
+    fn stepped(&mut self, at: &At<P::Batch>, step: &Transition, fate: Fate) {
         let t = &mut self.out[at.slot];
         if fate != Fate::Alive {
             t.action = f64::INFINITY;
@@ -230,7 +230,7 @@ impl<P: Plant> Driver<P> for NoiseFree<'_, P> {
                 problem
                     .costs
                     .hazards
-                    .clearance(problem.probes(), from, at.poses, range);
+                    .clearance(problem.probes(), step.from, step.to, range);
             t.barrier += barrier(clearance, range);
         }
         if self.keep_paths {

@@ -3,7 +3,7 @@
 use crate::cost::{Costs, ProbeSet};
 use crate::error::{Error, Result};
 use crate::noise::NoiseModel;
-use crate::plant::{Plant, PlantState, RolloutBatch};
+use crate::plant::{Plant, PlantState, RolloutBatch, Transition};
 use parry3d::math::Pose;
 
 /// Times are compared on the `dt` grid with this relative tolerance.
@@ -119,16 +119,19 @@ impl<P: Plant> Problem<P> {
         &self.probes
     }
 
-    /// Does a replica die moving from probe poses `from` to `to`, ending at `state`: it
-    /// touched a killing set on the way, or the plant forbids where it ended.
-    pub fn dies(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> bool {
-        self.costs.hazards.kills_any(&self.probes, from, to)
-            || self.plant.forbidden(state, from, to)
+    /// Does a replica die in `step`: it touched a killing set on the way, or the plant forbids
+    /// the step (where it ended, or its links' overlap on the way).
+    pub fn dies(&self, step: &Transition) -> bool {
+        self.costs
+            .hazards
+            .kills_any(&self.probes, step.from, step.to)
+            || self.plant.forbidden(step)
     }
 
     /// Why [`Problem::dies`] is true, in words (`None` when it is false): which probe touched
     /// which obstacle (numbered from 1 in the scenario's order), or what the plant forbids.
-    pub fn death_reason(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> Option<String> {
+    pub fn death_reason(&self, step: &Transition) -> Option<String> {
+        let (from, to) = (step.from, step.to);
         if let Some((probe, obstacle)) = self.costs.hazards.first_kill(&self.probes, from, to) {
             let touched = self
                 .costs
@@ -146,38 +149,42 @@ impl<P: Plant> Problem<P> {
                 obstacle + 1
             ));
         }
-        self.plant.forbidden_reason(state, from, to)
+        self.plant.forbidden_reason(step)
     }
 
-    /// Does the plant itself die between probe poses `from` and `to`: an obstacle as it is
+    /// Does the plant itself die in `step`: an obstacle as it is
     /// touched (not grown by its clearance, as rollouts see it), or a state the plant
     /// forbids? Without clearances, [`Problem::dies`].
-    pub fn touches(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> bool {
+    pub fn touches(&self, step: &Transition) -> bool {
         match &self.costs.hazards.contact {
-            None => self.dies(state, from, to),
+            None => self.dies(step),
             Some(_) => {
                 self.costs
                     .hazards
-                    .first_contact(&self.probes, from, to)
+                    .first_contact(&self.probes, step.from, step.to)
                     .is_some()
-                    || self.plant.forbidden(state, from, to)
+                    || self.plant.forbidden(step)
             }
         }
     }
 
     /// Why [`Problem::touches`] is true, in words (`None` when it is false).
-    pub fn contact_reason(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> Option<String> {
+    pub fn contact_reason(&self, step: &Transition) -> Option<String> {
         if self.costs.hazards.contact.is_none() {
-            return self.death_reason(state, from, to);
+            return self.death_reason(step);
         }
-        if let Some((probe, obstacle)) = self.costs.hazards.first_contact(&self.probes, from, to) {
+        if let Some((probe, obstacle)) =
+            self.costs
+                .hazards
+                .first_contact(&self.probes, step.from, step.to)
+        {
             return Some(format!(
                 "{} touched obstacle {}",
                 self.plant.probe_name(probe),
                 obstacle + 1
             ));
         }
-        self.plant.forbidden_reason(state, from, to)
+        self.plant.forbidden_reason(step)
     }
 
     /// End cost of replica `slot` of `batch`, at `state`.
@@ -203,7 +210,7 @@ impl<P: Plant> Problem<P> {
     pub fn check_start(&self, state: &PlantState) -> Result<()> {
         self.check_state(state)?;
         let poses = self.plant.probe_poses_at(state);
-        match self.death_reason(state, &poses, &poses) {
+        match self.death_reason(&Transition::still(state, &poses)) {
             None => Ok(()),
             Some(reason) => Err(Error::input(format!(
                 "the start is inside a killing set: {reason}. Start elsewhere; links that \

@@ -6,7 +6,7 @@
 //! set dies there: it is retired from its world and stops costing time.
 
 use crate::engine::{At, Fate};
-use crate::plant::{Plant, PlantState, RolloutBatch};
+use crate::plant::{Plant, PlantState, RolloutBatch, Transition};
 use crate::problem::Problem;
 use crate::proposal::{NoiseShaping, Proposal};
 use crate::rng::StreamKey;
@@ -270,7 +270,7 @@ impl<P: Plant> crate::engine::Driver<P> for Sampling<'_, P> {
         self.abandoned
     }
 
-    fn stepped(&mut self, at: &At<P::Batch>, _from: &[Pose], fate: Fate) {
+    fn stepped(&mut self, at: &At<P::Batch>, _step: &Transition, fate: Fate) {
         let rollout = &mut self.slots[at.slot].rollout;
         if fate != Fate::Diverged && self.request.keep_paths {
             rollout.path.push(at.world.trace_point(at.slot, at.poses));

@@ -61,22 +61,30 @@ fn the_obstacle_reaches_end_within_2_cm_in_10_of_10() {
     }
 }
 
-/// The Panda's ready pose with its fingers closed and free to move (not locked): they touch.
-/// Without the SRDF that is a start inside a killing set (exit 2, both fingers named); the
-/// SRDF, whose `disable_collisions` include the finger pair, makes it valid.
+/// The Panda's ready pose with its fingers free to move (not locked), squeezed 2 mm past
+/// closed (limits ignored): they overlap by about 4 mm. Without the SRDF that is a start
+/// inside a killing set (exit 2, both fingers named); the SRDF, whose `disable_collisions`
+/// include the finger pair, makes it valid. Closed (`q = 0`) they overlap by 0.04 mm, which
+/// the self-collision test takes for touching (see docs/urdf_arms.md): valid either way.
 #[test]
 fn the_srdf_makes_the_pandas_closed_ready_pose_valid() {
     fetch();
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     let text = std::fs::read_to_string(dir.join("panda_reach.toml")).unwrap();
     assert!(text.contains(PANDA_SRDF), "the scenario names the SRDF");
-    for (srdf, ok) in [("false", false), (&format!("\"{PANDA_SRDF}\"")[..], true)] {
+    let cases = [
+        ("false", -0.002, false),
+        (&format!("\"{PANDA_SRDF}\"")[..], -0.002, true),
+        ("false", 0.0, true),
+    ];
+    for (i, (srdf, fingers, ok)) in cases.into_iter().enumerate() {
         let variant = text
             .replace(&format!("\"{PANDA_SRDF}\""), srdf)
             .replace("locked = [\"panda_finger_joint1\"]", "")
-            .replace("start = \"default\"", "start = { panda_joint2 = -0.785398, panda_joint4 = -2.35619, panda_joint6 = 1.5707, panda_joint7 = 0.785398 }");
+            .replace("joint_limits = \"kill\"", "joint_limits = \"ignore\"")
+            .replace("start = \"default\"", &format!("start = {{ panda_joint2 = -0.785398, panda_joint4 = -2.35619, panda_joint6 = 1.5707, panda_joint7 = 0.785398, panda_finger_joint1 = {fingers} }}"));
         // Beside the bundled one, so that its relative paths hold.
-        let path = dir.join(format!("panda_closed_{ok}.toml"));
+        let path = dir.join(format!("panda_closed_{i}.toml"));
         std::fs::write(&path, variant).unwrap();
         let out = pathint(&[
             "estimate",

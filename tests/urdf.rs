@@ -5,7 +5,7 @@ mod common;
 use common::pathint;
 use nalgebra::{Isometry3, Translation3, UnitQuaternion, Vector3};
 use pathint::plant::Plant;
-use pathint::plant::{ArmControl, ArmOptions, PlantState, RolloutBatch, UrdfArm};
+use pathint::plant::{ArmControl, ArmOptions, PlantState, RolloutBatch, Transition, UrdfArm};
 use pathint::urdf::{PackagePaths, RobotModel};
 use rand::{Rng, SeedableRng};
 use std::path::{Path, PathBuf};
@@ -643,20 +643,20 @@ fn speed_limits_kill_in_acceleration_control() {
         .unwrap();
     let poses = kill.probe_poses_at(&state);
     state.v[2] = 1.99;
-    assert!(!kill.forbidden(&state, &poses, &poses));
+    assert!(!kill.forbidden(&Transition::still(&state, &poses)));
     state.v[2] = -2.01;
     let why = kill
-        .forbidden_reason(&state, &poses, &poses)
+        .forbidden_reason(&Transition::still(&state, &poses))
         .expect("too fast");
     assert!(
         why.contains("joint3") && why.contains("speed limit"),
         "{why}"
     );
     let potential = arm7(ArmControl::Acceleration, LimitHandling::Potential(5.0));
-    assert!(!potential.forbidden(&state, &poses, &poses));
+    assert!(!potential.forbidden(&Transition::still(&state, &poses)));
     assert_eq!(potential.penalty_rate(&state), 5.0);
     let velocity = arm7(ArmControl::Velocity, LimitHandling::Kill);
-    assert!(!velocity.forbidden(&state, &poses, &poses));
+    assert!(!velocity.forbidden(&Transition::still(&state, &poses)));
     assert_eq!(velocity.speed_limits(), vec![Some(2.0); 7]);
     assert!(velocity.effort_limits().is_empty());
     let torque = arm7(ArmControl::Torque, LimitHandling::Kill);
@@ -1438,16 +1438,23 @@ fn self_collision_is_swept_across_a_step() {
             .unwrap();
         (state.clone(), arm.probe_poses_at(&state))
     };
-    let (from_state, from) = poses(1.31);
-    let (to_state, to) = poses(3.11);
-    let (short_state, short) = poses(1.5);
-    assert!(!arm.forbidden(&from_state, &from, &from));
-    assert!(!arm.forbidden(&to_state, &to, &to));
-    assert!(!arm.forbidden(&short_state, &short, &short));
-    assert!(!arm.forbidden(&short_state, &from, &short));
-    assert!(arm.forbidden(&to_state, &from, &to));
-    let why = arm
-        .forbidden_reason(&to_state, &from, &to)
-        .expect("a contact");
+    fn step<'a>(
+        before: &'a (PlantState, Vec<parry3d::math::Pose>),
+        after: &'a (PlantState, Vec<parry3d::math::Pose>),
+    ) -> Transition<'a> {
+        Transition {
+            before: &before.0,
+            from: &before.1,
+            after: &after.0,
+            to: &after.1,
+        }
+    }
+    let (from, to, short) = (poses(1.31), poses(3.11), poses(1.5));
+    for still in [&from, &to, &short] {
+        assert!(!arm.forbidden(&Transition::still(&still.0, &still.1)));
+    }
+    assert!(!arm.forbidden(&step(&from, &short)));
+    assert!(arm.forbidden(&step(&from, &to)));
+    let why = arm.forbidden_reason(&step(&from, &to)).expect("a contact");
     assert!(why.contains("`link1`") && why.contains("`link3`"), "{why}");
 }

@@ -7,6 +7,7 @@
 //! trajectory is the same as if it ran alone. The true plant of a closed-loop episode is a batch
 //! of one.
 
+mod chain;
 pub mod hull;
 mod joint_space;
 pub mod point_mass;
@@ -72,6 +73,32 @@ pub fn check_representable(
     Ok(())
 }
 
+/// One step of a replica: its state and probe poses at the step's start and at its end. A
+/// state alone ([`Transition::still`]) is a step that goes nowhere.
+#[derive(Clone, Copy, Debug)]
+pub struct Transition<'a> {
+    /// The state at the step's start.
+    pub before: &'a PlantState,
+    /// The probes' world poses at the start.
+    pub from: &'a [Pose],
+    /// The state at the step's end.
+    pub after: &'a PlantState,
+    /// The probes' world poses at the end.
+    pub to: &'a [Pose],
+}
+
+impl<'a> Transition<'a> {
+    /// A state with its probes' poses, standing still.
+    pub fn still(state: &'a PlantState, poses: &'a [Pose]) -> Self {
+        Self {
+            before: state,
+            from: poses,
+            after: state,
+            to: poses,
+        }
+    }
+}
+
 /// Replicas per Rapier world at most (and for plants whose world step has a fixed cost). Large
 /// enough to amortise the fixed cost of a pipeline step, small enough to balance work across
 /// threads.
@@ -102,21 +129,14 @@ pub trait Plant: Send + Sync + 'static {
         0
     }
 
-    /// States the plant itself forbids (a joint past a killing limit, links of an arm
-    /// overlapping each other on the way from the probes' poses `from` to `to`, moved as the
-    /// obstacles' swept test moves them): a rollout reaching one dies. A state alone is
-    /// `from = to`.
-    fn forbidden(&self, _state: &PlantState, _from: &[Pose], _to: &[Pose]) -> bool {
+    /// Steps the plant itself forbids (a joint past a killing limit at the step's end, links
+    /// of an arm overlapping each other on the way): a rollout taking one dies.
+    fn forbidden(&self, _step: &Transition) -> bool {
         false
     }
 
     /// Why [`Plant::forbidden`] holds, in words (for reports); `None` when it does not.
-    fn forbidden_reason(
-        &self,
-        _state: &PlantState,
-        _from: &[Pose],
-        _to: &[Pose],
-    ) -> Option<String> {
+    fn forbidden_reason(&self, _step: &Transition) -> Option<String> {
         None
     }
 

@@ -18,13 +18,15 @@
 //! Replicas carry no Rapier colliders: the links' collision shapes are the probes, queried
 //! against the task's hazards (and against each other for self-collision) by parry.
 
+use super::chain::{Chain, Coordinate, Crossing, StepMotion};
 use super::hull::HullSimplification;
 use super::joint_space::Tree;
 use super::self_contact::ProbeVolume;
 use crate::error::{Error, Result};
-use crate::plant::{Plant, PlantState, RolloutBatch};
+use crate::plant::{Plant, PlantState, RolloutBatch, Transition};
 use crate::urdf::visual::Visual;
 use crate::urdf::{JointKind, RobotModel};
+use parry3d::bounding_volume::BoundingSphere;
 use parry3d::math::Pose;
 use parry3d::shape::SharedShape;
 use rapier3d::prelude::*;
@@ -170,8 +172,13 @@ pub struct UrdfArm {
     probes: Vec<SharedShape>,
     /// URDF link of each probe and the probe's pose in that link's frame.
     probe_links: Vec<(usize, Pose)>,
-    /// Probe pairs tested for self-collision.
+    /// Probe pairs tested for self-collision, each with the joints between their links.
     self_pairs: Vec<(usize, usize)>,
+    /// By pair: the joints between the two links, the second probe's bounding sphere in its
+    /// link's frame, and the links whose poses place the two ([`Chain::lineage`]).
+    pair_paths: Vec<(Vec<Crossing>, BoundingSphere, Vec<usize>)>,
+    /// The links' forward kinematics, for the self-collision sweep along the joints' arc.
+    chain: Chain,
     /// Each probe with its bounding sphere and box in its own frame: a pair whose spheres or
     /// boxes (a separating-axis test, 15 axes) are apart cannot touch, and skips GJK, whose
     /// runs scan a mesh hull's vertices.
@@ -354,7 +361,31 @@ impl UrdfArm {
                     .ok_or_else(|| bad(format!("link `{f}` is not a link of the robot")))
             })
             .collect::<Result<_>>()?;
-        let probe_volumes = probes.iter().map(ProbeVolume::new).collect();
+        let probe_volumes: Vec<ProbeVolume> = probes.iter().map(ProbeVolume::new).collect();
+        let chain = Chain::new(&template, model.root, |j| {
+            let joint = &model.joints[j];
+            let dof = |joint: usize| dofs.iter().position(|d: &Dof| d.joint == joint);
+            match &joint.mimic {
+                _ if joint.kind == JointKind::Fixed => None,
+                Some(m) => Some(Coordinate::Mimic {
+                    leader: dof(m.leader)?,
+                    multiplier: m.multiplier,
+                    offset: m.offset,
+                }),
+                None => dof(j).map(Coordinate::Dof),
+            }
+        })
+        .ok_or_else(|| {
+            bad("the links and joints are not a tree of hinges and sliders".to_string())
+        })?;
+        let pair_paths = self_pairs
+            .iter()
+            .map(|&(a, b)| {
+                let (la, (lb, local)) = (probe_links[a].0, probe_links[b]);
+                let sphere = probe_volumes[b].sphere().transform_by(&local);
+                (chain.path(la, lb, &sphere), sphere, chain.lineage(la, lb))
+            })
+            .collect();
         Ok(Self {
             model: Arc::new(model),
             template,
@@ -368,6 +399,8 @@ impl UrdfArm {
             probe_volumes,
             probe_links,
             self_pairs,
+            pair_paths,
+            chain,
             simplified_hulls,
             frames,
             worlds: Default::default(),
@@ -465,7 +498,8 @@ enum Violation {
 }
 
 impl UrdfArm {
-    fn violation(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> Option<Violation> {
+    fn violation(&self, step: &Transition) -> Option<Violation> {
+        let state = step.after;
         if self.options.limits == LimitHandling::Kill
             && let Some(d) = self
                 .dofs
@@ -483,22 +517,84 @@ impl UrdfArm {
         if self.self_pairs.is_empty() {
             return None;
         }
-        self.self_pairs
-            .iter()
-            .find(|&&(a, b)| self.overlap(a, b, from, to))
-            .map(|&(a, b)| Violation::Contact(a, b))
+        SWEEP_SCRATCH.with_borrow_mut(|scratch| {
+            let SweepScratch {
+                motion,
+                start,
+                links,
+            } = scratch;
+            self.chain.step_motion(step.before, step.after, motion);
+            let mut placed = false;
+            self.self_pairs
+                .iter()
+                .zip(&self.pair_paths)
+                .find(|&(&(a, b), (path, sphere, lineage))| {
+                    let coarse = self.chain.coarse_travel(path, motion);
+                    if super::self_contact::spheres_apart(
+                        &self.probe_volumes[a],
+                        &self.probe_volumes[b],
+                        (&step.to[a], &step.to[b]),
+                        coarse,
+                    ) {
+                        return false;
+                    }
+                    if !placed {
+                        start.resize(self.model.links.len(), Pose::IDENTITY);
+                        self.chain.poses_at(step.before, step.before, 0.0, start);
+                        placed = true;
+                    }
+                    let lb = self.probe_links[b].0;
+                    let travel = self.chain.travel(path, lb, sphere, motion, start);
+                    self.overlap(a, b, lineage, travel.min(coarse), step, links)
+                })
+                .map(|(&(a, b), _)| Violation::Contact(a, b))
+        })
     }
 
-    /// Whether probes `a` and `b` overlap at some time of the step from `from` to `to`
-    /// ([`self_contact`](super::self_contact)).
-    fn overlap(&self, a: usize, b: usize, from: &[Pose], to: &[Pose]) -> bool {
+    /// Whether probes `a` and `b` overlap at some time of `step`, their links moving along
+    /// the joints' arc ([`self_contact`](super::self_contact), [`super::chain`]) with `b`'s
+    /// points moving at most `travel` in `a`'s frame; `links` is scratch for the links'
+    /// poses.
+    fn overlap(
+        &self,
+        a: usize,
+        b: usize,
+        lineage: &[usize],
+        travel: f32,
+        step: &Transition,
+        links: &mut Vec<Pose>,
+    ) -> bool {
+        let (from, to) = (step.from, step.to);
+        let ((la, local_a), (lb, local_b)) = (self.probe_links[a], self.probe_links[b]);
         super::self_contact::swept_overlap(
             &self.probe_volumes[a],
             &self.probe_volumes[b],
-            (&from[a], &from[b]),
             (&to[a], &to[b]),
+            travel,
+            |t| {
+                if t == 0.0 {
+                    return from[a].inv_mul(&from[b]);
+                }
+                links.resize(self.model.links.len(), Pose::IDENTITY);
+                self.chain
+                    .place(lineage, step.before, step.after, t as f64, links);
+                (links[la] * local_a).inv_mul(&(links[lb] * local_b))
+            },
         )
     }
+}
+
+/// Per-thread buffers of the self-collision sweep: the joints' motion over the step, the
+/// links' poses at its start and at the times it tests.
+#[derive(Default)]
+struct SweepScratch {
+    motion: StepMotion,
+    start: Vec<Pose>,
+    links: Vec<Pose>,
+}
+
+thread_local! {
+    static SWEEP_SCRATCH: std::cell::RefCell<SweepScratch> = Default::default();
 }
 
 /// A degree of freedom faster than its speed limit.
@@ -603,13 +699,13 @@ impl Plant for UrdfArm {
         super::check_representable(state, &self.dof_names, &self.dof_names)
     }
 
-    fn forbidden(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> bool {
-        self.violation(state, from, to).is_some()
+    fn forbidden(&self, step: &Transition) -> bool {
+        self.violation(step).is_some()
     }
 
-    fn forbidden_reason(&self, state: &PlantState, from: &[Pose], to: &[Pose]) -> Option<String> {
-        let model = &self.model;
-        self.violation(state, from, to).map(|v| match v {
+    fn forbidden_reason(&self, step: &Transition) -> Option<String> {
+        let (model, state) = (&self.model, step.after);
+        self.violation(step).map(|v| match v {
             Violation::Limit(d) => {
                 let (lo, hi) = self.dofs[d].limits.unwrap_or_default();
                 format!(
@@ -1383,6 +1479,176 @@ impl RolloutBatch for ArmBatch {
                 || self.world.bodies[r.bodies[0]].translation().to_array(),
                 |p| p.translation.to_array(),
             ),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::urdf::PackagePaths;
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+
+    /// A chain with a slider between two hinges and a hinge after it, each link a box, so
+    /// that self-collision pairs span a slider: a shoulder about z, an elbow about y, a
+    /// slider along the forearm, a wrist about x.
+    const SLIDER_ARM: &str = r#"<?xml version="1.0"?>
+<robot name="slider_arm">
+  <link name="base"><collision><origin xyz="0 0 0.05"/><geometry><box size="0.2 0.2 0.1"/></geometry></collision></link>
+  <link name="upper"><inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial><collision><origin xyz="0 0 0.15" rpy="0.1 0 0"/><geometry><box size="0.06 0.06 0.3"/></geometry></collision></link>
+  <link name="fore"><inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial><collision><origin xyz="0.1 0 0"/><geometry><box size="0.2 0.05 0.05"/></geometry></collision></link>
+  <link name="slide"><inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial><collision><origin xyz="0.05 0 0"/><geometry><cylinder radius="0.02" length="0.1"/></geometry></collision></link>
+  <link name="hand"><inertial><mass value="1"/><inertia ixx="0.01" ixy="0" ixz="0" iyy="0.01" iyz="0" izz="0.01"/></inertial><collision><origin xyz="0.04 0.03 0"/><geometry><box size="0.08 0.1 0.02"/></geometry></collision></link>
+  <joint name="shoulder" type="revolute"><parent link="base"/><child link="upper"/><origin xyz="0 0 0.1"/><axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="50" velocity="20"/></joint>
+  <joint name="elbow" type="revolute"><parent link="upper"/><child link="fore"/><origin xyz="0.02 0 0.3" rpy="0 0.2 0"/><axis xyz="0 1 0"/><limit lower="-3" upper="3" effort="50" velocity="20"/></joint>
+  <joint name="slider" type="prismatic"><parent link="fore"/><child link="slide"/><origin xyz="0.2 0 0"/><axis xyz="1 0 0"/><limit lower="-0.5" upper="0.5" effort="50" velocity="5"/></joint>
+  <joint name="wrist" type="revolute"><parent link="slide"/><child link="hand"/><origin xyz="0.08 0 0"/><axis xyz="0.6 0.8 0"/><limit lower="-3" upper="3" effort="50" velocity="20"/></joint>
+</robot>
+"#;
+
+    fn repo(path: &str) -> std::path::PathBuf {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(path)
+    }
+
+    /// The Panda with its mimic fingers free (a slider and its mimic), the UR5, arm7,
+    /// planar_3link and a chain with a slider between hinges.
+    fn arms() -> Vec<UrdfArm> {
+        let dir = std::env::temp_dir().join(format!("pathint-chain-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let slider = dir.join("slider_arm.urdf");
+        std::fs::write(&slider, SLIDER_ARM).unwrap();
+        let robots = [
+            repo("robots/example-robot-data/robots/panda_description/urdf/panda.urdf"),
+            repo("robots/example-robot-data/robots/ur_description/urdf/ur5_robot.urdf"),
+            repo("robots/arm7_description/urdf/arm7.urdf"),
+            repo("robots/planar_3link/planar_3link.urdf"),
+            slider,
+        ];
+        robots
+            .iter()
+            .map(|path| {
+                let model = RobotModel::load(path, &PackagePaths::default()).unwrap();
+                UrdfArm::new(model, ArmOptions::default()).unwrap()
+            })
+            .collect()
+    }
+
+    /// A state with every degree of freedom within its limits (within 3 rad without).
+    fn random_state(arm: &UrdfArm, rng: &mut StdRng) -> PlantState {
+        let q = arm
+            .dofs
+            .iter()
+            .map(|d| {
+                let (lo, hi) = d.limits.unwrap_or((-3.0, 3.0));
+                rng.random_range(lo.max(-3.0)..=hi.min(3.0))
+            })
+            .collect::<Vec<f64>>();
+        PlantState {
+            v: vec![0.0; q.len()],
+            q,
+        }
+    }
+
+    /// The chain's forward kinematics put every link where Rapier's multibody does (to
+    /// 2e-6 m and 2e-6 rad, f32 rounding over a chain of products), at 200 random states of
+    /// each arm.
+    #[test]
+    fn the_chain_places_every_link_where_rapier_does() {
+        let mut rng = StdRng::seed_from_u64(30);
+        for arm in arms() {
+            let mut ours = vec![Pose::IDENTITY; arm.model.links.len()];
+            for _ in 0..200 {
+                let state = random_state(&arm, &mut rng);
+                arm.chain.poses_at(&state, &state, 0.5, &mut ours);
+                for (l, (a, b)) in ours.iter().zip(arm.link_poses(&state)).enumerate() {
+                    let moved = (a.translation - b.translation).length();
+                    // The axes' displacement: an angle's acos loses half of f32's digits.
+                    let turned = [Vector::X, Vector::Y, Vector::Z]
+                        .iter()
+                        .map(|&e| (a.rotation * e - b.rotation * e).length())
+                        .fold(0.0, f32::max);
+                    assert!(
+                        moved < 2e-6 && turned < 2e-6,
+                        "{}: link {l} off by {moved} m, {turned} rad",
+                        arm.model.name
+                    );
+                }
+            }
+        }
+    }
+
+    /// The claim the swept self-collision stands on: along the joints' arc, no point of a
+    /// pair's second probe moves in the first's frame by more than `travel` times the time
+    /// elapsed. Checked on the probes' support points along 30 directions at 41 times of 100
+    /// random steps of each arm (joints moving by up to 1 rad, sliders by up to 0.3 m), for
+    /// every self-collision pair; the bound is also not loose by more than a factor 20 on
+    /// the worst pair.
+    #[test]
+    fn the_travel_bounds_every_probe_points_motion_along_the_arc() {
+        let mut rng = StdRng::seed_from_u64(31);
+        for arm in arms() {
+            assert!(!arm.self_pairs.is_empty(), "{}", arm.model.name);
+            let mut links = vec![Pose::IDENTITY; arm.model.links.len()];
+            let mut tightest = 0.0f32;
+            for _ in 0..100 {
+                let before = random_state(&arm, &mut rng);
+                let mut after = before.clone();
+                for (q, d) in after.q.iter_mut().zip(&arm.dofs) {
+                    *q += if d.prismatic {
+                        rng.random_range(-0.3..0.3)
+                    } else {
+                        rng.random_range(-1.0..1.0)
+                    };
+                }
+                let mut start = vec![Pose::IDENTITY; arm.model.links.len()];
+                arm.chain.poses_at(&before, &before, 0.0, &mut start);
+                let mut motion = StepMotion::default();
+                arm.chain.step_motion(&before, &after, &mut motion);
+                for (&(a, b), (path, sphere, _)) in arm.self_pairs.iter().zip(&arm.pair_paths) {
+                    let lb = arm.probe_links[b].0;
+                    let travel = arm.chain.travel(path, lb, sphere, &motion, &start);
+                    let travel = travel.min(arm.chain.coarse_travel(path, &motion));
+                    let ((la, local_a), (lb, local_b)) = (arm.probe_links[a], arm.probe_links[b]);
+                    let support = arm.probes[b].as_support_map().unwrap();
+                    let points: Vec<Vector> = (0..30)
+                        .map(|_| {
+                            let n = Vector::new(
+                                rng.random_range(-1.0..1.0),
+                                rng.random_range(-1.0..1.0),
+                                rng.random_range(-1.0..1.0),
+                            );
+                            support.local_support_point(n)
+                        })
+                        .collect();
+                    let mut at = |t: f64| {
+                        arm.chain.poses_at(&before, &after, t, &mut links);
+                        (links[la] * local_a).inv_mul(&(links[lb] * local_b))
+                    };
+                    let start = at(0.0);
+                    for k in 1..=40 {
+                        let t = k as f64 / 40.0;
+                        let pose = at(t);
+                        for p in &points {
+                            let moved =
+                                (pose.transform_point(*p) - start.transform_point(*p)).length();
+                            assert!(
+                                moved <= travel * t as f32 + 1e-5,
+                                "{}: pair {a}-{b} point moved {moved} by {t}, travel {travel}",
+                                arm.model.name
+                            );
+                            if k == 40 && travel > 1e-3 {
+                                tightest = tightest.max(moved / travel);
+                            }
+                        }
+                    }
+                }
+            }
+            assert!(
+                tightest > 0.05,
+                "{}: the travel bound is at least 20 times what any point moves ({tightest})",
+                arm.model.name
+            );
         }
     }
 }
