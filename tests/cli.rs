@@ -168,8 +168,11 @@ fn bad_input_gives_clear_errors() {
     );
 }
 
-/// Closed loop from the shadow of the left opening: survival and the mean cost of the
-/// survivors against the exact J(-5, 0) = 1.104.
+/// Closed loop from the shadow of the left opening (200 rollouts a step, 40 episodes) against
+/// the exact continuous-time control on the same plant noise: survival not below the exact
+/// control's by more than 3 standard errors of the paired per-episode difference (one-sided,
+/// 0.13% at any seed if the two were equal), and the survivors' mean cost within 15% of the
+/// exact J(-5, 0) = 1.104.
 #[test]
 fn closed_loop_double_slit_survives_at_near_optimal_cost() {
     let out = pathint(&[
@@ -183,20 +186,47 @@ fn closed_loop_double_slit_survives_at_near_optimal_cost() {
         "200",
         "--seed",
         "1",
+        "--compare",
+        "exact",
         "--json",
     ]);
     let v = json(&out);
     let s = &v["summary"];
-    let survival = s["survival_fraction"].as_f64().unwrap();
     let cost = s["mean_cost_survivors"].as_f64().unwrap();
     let exact =
         -0.1 * common::slit_log_psi(-5.0, 0.1, 1.0, 1.0, 1.0, &[(-6.0, -4.0), (6.0, 8.0)], 1.0);
-    assert!(survival >= 0.8, "survival {survival}");
+    let (mean, se) = paired_survival_difference(&v);
+    assert!(
+        mean >= -3.0 * se,
+        "survival {} against the exact control's on the same noise: paired difference {mean} \
+         (se {se})",
+        s["survival_fraction"]
+    );
     assert!(
         (cost - exact).abs() <= 0.15 * exact,
         "mean cost {cost} vs exact {exact}"
     );
     assert_eq!(v["episodes"].as_array().unwrap().len(), 40);
+}
+
+/// The mean and standard error of the per-episode survival difference, ours less the exact
+/// control's, of a `run --compare exact --json` report.
+fn paired_survival_difference(v: &serde_json::Value) -> (f64, f64) {
+    let survived = |episodes: &serde_json::Value| -> Vec<f64> {
+        episodes
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|e| f64::from(u8::from(e["survived"] == true)))
+            .collect()
+    };
+    let (ours, theirs) = (survived(&v["episodes"]), survived(&v["exact"]["episodes"]));
+    assert_eq!(ours.len(), theirs.len());
+    let d: Vec<f64> = ours.iter().zip(&theirs).map(|(a, b)| a - b).collect();
+    let n = d.len() as f64;
+    let mean = d.iter().sum::<f64>() / n;
+    let se = (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    (mean, se)
 }
 
 /// The main job with the scenario's own settings (the default adaptive sampler) from `y = 0`,
@@ -221,21 +251,8 @@ fn main_job_steers_through_from_y_0() {
     let cost = s["mean_cost_survivors"].as_f64().unwrap();
     let exact =
         -0.1 * common::slit_log_psi(0.0, 0.1, 1.0, 1.0, 1.0, &[(-6.0, -4.0), (6.0, 8.0)], 1.0);
-    let survived = |episodes: &serde_json::Value| -> Vec<f64> {
-        episodes
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|e| f64::from(u8::from(e["survived"] == true)))
-            .collect()
-    };
-    let ours = survived(&v["episodes"]);
-    let theirs = survived(&v["exact"]["episodes"]);
-    assert_eq!((ours.len(), theirs.len()), (40, 40));
-    let d: Vec<f64> = ours.iter().zip(&theirs).map(|(a, b)| a - b).collect();
-    let n = d.len() as f64;
-    let mean = d.iter().sum::<f64>() / n;
-    let se = (d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    assert_eq!(v["episodes"].as_array().unwrap().len(), 40);
+    let (mean, se) = paired_survival_difference(&v);
     assert!(
         mean >= -3.0 * se,
         "survival {survival} against the exact control's on the same noise: paired difference \
