@@ -8,7 +8,7 @@
 //! `M(q)` the joint-space inertia (composite rigid bodies), `b` the bias forces (Coriolis,
 //! centrifugal, gyroscopic and gravity: recursive Newton-Euler with no joint acceleration),
 //! `D` the joints' viscous damping and `B = db/dv` the bias forces' velocity Jacobian
-//! (Newton-Euler's tangent pass, one column per joint). An explicit step (`B` left out) is
+//! (analytically, from quantities Newton-Euler accumulates anyway). An explicit step (`B` left out) is
 //! unstable once `dt |omega|` nears 1: a light wrist driven by noisy torques spins up and the
 //! gyroscopic terms blow up within a few steps. The linearised implicit step stays bounded,
 //! as Rapier's pipeline (which makes the Coriolis terms semi-implicit) does. Damping is
@@ -16,11 +16,25 @@
 //!
 //! Every spatial quantity is in world axes about the world origin (angular part first), so the
 //! passes need no joint-to-joint transforms: the links' world poses, which the step places
-//! anyway, are all the geometry they read. The cost is one Newton-Euler pass, one tangent pass
-//! per joint over that joint's subtree, and a dense solve of the joints' system (7 x 7 for an
-//! arm): a few microseconds, against Rapier's two `J^T M J` products per link and factorisation.
+//! anyway, are all the geometry they read. The cost is one Newton-Euler pass, a few dot
+//! products per pair of joints on one path (the mass matrix and `B`), and a dense solve of the
+//! joints' system (7 x 7 for an arm): a few microseconds, against Rapier's two `J^T M J`
+//! products per link and factorisation.
+//!
+//! `B` without a tangent pass per joint: along a unit velocity of joint `k` every body `b` of
+//! its subtree gains velocity `S_k` and acceleration `2 v_k x S_k - v_b x S_k`, so the
+//! change of the force of the subtree of a body `r` below `k` is
+//! `Ic_r (2 v_k x S_k) + Yc_r S_k + S_k x* Hc_r`, with `Ic`, `Hc` and `Yc` the composite
+//! inertia, momentum and inertia rate (`Y = v x* I - I v x`, symmetric) of `r`'s subtree.
+//! Its row is `S_r` dotted with that: `(Ic_r S_r).(2 v_k x S_k) + (Yc_r S_r - S_r x* Hc_r).S_k`
+//! (as `S_r . (S_k x* f) = -S_k . (S_r x* f)`), two dot products once both brackets are known
+//! per body.
+//! Rows above `k` see the whole subtree's change. (The derivation is the one of the analytical
+//! derivatives of recursive Newton-Euler; the unit tests check `B` against central
+//! differences of the bias, which are exact for a bias quadratic in the velocities.)
 
-use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
+use super::spatial::{Inertia, InertiaRate, V6, cross_force, cross_motion, spatial};
+use nalgebra::{Matrix3, Vector3};
 use parry3d::math::Pose;
 
 /// A moving joint: a hinge or a slider between a link and its parent.
@@ -57,29 +71,28 @@ pub struct Link {
     pub inertia: Matrix3<f64>,
 }
 
-type V6 = Vector6<f64>;
-type M6 = Matrix6<f64>;
-
 /// The per-body quantities of one step, kept between calls to avoid allocating. A body is a
 /// link with a moving joint together with the links rigidly attached below it: they share its
 /// motion, and their inertias simply add (a fixed link's force, `I a + v x* I v`, is linear in
 /// `I`), so the passes run over the joints alone.
 #[derive(Clone, Debug, Default)]
 struct Workspace {
-    /// Motion subspace, velocity, the joint's share of it, Newton-Euler acceleration, rigid
-    /// inertia and momentum, composite inertia, and force (the subtree's, once accumulated).
+    /// Motion subspace, velocity and Newton-Euler acceleration; rigid inertia, then the
+    /// subtree's (composite) inertia, momentum, inertia rate `v x* I - I v x` and force.
     motion: Vec<V6>,
     velocity: Vec<V6>,
-    joint_velocity: Vec<V6>,
     acceleration: Vec<V6>,
-    inertia: Vec<M6>,
+    inertia: Vec<Inertia>,
+    composite: Vec<Inertia>,
     momentum: Vec<V6>,
-    composite: Vec<M6>,
+    inertia_rate: Vec<InertiaRate>,
     force: Vec<V6>,
-    /// Tangent pass.
-    d_velocity: Vec<V6>,
-    d_acceleration: Vec<V6>,
-    d_force: Vec<V6>,
+    /// `Ic_r S_r` and `Yc_r S_r - S_r x* Hc_r` by body, and their sums by unit, each member's
+    /// weighted by its multiplier.
+    composite_motion: Vec<V6>,
+    rate_motion: Vec<V6>,
+    unit_composite: Vec<V6>,
+    unit_rate: Vec<V6>,
     /// The joints' system `M + dt D + dt B`, row-major; `M + dt D` alone, should the full
     /// system be singular; the right-hand side and the solution.
     system: Vec<f64>,
@@ -101,73 +114,39 @@ pub struct Tree {
     parent: Vec<Option<usize>>,
     coordinate: Vec<usize>,
     damping: Vec<f64>,
-    /// By body: the bodies of its subtree in order (itself first), and the bodies above it.
-    subtree: Vec<Vec<usize>>,
+    /// By body: the bodies above it.
     above: Vec<Vec<usize>>,
-    work: Workspace,
-    /// With mimic joints: the system reduced to the leaders' coordinates.
-    reduced: Option<Reduction>,
-}
-
-/// The coordinates of a tree with mimic joints: each body's velocity is a multiple of one
-/// independent coordinate's (`G`, with one non-zero per row), and the step solves
-/// `G^T (M + dt B) G x = G^T rhs`.
-#[derive(Clone, Debug)]
-struct Reduction {
-    /// By body: its independent coordinate (an index of the reduced system) and multiplier.
-    of: Vec<usize>,
+    /// By body: its independent coordinate (a row of the system) and multiplier. Without
+    /// mimic joints each body is its own row with multiplier 1; a mimic joint's body moves
+    /// with a multiple of its leader's (`G`, one non-zero per row), and the system is the
+    /// one reduced to the leaders, `G^T (M + dt D + dt B) G x = G^T rhs`, written directly.
+    row: Vec<usize>,
     multiplier: Vec<f64>,
+    /// Rows of the system.
     size: usize,
-    system: Vec<f64>,
-    plain: Vec<f64>,
-    rhs: Vec<f64>,
-    solution: Vec<f64>,
+    /// Bodies grouped by row and parent (a mimic joint's follower beside its leader, as the
+    /// Panda's fingers): they share the bodies above them, and siblings do not couple, so
+    /// their contributions to the rows above are summed before the dot products.
+    units: Vec<Unit>,
+    /// By body: the sources of the rows strictly below it or at it (see [`Source`]).
+    below: Vec<Vec<Source>>,
+    work: Workspace,
 }
 
-fn angular(v: &V6) -> Vector3<f64> {
-    Vector3::new(v[0], v[1], v[2])
+/// Bodies of one row with one parent.
+#[derive(Clone, Debug)]
+struct Unit {
+    members: Vec<usize>,
+    /// A member whose ancestors these are (the same for each).
+    first: usize,
 }
 
-fn linear(v: &V6) -> Vector3<f64> {
-    Vector3::new(v[3], v[4], v[5])
-}
-
-fn spatial(angular: Vector3<f64>, linear: Vector3<f64>) -> V6 {
-    V6::new(
-        angular.x, angular.y, angular.z, linear.x, linear.y, linear.z,
-    )
-}
-
-/// `v x m`: the rate of change of motion vector `m` moving with velocity `v`.
-fn cross_motion(v: &V6, m: &V6) -> V6 {
-    let (w, o) = (angular(v), linear(v));
-    let (mw, mo) = (angular(m), linear(m));
-    spatial(w.cross(&mw), w.cross(&mo) + o.cross(&mw))
-}
-
-/// `v x* f`: the rate of change of force vector `f` moving with velocity `v`.
-fn cross_force(v: &V6, f: &V6) -> V6 {
-    let (w, o) = (angular(v), linear(v));
-    let (n, f) = (angular(f), linear(f));
-    spatial(w.cross(&n) + o.cross(&f), w.cross(&f))
-}
-
-fn skew(c: &Vector3<f64>) -> Matrix3<f64> {
-    Matrix3::new(0.0, -c.z, c.y, c.z, 0.0, -c.x, -c.y, c.x, 0.0)
-}
-
-/// The spatial inertia about the world origin of a body of mass `m` whose centre of mass is
-/// at `c` with rotational inertia `ic` about it (both in world axes).
-fn rigid_inertia(m: f64, c: &Vector3<f64>, ic: &Matrix3<f64>) -> M6 {
-    let cx = skew(c);
-    let mut out = M6::zeros();
-    out.fixed_view_mut::<3, 3>(0, 0)
-        .copy_from(&(ic - m * cx * cx));
-    out.fixed_view_mut::<3, 3>(0, 3).copy_from(&(m * cx));
-    out.fixed_view_mut::<3, 3>(3, 0).copy_from(&(-m * cx));
-    out.fixed_view_mut::<3, 3>(3, 3)
-        .copy_from(&(Matrix3::identity() * m));
-    out
+/// Where one row of a column of `B` below its joint comes from: a whole unit (all its
+/// members in the column's subtree) or one body (the column's own, in a unit of siblings).
+#[derive(Clone, Copy, Debug)]
+enum Source {
+    Unit(usize),
+    Body(usize),
 }
 
 fn rotation(pose: &Pose) -> Matrix3<f64> {
@@ -189,30 +168,48 @@ const SINGULAR_PIVOT: f64 = 1e-12;
 /// with partial pivoting; `false` when a pivot is below [`SINGULAR_PIVOT`] of the largest
 /// entry or the result is not finite.
 fn solve(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
+    // The sizes of arms, spelled out so that the compiler unrolls the elimination for them.
+    match n {
+        6 => eliminate(a, b, 6),
+        7 => eliminate(a, b, 7),
+        8 => eliminate(a, b, 8),
+        _ => eliminate(a, b, n),
+    }
+}
+
+#[inline(always)]
+fn eliminate(a: &mut [f64], b: &mut [f64], n: usize) -> bool {
+    let (a, b) = (&mut a[..n * n], &mut b[..n]);
     let scale = a.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     if !scale.is_finite() {
         return false;
     }
     for col in 0..n {
-        let pivot = (col..n)
-            .max_by(|&i, &j| a[i * n + col].abs().total_cmp(&a[j * n + col].abs()))
-            .unwrap_or(col);
+        let mut pivot = col;
+        for row in col + 1..n {
+            if a[row * n + col].abs() > a[pivot * n + col].abs() {
+                pivot = row;
+            }
+        }
         if a[pivot * n + col].abs() <= SINGULAR_PIVOT * scale || !a[pivot * n + col].is_finite() {
             return false;
         }
         if pivot != col {
-            for k in 0..n {
-                a.swap(pivot * n + k, col * n + k);
-            }
+            let (upper, lower) = a.split_at_mut(pivot * n);
+            upper[col * n..(col + 1) * n].swap_with_slice(&mut lower[..n]);
             b.swap(pivot, col);
         }
-        let p = a[col * n + col];
-        for row in col + 1..n {
-            let f = a[row * n + col] / p;
-            for k in col..n {
-                a[row * n + k] -= f * a[col * n + k];
+        let (done, below) = a.split_at_mut((col + 1) * n);
+        let top = &done[col * n + col..];
+        let inverse = 1.0 / top[0];
+        for (i, row) in below.chunks_exact_mut(n).enumerate() {
+            let f = row[col] * inverse;
+            if f != 0.0 {
+                for (x, t) in row[col..].iter_mut().zip(top) {
+                    *x -= f * t;
+                }
+                b[col + 1 + i] -= f * b[col];
             }
-            b[row] -= f * b[col];
         }
     }
     for col in (0..n).rev() {
@@ -276,7 +273,7 @@ impl Tree {
             up
         };
         let above: Vec<Vec<usize>> = (0..m).map(ancestors).collect();
-        let subtree = (0..m)
+        let subtree: Vec<Vec<usize>> = (0..m)
             .map(|b| {
                 (b..m)
                     .filter(|&c| c == b || above[c].contains(&b))
@@ -286,50 +283,74 @@ impl Tree {
         let joint = |&i: &usize| links[i].joint.as_ref().expect("a joint link");
         let coordinate: Vec<usize> = joints.iter().map(|i| joint(i).coordinate).collect();
         let damping = joints.iter().map(|i| joint(i).damping).collect();
+        let follows: Vec<Option<(usize, f64)>> = joints.iter().map(|i| joint(i).follows).collect();
+        let leaders: Vec<usize> = (0..m).filter(|&b| follows[b].is_none()).collect();
+        let index_of = |c: usize| {
+            leaders
+                .iter()
+                .position(|&b| coordinate[b] == c)
+                .expect("a mimic joint follows a joint of the tree")
+        };
+        let (row, multiplier): (Vec<usize>, Vec<f64>) = (0..m)
+            .map(|b| match follows[b] {
+                None => (index_of(coordinate[b]), 1.0),
+                Some((c, a)) => (index_of(c), a),
+            })
+            .unzip();
+        let size = leaders.len();
+        let mut units: Vec<Unit> = Vec::new();
+        let mut unit_of = vec![0; m];
+        for b in 0..m {
+            let same = units
+                .iter()
+                .position(|u| row[u.first] == row[b] && parent[u.first] == parent[b]);
+            unit_of[b] = match same {
+                Some(u) => {
+                    units[u].members.push(b);
+                    u
+                }
+                None => {
+                    units.push(Unit {
+                        members: vec![b],
+                        first: b,
+                    });
+                    units.len() - 1
+                }
+            };
+        }
+        let below = (0..m)
+            .map(|k| {
+                let mut sources = Vec::new();
+                if units[unit_of[k]].members.len() > 1 {
+                    sources.push(Source::Body(k));
+                }
+                for (u, unit) in units.iter().enumerate() {
+                    if unit.members.iter().all(|b| subtree[k].contains(b)) {
+                        sources.push(Source::Unit(u));
+                    }
+                }
+                sources
+            })
+            .collect();
         let zeros = || vec![V6::zeros(); m];
         let work = Workspace {
             motion: zeros(),
             velocity: zeros(),
-            joint_velocity: zeros(),
             acceleration: zeros(),
-            inertia: vec![M6::zeros(); m],
+            inertia: vec![Inertia::ZERO; m],
+            composite: vec![Inertia::ZERO; m],
             momentum: zeros(),
-            composite: vec![M6::zeros(); m],
+            inertia_rate: vec![InertiaRate::ZERO; m],
             force: zeros(),
-            d_velocity: zeros(),
-            d_acceleration: zeros(),
-            d_force: zeros(),
-            system: vec![0.0; m * m],
-            plain: vec![0.0; m * m],
-            rhs: vec![0.0; m],
-            solution: vec![0.0; m],
+            composite_motion: zeros(),
+            rate_motion: zeros(),
+            unit_composite: vec![V6::zeros(); units.len()],
+            unit_rate: vec![V6::zeros(); units.len()],
+            system: vec![0.0; size * size],
+            plain: vec![0.0; size * size],
+            rhs: vec![0.0; size],
+            solution: vec![0.0; size],
         };
-        let follows: Vec<Option<(usize, f64)>> = joints.iter().map(|i| joint(i).follows).collect();
-        let reduced = follows.iter().any(Option::is_some).then(|| {
-            let leaders: Vec<usize> = (0..m).filter(|&b| follows[b].is_none()).collect();
-            let index_of = |c: usize| {
-                leaders
-                    .iter()
-                    .position(|&b| coordinate[b] == c)
-                    .expect("a mimic joint follows a joint of the tree")
-            };
-            let (of, multiplier) = (0..m)
-                .map(|b| match follows[b] {
-                    None => (index_of(coordinate[b]), 1.0),
-                    Some((c, a)) => (index_of(c), a),
-                })
-                .unzip();
-            let size = leaders.len();
-            Reduction {
-                of,
-                multiplier,
-                size,
-                system: vec![0.0; size * size],
-                plain: vec![0.0; size * size],
-                rhs: vec![0.0; size],
-                solution: vec![0.0; size],
-            }
-        });
         Self {
             links,
             host,
@@ -337,10 +358,13 @@ impl Tree {
             parent,
             coordinate,
             damping,
-            subtree,
             above,
+            row,
+            multiplier,
+            size,
+            units,
+            below,
             work,
-            reduced,
         }
     }
 
@@ -374,64 +398,70 @@ impl Tree {
         dt: f64,
         dv: &mut [f64],
     ) {
-        self.newton_euler(poses, qd, gravity);
+        self.assemble(poses, qd, tau, gravity, dt);
         let w = &mut self.work;
-        let m = self.joints.len();
-        // Composite rigid bodies: M[r][k] = S_r . Ic_k S_k for body k in body r's subtree.
-        for k in 0..m {
-            let f = w.composite[k] * w.motion[k];
-            w.system[k * m + k] = w.motion[k].dot(&f) + dt * self.damping[k];
-            for &r in &self.above[k] {
-                let value = w.motion[r].dot(&f);
-                w.system[r * m + k] = value;
-                w.system[k * m + r] = value;
-            }
-            let c = self.coordinate[k];
-            w.rhs[k] = dt * (tau[c] - w.motion[k].dot(&w.force[k]) - self.damping[k] * qd[c]);
-        }
-        w.plain.copy_from_slice(&w.system);
-        for k in 0..m {
-            self.add_bias_jacobian_column(k, dt);
-        }
-        let w = &mut self.work;
-        if let Some(r) = &mut self.reduced {
-            // G^T A G and G^T rhs, G one multiplier per row.
-            let n = r.size;
-            r.system.fill(0.0);
-            r.plain.fill(0.0);
-            r.rhs.fill(0.0);
-            for k in 0..m {
-                let (rk, ak) = (r.of[k], r.multiplier[k]);
-                r.rhs[rk] += ak * w.rhs[k];
-                for l in 0..m {
-                    let (rl, al) = (r.of[l], r.multiplier[l]);
-                    r.system[rk * n + rl] += ak * al * w.system[k * m + l];
-                    r.plain[rk * n + rl] += ak * al * w.plain[k * m + l];
-                }
-            }
-            implicit_or_explicit(&mut r.system, &mut r.plain, &r.rhs, &mut r.solution, n);
-            for k in 0..m {
-                dv[self.coordinate[k]] = r.multiplier[k] * r.solution[r.of[k]];
-            }
-            return;
-        }
-        implicit_or_explicit(&mut w.system, &mut w.plain, &w.rhs, &mut w.solution, m);
-        for k in 0..m {
-            dv[self.coordinate[k]] = w.solution[k];
+        implicit_or_explicit(
+            &mut w.system,
+            &mut w.plain,
+            &w.rhs,
+            &mut w.solution,
+            self.size,
+        );
+        for k in 0..self.joints.len() {
+            dv[self.coordinate[k]] = self.multiplier[k] * w.solution[self.row[k]];
         }
     }
 
-    /// Recursive Newton-Euler with no joint acceleration: each body's velocity, its rigid and
-    /// composite inertia, and the force its subtree needs (the bias forces, once projected on
-    /// the joints). A fixed base accelerating at `-g` stands for gravity.
+    /// The step's system in the independent coordinates: `system` (`M + dt D + dt B`),
+    /// `plain` (`M + dt D`) and `rhs` (`dt (tau - b - D v)`).
+    fn assemble(
+        &mut self,
+        poses: &[Pose],
+        qd: &[f64],
+        tau: &[f64],
+        gravity: &Vector3<f64>,
+        dt: f64,
+    ) {
+        self.newton_euler(poses, qd, gravity);
+        let w = &mut self.work;
+        let n = self.size;
+        w.system.fill(0.0);
+        w.rhs.fill(0.0);
+        // Composite rigid bodies: M[r][k] = S_r . Ic_k S_k for body k in body r's subtree;
+        // siblings do not couple.
+        for (u, unit) in self.units.iter().enumerate() {
+            let ru = self.row[unit.first];
+            for &k in &unit.members {
+                let ak = self.multiplier[k];
+                w.system[ru * n + ru] +=
+                    ak * ak * (w.motion[k].dot(&w.composite_motion[k]) + dt * self.damping[k]);
+                let c = self.coordinate[k];
+                w.rhs[ru] +=
+                    ak * dt * (tau[c] - w.motion[k].dot(&w.force[k]) - self.damping[k] * qd[c]);
+            }
+            for &r in &self.above[unit.first] {
+                let value = self.multiplier[r] * w.motion[r].dot(&w.unit_composite[u]);
+                let rr = self.row[r];
+                w.system[rr * n + ru] += value;
+                w.system[ru * n + rr] += value;
+            }
+        }
+        w.plain.copy_from_slice(&w.system);
+        self.add_bias_jacobian(dt);
+    }
+
+    /// Recursive Newton-Euler with no joint acceleration: each body's velocity, and its
+    /// subtree's inertia, momentum, inertia rate and the force it needs (the bias forces,
+    /// once projected on the joints), the first two applied to the joint's motion, and
+    /// those summed by unit. A fixed base accelerating at `-g` stands for gravity.
     fn newton_euler(&mut self, poses: &[Pose], qd: &[f64], gravity: &Vector3<f64>) {
         let w = &mut self.work;
-        w.inertia.fill(M6::zeros());
+        w.inertia.fill(Inertia::ZERO);
         for (i, link) in self.links.iter().enumerate() {
             let Some(b) = self.host[i] else { continue };
             let r = rotation(&poses[i]);
             let p = translation(&poses[i]);
-            w.inertia[b] += rigid_inertia(
+            w.inertia[b] += Inertia::rigid(
                 link.mass,
                 &(r * link.com + p),
                 &(r * link.inertia * r.transpose()),
@@ -454,59 +484,80 @@ impl Tree {
             let velocity = parent_velocity + joint_velocity;
             let acceleration = parent_acceleration + cross_motion(&velocity, &joint_velocity);
             let inertia = &w.inertia[b];
-            let momentum = inertia * velocity;
-            w.force[b] = inertia * acceleration + cross_force(&velocity, &momentum);
+            let momentum = inertia.apply(&velocity);
+            w.force[b] = inertia.apply(&acceleration) + cross_force(&velocity, &momentum);
+            w.inertia_rate[b] = inertia.rate(&velocity);
             w.velocity[b] = velocity;
-            w.joint_velocity[b] = joint_velocity;
             w.acceleration[b] = acceleration;
             w.momentum[b] = momentum;
             w.composite[b] = *inertia;
         }
         for b in (0..self.joints.len()).rev() {
             if let Some(p) = self.parent[b] {
-                let (f, c) = (w.force[b], w.composite[b]);
+                let (f, c, h, y) = (w.force[b], w.composite[b], w.momentum[b], w.inertia_rate[b]);
                 w.force[p] += f;
                 w.composite[p] += c;
+                w.momentum[p] += h;
+                w.inertia_rate[p] += y;
             }
+            w.composite_motion[b] = w.composite[b].apply(&w.motion[b]);
+            w.rate_motion[b] =
+                w.inertia_rate[b].apply(&w.motion[b]) - cross_force(&w.motion[b], &w.momentum[b]);
+        }
+        for (u, unit) in self.units.iter().enumerate() {
+            let (mut composite, mut rate) = (V6::zeros(), V6::zeros());
+            for &b in &unit.members {
+                composite += w.composite_motion[b] * self.multiplier[b];
+                rate += w.rate_motion[b] * self.multiplier[b];
+            }
+            w.unit_composite[u] = composite;
+            w.unit_rate[u] = rate;
         }
     }
 
-    /// Adds `dt` times column `k` of `B = db/dv` to the system: Newton-Euler's tangent pass
-    /// along a unit velocity of joint `k`, which moves only that joint's subtree.
-    fn add_bias_jacobian_column(&mut self, k: usize, dt: f64) {
+    /// Adds `dt B = dt db/dv` to the system, column by column (see the module's note): the
+    /// rows of joint `k`'s subtree from the per-body products, the rows above it from the
+    /// change of its whole subtree's force.
+    fn add_bias_jacobian(&mut self, dt: f64) {
         let w = &mut self.work;
-        let m = self.joints.len();
-        for &b in &self.subtree[k] {
-            let (d_velocity, d_acceleration) = if b == k {
-                let s = w.motion[b];
-                (s, cross_motion(&w.velocity[b], &s))
-            } else {
-                let p = self.parent[b].expect("a body below the subtree's top has a parent");
-                let d_velocity = w.d_velocity[p];
-                (
-                    d_velocity,
-                    w.d_acceleration[p] + cross_motion(&d_velocity, &w.joint_velocity[b]),
-                )
-            };
-            let inertia = &w.inertia[b];
-            w.d_force[b] = inertia * d_acceleration
-                + cross_force(&d_velocity, &w.momentum[b])
-                + cross_force(&w.velocity[b], &(inertia * d_velocity));
-            w.d_velocity[b] = d_velocity;
-            w.d_acceleration[b] = d_acceleration;
+        let n = self.size;
+        for k in 0..self.joints.len() {
+            let s = w.motion[k];
+            let twice = 2.0 * cross_motion(&w.velocity[k], &s);
+            let (rk, ak) = (self.row[k], dt * self.multiplier[k]);
+            for source in &self.below[k] {
+                let (row, composite, rate) = match *source {
+                    Source::Unit(u) => {
+                        let first = self.units[u].first;
+                        (self.row[first], w.unit_composite[u], w.unit_rate[u])
+                    }
+                    Source::Body(b) => (
+                        self.row[b],
+                        w.composite_motion[b] * self.multiplier[b],
+                        w.rate_motion[b] * self.multiplier[b],
+                    ),
+                };
+                w.system[row * n + rk] += ak * (composite.dot(&twice) + rate.dot(&s));
+            }
         }
-        for &b in self.subtree[k].iter().skip(1).rev() {
-            let p = self.parent[b].expect("a body below the subtree's top has a parent");
-            let f = w.d_force[b];
-            w.d_force[p] += f;
-        }
-        // Rows in the subtree see their own subtree's force; rows above see all of it.
-        for &r in &self.subtree[k] {
-            w.system[r * m + k] += dt * w.motion[r].dot(&w.d_force[r]);
-        }
-        let total = w.d_force[k];
-        for &r in &self.above[k] {
-            w.system[r * m + k] += dt * w.motion[r].dot(&total);
+        for unit in &self.units {
+            let above = &self.above[unit.first];
+            if above.is_empty() {
+                continue;
+            }
+            let mut total = V6::zeros();
+            for &k in &unit.members {
+                let s = w.motion[k];
+                let twice = 2.0 * cross_motion(&w.velocity[k], &s);
+                total += (w.composite[k].apply(&twice)
+                    + w.rate_motion[k]
+                    + 2.0 * cross_force(&s, &w.momentum[k]))
+                    * (dt * self.multiplier[k]);
+            }
+            let ru = self.row[unit.first];
+            for &r in above {
+                w.system[self.row[r] * n + ru] += self.multiplier[r] * w.motion[r].dot(&total);
+            }
         }
     }
 }
@@ -674,6 +725,203 @@ mod tests {
             );
             assert!(singular || dv.iter().all(|x| x.is_finite()), "{dv:?}");
         }
+    }
+
+    /// The bias `b_r = S_r . F_r` of the tree at `poses` and `qd` (no gravity).
+    fn bias(tree: &mut Tree, poses: &[Pose], qd: &[f64]) -> Vec<f64> {
+        tree.newton_euler(poses, qd, &Vector3::zeros());
+        let w = &tree.work;
+        (0..tree.joints.len())
+            .map(|b| w.motion[b].dot(&w.force[b]))
+            .collect()
+    }
+
+    /// A random tree of up to 12 links (up to 9 moving bodies) with branches (as the Panda's
+    /// two fingers on its hand), hinges and sliders, fixed links between them and random
+    /// inertias, with random poses: the tree's links, poses and coordinate count.
+    fn random_tree(rng: &mut rand_chacha::ChaCha8Rng) -> (Vec<Link>, Vec<Pose>, usize) {
+        use rand::Rng;
+        let unit = |rng: &mut rand_chacha::ChaCha8Rng| {
+            Vector3::new(
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+                rng.random_range(-1.0..1.0),
+            )
+            .normalize()
+        };
+        let count: usize = rng.random_range(2..=12);
+        let mut links = vec![base()];
+        let mut coordinate = 0;
+        for i in 1..count {
+            let joint = rng.random_bool(0.8).then(|| {
+                coordinate += 1;
+                Joint {
+                    axis: unit(rng),
+                    anchor: unit(rng) * rng.random_range(0.0..0.2),
+                    prismatic: rng.random_bool(0.3),
+                    damping: rng.random_range(0.0..0.5),
+                    coordinate: coordinate - 1,
+                    follows: None,
+                }
+            });
+            let a = Matrix3::from_fn(|_, _| rng.random_range(-0.05..0.05));
+            links.push(Link {
+                parent: Some(rng.random_range(i.saturating_sub(3)..i)),
+                joint,
+                mass: rng.random_range(0.05..3.0),
+                com: unit(rng) * rng.random_range(0.0..0.3),
+                inertia: a * a.transpose() + Matrix3::identity() * 1e-3,
+            });
+        }
+        let poses = (0..count)
+            .map(|_| {
+                let axis = parry3d::math::Vector::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                )
+                .normalize();
+                Pose::from_parts(
+                    axis * rng.random_range(0.0..0.8f32),
+                    parry3d::math::Rotation::from_axis_angle(axis, rng.random_range(-3.0..3.0f32)),
+                )
+            })
+            .collect();
+        (links, poses, coordinate)
+    }
+
+    /// `B = db/dv` against central differences of the bias, which are exact up to rounding
+    /// for a bias quadratic in the velocities: 200 random trees ([`random_tree`]) at
+    /// velocities up to 10 rad/s.
+    #[test]
+    fn the_bias_jacobian_is_the_bias_forces_derivative() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(27);
+        let mut checked = 0;
+        for _ in 0..200 {
+            let (links, poses, coordinates) = random_tree(&mut rng);
+            if coordinates == 0 {
+                continue;
+            }
+            let qd: Vec<f64> = (0..coordinates)
+                .map(|_| rng.random_range(-10.0..10.0))
+                .collect();
+            let mut tree = Tree::new(links);
+            let m = tree.joints.len();
+            tree.newton_euler(&poses, &qd, &Vector3::zeros());
+            tree.work.system.fill(0.0);
+            tree.add_bias_jacobian(1.0);
+            let jacobian = tree.work.system.clone();
+            let h = 1e-3;
+            for k in 0..m {
+                let c = tree.coordinate[k];
+                let (mut up, mut down) = (qd.clone(), qd.clone());
+                up[c] += h;
+                down[c] -= h;
+                let (bu, bd) = (bias(&mut tree, &poses, &up), bias(&mut tree, &poses, &down));
+                for r in 0..m {
+                    let want = (bu[r] - bd[r]) / (2.0 * h);
+                    let scale = bu.iter().chain(&bd).fold(1.0f64, |s, x| s.max(x.abs()));
+                    let error = (jacobian[r * m + k] - want).abs() / scale;
+                    assert!(
+                        error < 1e-9,
+                        "row {r} column {k}: {} vs {want} (bias scale {scale})",
+                        jacobian[r * m + k]
+                    );
+                }
+            }
+            checked += 1;
+        }
+        assert!(checked > 150, "{checked} trees checked");
+    }
+
+    /// Mimic joints assembled directly in the leaders' coordinates: on 200 random trees
+    /// ([`random_tree`]) where some joints follow an earlier joint's coordinate
+    /// (random multipliers, also unrelated joints), the step's velocity change `dv = G x` solves
+    /// `G^T (A G x - rhs) = 0` for the full system `A`, `rhs` of the same tree with every
+    /// joint independent.
+    #[test]
+    fn mimic_joints_solve_the_reduced_full_system() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(28);
+        let (mut checked, mut siblings) = (0, 0);
+        for _ in 0..200 {
+            let (links, poses, coordinates) = random_tree(&mut rng);
+            let mut mimic = links.clone();
+            // A joint follows the latest earlier independent joint (a sibling, an ancestor
+            // or neither).
+            let moving: Vec<usize> = (0..links.len())
+                .filter(|&i| links[i].joint.is_some())
+                .collect();
+            let mut leader_of = vec![None; coordinates];
+            for &i in moving.iter().skip(1) {
+                if !rng.random_bool(0.4) {
+                    continue;
+                }
+                let candidates: Vec<usize> = moving
+                    .iter()
+                    .copied()
+                    .filter(|&j| {
+                        j < i && mimic[j].joint.as_ref().is_some_and(|j| j.follows.is_none())
+                    })
+                    .collect();
+                let Some(&leader) = candidates.last() else {
+                    continue;
+                };
+                let (c, l) = (
+                    links[i].joint.as_ref().unwrap().coordinate,
+                    links[leader].joint.as_ref().unwrap().coordinate,
+                );
+                let a = rng.random_range(-2.0..2.0);
+                mimic[i].joint.as_mut().unwrap().follows = Some((l, a));
+                leader_of[c] = Some((l, a));
+                siblings += usize::from(links[i].parent == links[leader].parent);
+            }
+            if leader_of.iter().all(Option::is_none) {
+                continue;
+            }
+            let mut qd: Vec<f64> = (0..coordinates)
+                .map(|_| rng.random_range(-10.0..10.0))
+                .collect();
+            for c in 0..coordinates {
+                if let Some((l, a)) = leader_of[c] {
+                    qd[c] = a * qd[l];
+                }
+            }
+            let tau: Vec<f64> = (0..coordinates)
+                .map(|_| rng.random_range(-5.0..5.0))
+                .collect();
+            let (gravity, dt) = (Vector3::new(0.0, 0.0, -9.81), 0.01);
+            let mut reduced = Tree::new(mimic);
+            let mut dv = vec![0.0; coordinates];
+            reduced.velocity_change(&poses, &qd, &tau, &gravity, dt, &mut dv);
+            let mut full = Tree::new(links);
+            full.assemble(&poses, &qd, &tau, &gravity, dt);
+            let m = full.joints.len();
+            let (a, rhs) = (&full.work.system, &full.work.rhs);
+            // G^T (A dv - rhs), by leader coordinate; dv by body (coordinate order).
+            let by_body: Vec<f64> = (0..m).map(|b| dv[full.coordinate[b]]).collect();
+            let mut residual = vec![0.0; coordinates];
+            let mut scale = 1.0f64;
+            for r in 0..m {
+                let row: f64 = (0..m).map(|k| a[r * m + k] * by_body[k]).sum::<f64>() - rhs[r];
+                scale = scale.max(rhs[r].abs());
+                let c = full.coordinate[r];
+                let (l, g) = leader_of[c].unwrap_or((c, 1.0));
+                residual[l] += g * row;
+            }
+            for (c, x) in residual.iter().enumerate() {
+                assert!(
+                    x.abs() < 1e-9 * scale,
+                    "coordinate {c}: residual {x} (scale {scale})"
+                );
+            }
+            checked += 1;
+        }
+        assert!(
+            checked > 100 && siblings > 20,
+            "{checked} trees, {siblings} sibling mimics"
+        );
     }
 
     /// A point mass `m` at distance `l` from a hinge about z, at rest under gravity along -y

@@ -13,6 +13,7 @@ mod joint_space;
 pub mod point_mass;
 pub mod pool;
 mod self_contact;
+mod spatial;
 pub mod urdf_arm;
 
 pub use hull::HullSimplification;
