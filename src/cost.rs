@@ -244,6 +244,27 @@ impl Region {
             .map_or(0.0, |d| (d.distance as f64).min(far))
     }
 
+    /// Whether a probe with bounds `probe_aabb` now, moving at the given velocity along the
+    /// axes where `noise_free` gives one, overlaps this region's bounds along all those axes
+    /// throughout the time window `[-dt/2, dt/2]` (always, with no such axis).
+    fn within_reach_throughout(
+        &self,
+        probe_aabb: &Aabb,
+        noise_free: [Option<f64>; 3],
+        dt: f64,
+    ) -> bool {
+        // The tight bounds: the loosened pre-filter's margin would thicken a thin wall.
+        let own = self.shape.compute_aabb(&self.pose);
+        noise_free.iter().enumerate().all(|(i, v)| {
+            let Some(v) = *v else { return true };
+            // Overlap at time s while r_min - p_max <= v s <= r_max - p_min.
+            let lo = (own.mins[i] - probe_aabb.maxs[i]) as f64;
+            let hi = (own.maxs[i] - probe_aabb.mins[i]) as f64;
+            let reach = 0.5 * dt * v.abs();
+            lo <= -reach && reach <= hi
+        })
+    }
+
     /// Does `probe` at `at` overlap this region?
     pub fn contains(&self, probe: &dyn Shape, at: &Pose, probe_aabb: &Aabb) -> bool {
         if let (Some((primitive, center)), Some(ball)) = (&self.exact, probe.as_ball()) {
@@ -457,6 +478,31 @@ impl Hazards {
                 world_bounds(&**shape, bounds, a).merged(&world_bounds(&**shape, bounds, b));
             for r in &self.killing {
                 best = best.min(r.swept_clearance(&**shape, a, b, &swept, far));
+            }
+        }
+        best
+    }
+
+    /// The clearance between the probes at `poses` and the killing sets the noise can reach
+    /// throughout a step of `dt` centred on them, capped at `far`. The noise cannot move a
+    /// probe along the axes where `noise_free` gives its velocity, so a set is within reach
+    /// while the probe's bounds overlap the set's along every such axis. With no noise-free
+    /// axis this is [`Hazards::clearance`] at rest.
+    pub fn reachable_clearance(
+        &self,
+        probes: &ProbeSet,
+        poses: &[Pose],
+        noise_free: [Option<f64>; 3],
+        dt: f64,
+        far: f64,
+    ) -> f64 {
+        let mut best = far;
+        for ((shape, bounds), at) in probes.iter().zip(poses) {
+            let aabb = world_bounds(&**shape, bounds, at);
+            for r in &self.killing {
+                if r.within_reach_throughout(&aabb, noise_free, dt) {
+                    best = best.min(r.swept_clearance(&**shape, at, at, &aabb, far));
+                }
             }
         }
         best
@@ -753,5 +799,54 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The noise's reach: a thin wall (2e-5 thick) crossed along a noise-free axis at 1 m/s is
+    /// out of reach at every state of a 0.02 s grid, even the one on the wall; a wall 0.1 m
+    /// thick is within reach at the states a whole step inside it, and not at those whose
+    /// step leaves it; along a noisy axis (no velocity given) clearance is plain distance.
+    #[test]
+    fn reachable_clearance_counts_sets_the_noise_can_reach_all_step() {
+        let probes = ProbeSet::new(&[SharedShape::ball(1e-5)]);
+        let at = |x: f64, y: f64| [pose_at([x, y, 0.0])];
+        let (dt, far) = (0.02, 0.1);
+        let drift = [Some(1.0), None, None];
+        let thin = Hazards {
+            killing: vec![Region::cuboid([1.0, 5.0, 0.0], [1e-5, 5.0, 1.0])],
+            ..Hazards::default()
+        };
+        for x in [0.96, 0.98, 1.0, 1.02] {
+            // y = -0.05: 5 cm from the wall's edge along the noisy axis.
+            assert_eq!(
+                thin.reachable_clearance(&probes, &at(x, -0.05), drift, dt, far),
+                far
+            );
+        }
+        // Without noise-free axes the wall is 5 cm away at the crossing.
+        let d = thin.reachable_clearance(&probes, &at(1.0, -0.05), [None; 3], dt, far);
+        assert!((d - 0.05).abs() < 1e-4, "{d}");
+        let thick = Hazards {
+            killing: vec![Region::cuboid([1.0, 5.0, 0.0], [0.05, 5.0, 1.0])],
+            ..Hazards::default()
+        };
+        // Inside for the whole step [x - 0.01, x + 0.01] only for x in [0.96, 1.04].
+        for (x, reach) in [
+            (0.94, false),
+            (0.955, false),
+            (0.965, true),
+            (1.0, true),
+            (1.04, true),
+            (1.045, false),
+        ] {
+            let d = thick.reachable_clearance(&probes, &at(x, -0.05), drift, dt, far);
+            assert_eq!(d < far, reach, "x {x}: {d}");
+            if reach {
+                assert!((d - 0.05).abs() < 1e-4, "x {x}: {d}");
+            }
+        }
+        // At rest along the noise-free axis: reach is overlap now.
+        let d =
+            thick.reachable_clearance(&probes, &at(0.9, -0.05), [Some(0.0), None, None], dt, far);
+        assert_eq!(d, far);
     }
 }

@@ -203,6 +203,13 @@ const BARRIER_TIME: f64 = 0.2;
 /// of range `range`, `d` the clearance of the plant's probes to the killing sets): gradient
 /// `w b'(d) g` and Hessian `w b''(d) g g^T` with `g` the clearance's gradient in `q` by
 /// central differences; `None` beyond the range.
+///
+/// Only the killing sets within the noise's reach throughout the step count
+/// ([`crate::cost::Hazards::reachable_clearance`]). The barrier stands for the killing of paths
+/// that stay beside a set, where `psi` vanishes like the clearance. A thin wall crossed by a
+/// noise-free motion (the paper's slit, crossed in time) is no such set: it kills only where
+/// the path is at the instant it crosses, and at an opening's edge `psi` is near 1/2, not 0.
+/// Barriers on such crossings had doubled the Fig. 2 grid's largest error at N = 100.
 fn clearance_expansion<P: Plant>(
     problem: &Problem<P>,
     world: &mut P::Batch,
@@ -212,10 +219,11 @@ fn clearance_expansion<P: Plant>(
     let hazards = &problem.costs.hazards;
     let probes = problem.probes();
     let mut poses = vec![parry3d::math::Pose::IDENTITY; problem.plant.probes().len()];
+    let noise_free = problem.plant.noise_free_motion(state);
     let mut clearance = |s: &PlantState| {
         world.restore(0, s);
         world.probe_poses(0, &mut poses);
-        hazards.clearance(probes, &poses, &poses, range)
+        hazards.reachable_clearance(probes, &poses, noise_free, problem.dt, range)
     };
     // Inside a killing set the clearance has no gradient; a floor keeps the expansion finite.
     let floor = 1e-3 * range;

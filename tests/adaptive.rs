@@ -110,11 +110,11 @@ fn fig2_largest_error(scenario: &pathint::scenario::Scenario, seed: u64) -> (f64
 
 /// Fig. 2's grid at N = 100 over seeds 1 to 3. The goal is a mean over seeds of the largest
 /// error of at most 0.05; one seed's largest error spreads with a standard deviation of
-/// 0.035 (ten seeds, docs/results.md), so a mean of three seeds above
-/// `0.05 + 2.33 x 0.035 / sqrt(3) = 0.097` would happen with probability 0.01 if the goal
+/// 0.016 (ten seeds, docs/results.md), so a mean of three seeds above
+/// `0.05 + 2.33 x 0.016 / sqrt(3) = 0.072` would happen with probability 0.01 if the goal
 /// held with nothing to spare. This guards against a gross regression only: whether the
-/// goal holds is the ten-seed study's to say (it did not when this test was written:
-/// 0.069). A single pinned seed is no gate: seeds alone fall on either side of 0.05.
+/// goal holds is the ten-seed study's to say. A single pinned seed is no gate: seeds alone
+/// fall on either side of 0.05.
 #[test]
 fn fig2_grid_at_100_samples_over_three_seeds() {
     let scenario = bundled("double_slit.toml");
@@ -123,7 +123,7 @@ fn fig2_grid_at_100_samples_over_three_seeds() {
         .collect();
     let mean = worst.iter().map(|w| w.0).sum::<f64>() / worst.len() as f64;
     println!("(largest error, at y) per seed: {worst:.4?}, mean {mean:.4}");
-    let bound = 0.05 + 2.33 * 0.035 / 3f64.sqrt();
+    let bound = 0.05 + 2.33 * 0.016 / 3f64.sqrt();
     assert!(mean <= bound, "mean of seeds 1-3: {mean} > {bound:.4}");
 }
 

@@ -167,6 +167,22 @@ pub trait Plant: Send + Sync + 'static {
         false
     }
 
+    /// The world axis (0 = x, 1 = y, 2 = z) that coordinate `i` of `PlantState::q` is, if it
+    /// is one (a point mass's axes); `None` for joints.
+    fn world_axis(&self, _coordinate: usize) -> Option<usize> {
+        None
+    }
+
+    /// For each world axis along which the noise moves no probe, the probes' velocity along it
+    /// at `state` (a point mass's unactuated axes, which its drift carries along whatever the
+    /// noise does); `None` for the axes the noise acts on, and for every axis of an arm, whose
+    /// joints are all noisy. A killing set that a probe meets along those axes only for an
+    /// instant (a thin wall crossed by a noise-free motion) is within the noise's reach only
+    /// for that instant.
+    fn noise_free_motion(&self, _state: &PlantState) -> [Option<f64>; 3] {
+        [None; 3]
+    }
+
     /// A first-order plant: the input is a velocity (`dq = (b + u) dt + dxi`), so its state
     /// is `q` alone and `v` follows the input. A second-order plant (forces, torques) carries
     /// `v` as a state. Feedback proposals regress on `q` only for a first-order plant, and the

@@ -121,6 +121,14 @@ impl Plant for PointMass {
         "the point mass".into()
     }
 
+    fn world_axis(&self, coordinate: usize) -> Option<usize> {
+        (coordinate < 3).then_some(coordinate)
+    }
+
+    fn noise_free_motion(&self, state: &PlantState) -> [Option<f64>; 3] {
+        [0, 1, 2].map(|axis| (!self.actuated.contains(&axis)).then(|| state.v[axis]))
+    }
+
     fn first_order(&self) -> bool {
         self.control == ControlMode::Velocity
     }
