@@ -140,6 +140,20 @@ fn check_rows(file: &Path, steps: usize) -> BTreeMap<(String, String), usize> {
     ] {
         assert_eq!(count(&rows, path, "Scalars"), steps, "{path}: {rows:?}");
     }
+    // What the picture needs to read: the first step's rollouts and deaths (static), the
+    // target point, the end of the horizon, and the stretch of the time axis.
+    assert_eq!(count(&rows, entity::FIRST_ROLLOUTS, "LineStrips3D"), 1);
+    assert_eq!(
+        count(
+            &rows,
+            &format!("{}/deaths", entity::FIRST_ROLLOUTS),
+            "Points3D"
+        ),
+        1
+    );
+    assert_eq!(count(&rows, entity::TARGET, "Points3D"), 1, "{rows:?}");
+    assert_eq!(count(&rows, entity::HORIZON_END, "LineStrips3D"), 1);
+    assert_eq!(count(&rows, "world", "Transform3D"), 1, "{rows:?}");
     // The three killing boxes of the slit wall, static (one row each).
     let obstacles: usize = (0..3)
         .map(|i| count(&rows, &format!("{}/box_{i}", entity::OBSTACLES), "Boxes3D"))
@@ -155,7 +169,9 @@ fn main_job_recording_reads_back_with_one_row_per_step() {
     let (file, report) = record("double_slit.rrd", &[]);
     let episode = &report["episodes"][0];
     assert_eq!(episode["survived"], false);
-    check_rows(&file, episode["steps"].as_u64().unwrap() as usize);
+    let rows = check_rows(&file, episode["steps"].as_u64().unwrap() as usize);
+    // Where it died is marked.
+    assert_eq!(count(&rows, entity::EPISODE_DEATH, "Points3D"), 1);
 }
 
 #[test]
@@ -210,7 +226,8 @@ fn first_survivor_records_the_first_episode_that_gets_through() {
         .expect("a survivor among 3 episodes at seed 1");
     let steps = first["steps"].as_u64().unwrap() as usize;
     assert_eq!(steps, 100);
-    check_rows(&file, steps);
+    let rows = check_rows(&file, steps);
+    assert_eq!(count(&rows, entity::EPISODE_DEATH, "Points3D"), 0);
 }
 
 #[test]
@@ -274,4 +291,9 @@ fn an_arm_recording_poses_every_link_every_step() {
         assert_eq!(count(&rows, &format!("control/joint{j}"), "Scalars"), steps);
     }
     assert_eq!(count(&rows, entity::COST_TO_GO, "Scalars"), steps);
+    // The reach target is drawn; an arm has no drifting axis, so no horizon end and no
+    // stretch.
+    assert_eq!(count(&rows, entity::TARGET, "Points3D"), 1, "{rows:?}");
+    assert_eq!(count(&rows, entity::HORIZON_END, "LineStrips3D"), 0);
+    assert_eq!(count(&rows, "world", "Transform3D"), 0);
 }

@@ -3,8 +3,10 @@
 //! A [`Recorder`] is an [`EpisodeObserver`]: after every control step it logs the step's
 //! sampled rollouts (coloured by normalised weight, killed ones in red and cut where they
 //! died), the Laplace modes, the executed path, the plant posed from its Rapier world, and the
-//! step's scalars. Everything is on two timelines, `step` (the control step) and `sim_time`
-//! (seconds). The layout (a 3-D view beside one plot per scalar) is sent as a blueprint.
+//! step's scalars; once, the obstacles, the target, and the first step's rollouts. Everything
+//! is on two timelines, `step` (the control step) and `sim_time` (seconds). The layout (a 3-D
+//! view beside one plot per scalar, framed on the action, a planar problem seen straight down)
+//! is sent as a blueprint.
 //!
 //! Logging happens on the control thread but only copies points into Arrow arrays: the Rerun
 //! SDK batches, encodes and writes on its own threads.
@@ -12,6 +14,8 @@
 use crate::cost::{Hazards, Region};
 use crate::episode::{EpisodeEnd, EpisodeObserver, EpisodeReport, StepView};
 use crate::error::{Error, Result};
+use crate::plant::{Plant, PlantState};
+use crate::problem::Problem;
 use crate::rng::{Purpose, StreamKey};
 use crate::rollout::Rollout;
 use crate::urdf::visual::Visual;
@@ -64,6 +68,57 @@ pub struct Scene {
     pub channels: Vec<String>,
     /// Control time step, seconds.
     pub dt: f64,
+    /// Where the end cost is least, per world axis: pinned to a value, or free (`None`); drawn
+    /// as a point, line or plane. `None` when the end cost is not on world positions (an
+    /// arm's joint targets).
+    pub target: Option<[Option<f64>; 3]>,
+    /// The plant's velocity along the world axes it moves along free of noise (a slit
+    /// problem's time axis), or `None` per axis: where the horizon ends along them is drawn,
+    /// and a planar picture stretches them to readable proportions.
+    pub drift: [Option<f64>; 3],
+    /// The probes' start position along each drifting axis plus the horizon's travel.
+    pub end: [Option<f64>; 3],
+}
+
+impl Scene {
+    /// The scene of a problem's episodes from `start` at time 0, named `name`.
+    pub fn of<P: Plant>(problem: &Problem<P>, name: &str, start: &PlantState) -> Result<Self> {
+        let plant = &problem.plant;
+        let at = plant.probe_poses_at(start);
+        let origin = at
+            .first()
+            .map_or([0.0; 3], |p| p.translation.to_array().map(f64::from));
+        let drift = plant
+            .noise_free_motion(start)
+            .map(|v| v.filter(|v| v.abs() > 1e-12));
+        let end = [0, 1, 2].map(|i| drift[i].map(|v| origin[i] + v * problem.final_time));
+        let costs = &problem.costs;
+        let target = if let Some(reach) = &costs.reach {
+            Some(reach.target.map(Some))
+        } else if let Some(c) = &costs.terminal {
+            let axes: Option<Vec<usize>> = c.indices.iter().map(|&i| plant.world_axis(i)).collect();
+            axes.map(|axes| {
+                let mut pinned = end;
+                for (axis, t) in axes.into_iter().zip(&c.target) {
+                    pinned[axis] = Some(*t);
+                }
+                pinned
+            })
+        } else {
+            None
+        };
+        Ok(Self {
+            name: name.to_string(),
+            hazards: costs.hazards.clone(),
+            probes: plant.probes().to_vec(),
+            visuals: plant.visuals()?,
+            channels: plant.channels().to_vec(),
+            dt: problem.dt,
+            target,
+            drift,
+            end,
+        })
+    }
 }
 
 /// Entity paths, in one place so that the layout, docs/recordings.md and the test agree.
@@ -74,12 +129,21 @@ pub mod entity {
     pub const POTENTIALS: &str = "world/potentials";
     /// Each step's drawn rollouts.
     pub const ROLLOUTS: &str = "world/rollouts";
+    /// The first step's drawn rollouts, faded and static: the sampled diffusion from the
+    /// start (the paper's Fig. 1) stays in the picture at every step.
+    pub const FIRST_ROLLOUTS: &str = "world/first_rollouts";
     /// Where each step's drawn killed rollouts died.
     pub const DEATHS: &str = "world/deaths";
     /// Each step's Laplace modes (when the sampler finds them).
     pub const LAPLACE: &str = "world/laplace";
     /// The executed path up to the step.
     pub const TRAJECTORY: &str = "world/trajectory";
+    /// Where the episode's plant died (only in an episode that did).
+    pub const EPISODE_DEATH: &str = "world/trajectory/death";
+    /// Where the end cost is least (a reach target, a slit problem's target point), static.
+    pub const TARGET: &str = "world/target";
+    /// Where the horizon ends along the axes the plant drifts along free of noise, static.
+    pub const HORIZON_END: &str = "world/horizon_end";
     /// The plant: each collision probe `probe_<i>` and each link visual `visual_<i>` posed
     /// every step from the simulation.
     pub const PLANT: &str = "world/plant";
@@ -109,6 +173,8 @@ const POTENTIAL: [u8; 4] = [255, 165, 0, 60];
 const TRAJECTORY: [u8; 4] = [255, 255, 255, 255];
 const LAPLACE: [u8; 4] = [0, 200, 255, 255];
 const PLANT: [u8; 4] = [250, 250, 250, 255];
+const TARGET: [u8; 4] = [80, 230, 80, 255];
+const HORIZON_END: [u8; 4] = [80, 230, 80, 120];
 
 /// How often the control thread hands its queued frames to the writer: a live viewer lags
 /// by at most this much.
@@ -218,6 +284,8 @@ type DrawnRollouts = (Vec<Strip>, Vec<rerun::Color>, Vec<[f32; 3]>);
 
 /// What the writer draws for one step.
 struct Frame {
+    /// The episode ended here with the plant dead.
+    died: bool,
     step: usize,
     time: f64,
     /// Explored region of the first step (the obstacles are drawn then), and the horizontal
@@ -410,6 +478,7 @@ impl EpisodeObserver for Recorder {
         ]);
         self.send(
             Frame {
+                died: false,
                 step: view.step,
                 time: view.time,
                 bounds,
@@ -431,6 +500,7 @@ impl EpisodeObserver for Recorder {
         // The final state, one step after the last control.
         self.send(
             Frame {
+                died: !report.survived,
                 step: report.steps,
                 time: report.steps as f64 * self.dt,
                 bounds: None,
@@ -468,7 +538,9 @@ impl Writer {
 
     fn log_static(&self) -> Result<()> {
         let rec = &self.stream;
-        check(rec.log_static("world", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP()))?;
+        // At the root: the 3-D view's space is the root's, so that the transform of `world`
+        // (a planar picture's stretch) applies.
+        check(rec.log_static("/", &rerun::ViewCoordinates::RIGHT_HAND_Z_UP()))?;
         let series = |path: &str, name: &str, color: [u8; 3]| {
             check(
                 rec.log_static(
@@ -515,8 +587,9 @@ impl Writer {
 
     /// Obstacles are drawn once. Those of a size comparable to the region the first step
     /// explores are drawn whole; larger ones (a slit wall 1000 long, which would shrink the
-    /// view to nothing) are clipped to the whole picture.
-    fn log_obstacles(&self, explored: Bounds) -> Result<()> {
+    /// view to nothing) are clipped to the whole picture. Returns what the picture frames:
+    /// the explored region, the obstacles drawn whole and the target.
+    fn log_obstacles(&self, explored: Bounds) -> Result<Bounds> {
         let hazards = &self.scene.hazards;
         let regions = || {
             hazards
@@ -533,6 +606,22 @@ impl Writer {
                 bounds.add(aabb.maxs.to_array());
             }
         }
+        let planar = explored.flat();
+        let mut framed = bounds;
+        if let Some([Some(x), Some(y), z]) = self.scene.target {
+            framed.add([x, y, z.unwrap_or(explored.min[2])].map(|v| v as f32));
+        }
+        // A margin, so that what frames the action (a wall beyond an opening) shows.
+        for i in 0..3 {
+            let margin = 0.08 * (framed.max[i] - framed.min[i]).max(0.0);
+            framed.min[i] -= margin;
+            framed.max[i] += margin;
+        }
+        if planar {
+            // A planar picture is framed in the plane: walls standing in it reach out of it.
+            framed.min[2] = explored.min[2];
+            framed.max[2] = explored.max[2];
+        }
         let bounds = bounds.padded();
         let rec = &self.stream;
         for (i, region) in hazards.obstacles().iter().enumerate() {
@@ -541,7 +630,29 @@ impl Writer {
         for (i, (region, _)) in hazards.potentials.iter().enumerate() {
             log_region(rec, entity::POTENTIALS, i, region, POTENTIAL, &bounds)?;
         }
-        Ok(())
+        if self.scene.drift.iter().any(Option::is_some) {
+            log_pinned(
+                rec,
+                entity::HORIZON_END,
+                self.scene.end,
+                HORIZON_END,
+                &bounds,
+                planar,
+                "horizon end",
+            )?;
+        }
+        if let Some(target) = self.scene.target {
+            log_pinned(
+                rec,
+                entity::TARGET,
+                target,
+                TARGET,
+                &bounds,
+                planar,
+                "target",
+            )?;
+        }
+        Ok(framed)
     }
 
     fn draw(&mut self, frame: Frame) -> Result<()> {
@@ -549,8 +660,38 @@ impl Writer {
         rec.set_time_sequence("step", frame.step as i64);
         rec.set_duration_secs("sim_time", frame.time);
         if let Some((b, facing)) = frame.bounds {
-            self.log_obstacles(b)?;
-            let (msgs, activate) = view::blueprint(&self.scene.channels, &b.eye(facing))?;
+            if let Some((strips, colors, deaths)) = &frame.rollouts {
+                check(
+                    rec.log_static(
+                        format!("{}/deaths", entity::FIRST_ROLLOUTS),
+                        &rerun::Points3D::new(deaths.iter().copied())
+                            .with_colors([rgba(DEATH)])
+                            .with_radii([rerun::Radius::new_ui_points(3.0)]),
+                    ),
+                )?;
+                let faded = colors.iter().map(|c| {
+                    let [r, g, b, _] = c.to_array();
+                    rerun::Color::from_unmultiplied_rgba(r, g, b, 90)
+                });
+                check(
+                    rec.log_static(
+                        entity::FIRST_ROLLOUTS,
+                        &rerun::LineStrips3D::new(strips.iter().cloned())
+                            .with_colors(faded)
+                            .with_radii([rerun::Radius::new_ui_points(1.0)]),
+                    ),
+                )?;
+            }
+            let b = self.log_obstacles(b)?;
+            let stretch = b.stretch(self.scene.drift);
+            if stretch != [1.0; 3] {
+                check(rec.log_static(
+                    "world",
+                    &rerun::Transform3D::from_scale(stretch.map(|s| s as f32)),
+                ))?;
+            }
+            let eye = b.scaled(stretch).eye(facing);
+            let (msgs, activate) = view::blueprint(&self.scene.channels, &eye)?;
             rec.send_blueprint(msgs, activate);
         }
         if let Some(plant) = frame.plant {
@@ -571,6 +712,17 @@ impl Writer {
                         .with_radii([rerun::Radius::new_ui_points(2.0)]),
                 ),
             )?;
+            if frame.died {
+                check(
+                    rec.log(
+                        entity::EPISODE_DEATH,
+                        &rerun::Points3D::new([plant.trace])
+                            .with_colors([rgba(DEATH)])
+                            .with_radii([rerun::Radius::new_ui_points(7.0)])
+                            .with_labels(["the plant died here"]),
+                    ),
+                )?;
+            }
         }
         if let Some((strips, colors, deaths)) = frame.rollouts {
             check(
@@ -684,6 +836,43 @@ impl Bounds {
         view::Eye::framing(self.min, self.max, facing)
     }
 
+    /// Whether the points lie in a horizontal plane (no spread in z).
+    fn flat(&self) -> bool {
+        let side = (self.max[0] - self.min[0]).max(self.max[1] - self.min[1]);
+        self.max[2] - self.min[2] <= 0.01 * side
+    }
+
+    /// The scale per axis of a planar picture (x right, y up) that stretches an axis the plant
+    /// drifts along (`drift`) until the points fill a 16:9 picture, at most 100-fold: a slit
+    /// problem's time axis is short beside the spread of the rollouts across it, and time has
+    /// no unit in common with position. Ones for a picture in 3-D, or without such an axis.
+    fn stretch(&self, drift: [Option<f64>; 3]) -> [f64; 3] {
+        let mut scale = [1.0; 3];
+        if self.min[0] > self.max[0] || !self.flat() {
+            return scale;
+        }
+        let side = [self.max[0] - self.min[0], self.max[1] - self.min[1]];
+        let wanted = [side[1] * 16.0 / 9.0, side[0] * 9.0 / 16.0];
+        if let [Some(_), None] | [None, Some(_)] = [drift[0], drift[1]] {
+            let i = if drift[0].is_some() { 0 } else { 1 };
+            if side[i] > 0.0 {
+                scale[i] = (wanted[i] / side[i]).clamp(1.0, 100.0);
+            }
+        }
+        scale
+    }
+
+    /// The bounds in a frame scaled by `scale` per axis.
+    fn scaled(&self, scale: [f64; 3]) -> Self {
+        if self.min[0] > self.max[0] {
+            return *self;
+        }
+        Self {
+            min: [0, 1, 2].map(|i| self.min[i] * scale[i]),
+            max: [0, 1, 2].map(|i| self.max[i] * scale[i]),
+        }
+    }
+
     /// The largest side (0 when empty).
     fn extent(&self) -> f64 {
         (0..3)
@@ -727,6 +916,76 @@ impl Bounds {
     }
 }
 
+/// A set given by the values it pins world axes to (`None`: free along that axis), clipped
+/// to `bounds`: a point (drawn as a labelled marker), a line, or a plane (its outline).
+fn log_pinned(
+    rec: &RecordingStream,
+    path: &str,
+    pinned: [Option<f64>; 3],
+    color: [u8; 4],
+    bounds: &Bounds,
+    planar: bool,
+    label: &str,
+) -> Result<()> {
+    let center = pinned.map(|p| p.unwrap_or(0.0));
+    let half = pinned.map(|p| if p.is_some() { 0.0 } else { f64::MAX / 4.0 });
+    let Some((c, h)) = bounds.clip(center, half) else {
+        return Ok(());
+    };
+    // The free axes that show: a planar picture's z is seen edge-on.
+    let free: Vec<usize> = (0..3)
+        .filter(|&i| pinned[i].is_none() && !(i == 2 && planar))
+        .collect();
+    let at = |signs: &[f64]| {
+        let mut p = c;
+        for (&i, s) in free.iter().zip(signs) {
+            p[i] += s * h[i];
+        }
+        p.map(|v| v as f32)
+    };
+    let radius = rerun::Radius::new_ui_points(2.0);
+    match free.len() {
+        0 => check(
+            rec.log_static(
+                path,
+                &rerun::Points3D::new([at(&[])])
+                    .with_colors([rgba(color)])
+                    .with_radii([rerun::Radius::new_ui_points(7.0)])
+                    .with_labels([label]),
+            ),
+        ),
+        1 => check(
+            rec.log_static(
+                path,
+                &rerun::LineStrips3D::new([[at(&[-1.0]), at(&[1.0])]])
+                    .with_colors([rgba(color)])
+                    .with_radii([radius])
+                    .with_labels([label]),
+            ),
+        ),
+        2 => {
+            let corners = [
+                [-1.0, -1.0],
+                [1.0, -1.0],
+                [1.0, 1.0],
+                [-1.0, 1.0],
+                [-1.0, -1.0],
+            ];
+            check(
+                rec.log_static(
+                    path,
+                    &rerun::LineStrips3D::new([corners.map(|s| at(&s))])
+                        .with_colors([rgba(color)])
+                        .with_radii([radius])
+                        .with_labels([label]),
+                ),
+            )
+        }
+        // Free along every axis: nothing to show.
+        _ => Ok(()),
+    }
+}
+
 /// One killing set or potential at `PARENT/<kind>_<i>`; axis-aligned boxes are clipped.
 fn log_region(
     rec: &RecordingStream,
@@ -757,7 +1016,7 @@ fn log_region(
                 &rerun::Boxes3D::from_centers_and_half_sizes(c, h)
                     .with_colors([rgba([color[0], color[1], color[2], 255])])
                     .with_fill_mode(rerun::FillMode::MajorWireframe)
-                    .with_radii([rerun::Radius::new_ui_points(1.5)]),
+                    .with_radii([rerun::Radius::new_ui_points(2.5)]),
             ),
         );
     }
@@ -969,6 +1228,38 @@ mod tests {
         let t = thin(&path[..53], 25);
         assert_eq!((t.len(), *t.last().unwrap()), (19, path[52]));
         assert_eq!(thin(&path[..10], 25), path[..10].to_vec());
+    }
+
+    /// A slit problem's picture (x the time axis, 2 long; y spread over 15) stretches x until
+    /// the picture is 16:9; a picture in 3-D, or one without a drifting axis, is not
+    /// stretched, and the stretch is at most 100-fold.
+    #[test]
+    fn a_planar_picture_stretches_its_drifting_axis_to_16_by_9() {
+        let b = Bounds {
+            min: [0.0, -7.0, 0.0],
+            max: [2.0, 8.0, 0.0],
+        };
+        let drift = [Some(1.0), None, None];
+        let s = b.stretch(drift);
+        assert!((s[0] - 15.0 * 16.0 / 9.0 / 2.0).abs() < 1e-12, "{s:?}");
+        assert_eq!(&s[1..], &[1.0, 1.0]);
+        assert_eq!(b.stretch([None; 3]), [1.0; 3]);
+        let solid = Bounds {
+            max: [2.0, 8.0, 3.0],
+            ..b
+        };
+        assert_eq!(solid.stretch(drift), [1.0; 3]);
+        let thin = Bounds {
+            max: [0.01, 8.0, 0.0],
+            ..b
+        };
+        assert_eq!(thin.stretch(drift)[0], 100.0);
+        // Already wide: left alone.
+        let wide = Bounds {
+            max: [40.0, 8.0, 0.0],
+            ..b
+        };
+        assert_eq!(wide.stretch(drift), [1.0; 3]);
     }
 
     #[test]

@@ -10,11 +10,12 @@ use super::entity;
 use crate::error::{Error, Result};
 use rerun::RecordingStreamBuilder;
 use rerun::blueprint::{
-    Blueprint, BlueprintActivation, ContainerLike, Horizontal, Spatial3DView, TimeSeriesView,
-    Vertical,
+    Blueprint, BlueprintActivation, BlueprintPanel, ContainerLike, Horizontal, SelectionPanel,
+    Spatial3DView, TimePanel, TimeSeriesView, Vertical,
 };
 use rerun::external::re_log_types::{BlueprintActivationCommand, LogMsg};
 use rerun::external::re_sdk_types::blueprint::archetypes::EyeControls3D;
+use rerun::external::re_sdk_types::blueprint::components::{PanelState, PlayState};
 
 /// Vertical field of view of Rerun's 3-D camera (its default), radians.
 const FOV_Y: f64 = 55.0 * std::f64::consts::PI / 180.0;
@@ -43,20 +44,15 @@ impl Eye {
         let half = [0, 1, 2].map(|i| 0.5 * (max[i] - min[i]).max(0.0));
         let planar = half[2] <= 0.01 * half[0].max(half[1]);
         if planar {
-            // The picture is wider than tall: fit the height (y) and the width (x) at 16:9.
-            // Tilted 20 degrees towards -y, so that walls standing in the plane show their
-            // faces and the orbit's up (z) is not the view direction (x right, y up).
+            // Straight down, x to the right and y up the picture: a plane seen head-on is drawn
+            // to one scale (no perspective), walls as their footprints. The picture is wider
+            // than tall: fit the height (y) and the width (x) at 16:9.
             let fit = half[1].max(half[0] * 9.0 / 16.0).max(1e-3);
-            let d = 1.15 * fit / (FOV_Y / 2.0).tan();
-            let tilt = 20f64.to_radians();
+            let d = 1.2 * fit / (FOV_Y / 2.0).tan();
             return Self {
-                position: [
-                    target[0],
-                    target[1] - d * tilt.sin(),
-                    target[2] + d * tilt.cos(),
-                ],
+                position: [target[0], target[1], target[2] + d],
                 target,
-                up: [0.0, 0.0, 1.0],
+                up: [0.0, 1.0, 0.0],
             };
         }
         let radius = half.iter().map(|h| h * h).sum::<f64>().sqrt().max(1e-3);
@@ -85,15 +81,28 @@ pub fn blueprint(
     eye: &Eye,
 ) -> Result<(Vec<LogMsg>, BlueprintActivationCommand)> {
     let fail = |e: &dyn std::fmt::Display| Error::Recording(format!("blueprint: {e}"));
-    let world: ContainerLike = Spatial3DView::new("world").with_origin("/world").into();
+    // The root is the view's space (its transform to `world` stretches a planar picture).
+    let world: ContainerLike = Spatial3DView::new("world")
+        .with_origin("/")
+        .with_contents(["/world/**"])
+        .into();
     let ContainerLike::View(view) = &world else {
         unreachable!("a spatial view is a view")
     };
     let eye_path = format!("{}/EyeControls3D", view.blueprint_path());
+    // Opened, the recording shows its last step (and follows a live one); the side panels are
+    // folded away so that the world has the room.
     let layout = Blueprint::new(
         Horizontal::new([world, Vertical::new(plots(channels)).into()])
             .with_column_shares([3.0, 2.0]),
-    );
+    )
+    .with_time_panel(
+        TimePanel::new()
+            .with_timeline("step")
+            .with_play_state(PlayState::Following),
+    )
+    .with_blueprint_panel(BlueprintPanel::from_state(PanelState::Collapsed))
+    .with_selection_panel(SelectionPanel::from_state(PanelState::Collapsed));
 
     // The SDK writes a blueprint as its own store; catch its messages.
     let (capture, storage) = RecordingStreamBuilder::new("pathint")
@@ -171,15 +180,14 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_flat_box_is_seen_from_above_and_fits_the_picture() {
+    fn a_flat_box_is_seen_straight_down_and_fits_the_picture() {
         let eye = Eye::framing([0.0, -8.0, 0.0], [2.0, 8.0, 0.0], [1.0, 0.0]);
         assert_eq!(eye.target, [1.0, 0.0, 0.0]);
-        assert_eq!(eye.up, [0.0, 0.0, 1.0]);
-        assert_eq!(eye.position[0], 1.0);
-        let d = (eye.position[1].powi(2) + eye.position[2].powi(2)).sqrt();
-        assert!((eye.position[2] / d - 20f64.to_radians().cos()).abs() < 1e-12);
-        // The half height 8 fills 1/1.15 of the half picture.
-        let seen = (d * (FOV_Y / 2.0).tan()) / 1.15;
+        // y up the picture, x to the right.
+        assert_eq!(eye.up, [0.0, 1.0, 0.0]);
+        assert_eq!(&eye.position[..2], &[1.0, 0.0]);
+        // The half height 8 fills 1/1.2 of the half picture.
+        let seen = (eye.position[2] * (FOV_Y / 2.0).tan()) / 1.2;
         assert!((seen - 8.0).abs() < 1e-9, "{seen}");
     }
 

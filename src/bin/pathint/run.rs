@@ -183,19 +183,13 @@ fn recording(args: &RecordArgs, episodes: usize) -> Result<Option<Recording>> {
 fn recorder<P: Plant>(
     scenario: &Scenario,
     controller: &Controller<P>,
+    start: &PlantState,
     recording: &Recording,
     episode: usize,
 ) -> Result<pathint::record::Recorder> {
     use pathint::record::{RecordSettings, Recorder, Scene};
     let problem = controller.problem();
-    let scene = Scene {
-        name: scenario.name.clone(),
-        hazards: problem.costs.hazards.clone(),
-        probes: problem.plant.probes().to_vec(),
-        visuals: problem.plant.visuals()?,
-        channels: problem.plant.channels().to_vec(),
-        dt: problem.dt,
-    };
+    let scene = Scene::of(problem, &scenario.name, start)?;
     let settings = RecordSettings {
         seed: controller.settings().seed,
         ..recording.settings.clone()
@@ -275,7 +269,7 @@ fn episodes_with<P: Plant>(
         #[cfg(feature = "rerun")]
         let mut recorder = match recording {
             Some(r) if r.episode == RecordEpisode::Index(e) => {
-                Some(recorder(scenario, &controller, r, e)?)
+                Some(recorder(scenario, &controller, start, r, e)?)
             }
             _ => None,
         };
@@ -304,7 +298,7 @@ fn episodes_with<P: Plant>(
     #[cfg(feature = "rerun")]
     if let Some(r) = recording.filter(|r| r.episode == RecordEpisode::FirstSurvivor) {
         let e = episodes.iter().position(|e| e.survived).unwrap_or(0);
-        let mut recorder = recorder(scenario, &controller, r, e)?;
+        let mut recorder = recorder(scenario, &controller, start, r, e)?;
         run_episode(&mut controller, start, e as u64, Some(&mut recorder))?;
         let which = if episodes[e].survived {
             "the first that survived"
