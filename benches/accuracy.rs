@@ -65,7 +65,6 @@ fn estimate_j(
         kept_inputs: 1,
         keep_paths: false,
         keep_states: false,
-        noise_free: false,
     };
     let rollouts = sample(problem, &request);
     estimator::estimate(&rollouts, LAMBDA, &[0.0], 1).cost_to_go

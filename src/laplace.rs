@@ -18,6 +18,7 @@ use crate::engine::{At, Driver, Fate, Start};
 use crate::math::log_sum_exp;
 use crate::plant::{Plant, PlantState, RolloutBatch, Transition};
 use crate::problem::Problem;
+use crate::proposal::Component;
 use crate::rng::{Purpose, StreamKey};
 use crate::rollout::running_rate;
 use nalgebra::{DMatrix, DVector, DVectorView};
@@ -78,6 +79,20 @@ pub struct Mode {
     pub trace: Vec<[f32; 3]>,
 }
 
+/// Each mode's share of a mixture over them: its Laplace weight `exp(-S/lambda)` normalised
+/// over the modes, but at least `floor` (the weights are off by the modes' fluctuation terms,
+/// and a mode that gets no samples cannot show that it matters). Any shares keep `psi`
+/// unbiased; they only move samples between the modes.
+pub fn mode_shares(modes: &[Mode], lambda: f64, floor: f64) -> Vec<f64> {
+    let best = modes.iter().map(|m| m.action).fold(f64::INFINITY, f64::min);
+    let weights: Vec<f64> = modes
+        .iter()
+        .map(|m| (-(m.action - best) / lambda).exp())
+        .collect();
+    let total: f64 = weights.iter().sum();
+    weights.iter().map(|w| (w / total).max(floor)).collect()
+}
+
 /// The Laplace approximation at one state.
 #[derive(Clone, Debug, Default)]
 pub struct Laplace {
@@ -125,12 +140,12 @@ fn barrier(d: f64, range: f64) -> f64 {
     }
 }
 
-/// Rolls out each sequence noise-free from `start`, in parallel batches of one world each.
-fn simulate<P: Plant>(
+/// Rolls out each law noise-free from `start`, in parallel batches of one world each.
+fn simulate<P: Plant, L: NoiseFreeLaw>(
     problem: &Problem<P>,
     start: &PlantState,
     steps: usize,
-    sequences: &[Vec<f64>],
+    sequences: &[L],
     barrier_range: Option<f64>,
     keep_paths: bool,
 ) -> Vec<Trajectory> {
@@ -153,17 +168,16 @@ fn simulate<P: Plant>(
 
 /// [`simulate`] with each sequence resuming where `resumes` says (paths, when kept, begin
 /// there).
-fn simulate_from<P: Plant>(
+fn simulate_from<P: Plant, L: NoiseFreeLaw>(
     problem: &Problem<P>,
     steps: usize,
-    sequences: &[Vec<f64>],
+    sequences: &[L],
     resumes: &[Resume],
     barrier_range: Option<f64>,
     keep_paths: bool,
 ) -> Vec<Trajectory> {
     let size = problem.plant.batch_size(sequences.len());
-    let chunks: Vec<(&[Vec<f64>], &[Resume])> =
-        sequences.chunks(size).zip(resumes.chunks(size)).collect();
+    let chunks: Vec<(&[L], &[Resume])> = sequences.chunks(size).zip(resumes.chunks(size)).collect();
     chunks
         .par_iter()
         .map_init(
@@ -185,16 +199,51 @@ fn simulate_from<P: Plant>(
         .collect()
 }
 
+/// What a noise-free rollout follows: a control sequence (`steps x channels`), or a
+/// proposal's component (its drift corrected by its feedback). The one noise-free evaluator
+/// of actions ([`simulate`]) serves the mode search and the samplers' line searches alike.
+pub trait NoiseFreeLaw: Sync {
+    /// The input at `step` in `state` (`out.len()` channels).
+    fn input(&self, step: usize, state: &PlantState, out: &mut [f64]);
+}
+
+impl NoiseFreeLaw for Vec<f64> {
+    fn input(&self, step: usize, _state: &PlantState, out: &mut [f64]) {
+        let m = out.len();
+        out.copy_from_slice(&self[step * m..(step + 1) * m]);
+    }
+}
+
+impl NoiseFreeLaw for Component {
+    fn input(&self, step: usize, state: &PlantState, out: &mut [f64]) {
+        self.input_at(step, state, out);
+    }
+}
+
+/// The action `S` of each law's noise-free rollout from `start` over `steps` (infinite for
+/// one that dies).
+pub fn noise_free_actions<P: Plant, L: NoiseFreeLaw>(
+    problem: &Problem<P>,
+    start: &PlantState,
+    steps: usize,
+    laws: &[L],
+) -> Vec<f64> {
+    simulate(problem, start, steps, laws, None, false)
+        .into_iter()
+        .map(|t| t.action)
+        .collect()
+}
+
 /// Noise-free rollouts of one batch, as the replica engine drives them.
-struct NoiseFree<'a, P: Plant> {
+struct NoiseFree<'a, P: Plant, L> {
     problem: &'a Problem<P>,
-    chunk: &'a [Vec<f64>],
+    chunk: &'a [L],
     barrier_range: Option<f64>,
     keep_paths: bool,
     out: Vec<Trajectory>,
 }
 
-impl<P: Plant> Driver<P> for NoiseFree<'_, P> {
+impl<P: Plant, L: NoiseFreeLaw> Driver<P> for NoiseFree<'_, P, L> {
     fn problem(&self) -> &Problem<P> {
         self.problem
     }
@@ -211,12 +260,10 @@ impl<P: Plant> Driver<P> for NoiseFree<'_, P> {
 
     fn input(&mut self, at: &At<P::Batch>, input: &mut [f64]) -> bool {
         let problem = self.problem;
-        let m = problem.channels();
-        let u = &self.chunk[at.slot][at.step * m..(at.step + 1) * m];
-        self.out[at.slot].action += (problem.noise.control_cost_rate(u)
+        self.chunk[at.slot].input(at.step, at.state, input);
+        self.out[at.slot].action += (problem.noise.control_cost_rate(input)
             + running_rate(problem, at.state, at.poses))
             * problem.dt;
-        input.copy_from_slice(u);
         true
     }
 
@@ -241,10 +288,10 @@ impl<P: Plant> Driver<P> for NoiseFree<'_, P> {
     }
 }
 
-fn simulate_batch<P: Plant>(
+fn simulate_batch<P: Plant, L: NoiseFreeLaw>(
     problem: &Problem<P>,
     steps: usize,
-    chunk: &[Vec<f64>],
+    chunk: &[L],
     resumes: &[Resume],
     barrier_range: Option<f64>,
     keep_paths: bool,

@@ -133,6 +133,22 @@ impl NoiseShaping {
 pub const DEFENSIVE_SHARE: f64 = 0.1;
 
 impl Component {
+    /// Its input at `step` in `state` (`out.len()` channels): the drift (zero past the end of
+    /// its sequence), corrected by its feedback.
+    #[inline]
+    pub fn input_at(&self, step: usize, state: &PlantState, out: &mut [f64]) {
+        let channels = out.len();
+        let at = step * channels;
+        if at + channels <= self.drift.len() {
+            out.copy_from_slice(&self.drift[at..at + channels]);
+        } else {
+            out.fill(0.0);
+        }
+        if let Some(f) = &self.feedback {
+            f.correct(step, state, out);
+        }
+    }
+
     /// An open-loop drift with the plant's own noise.
     pub fn open_loop(drift: Vec<f64>, share: f64) -> Self {
         Self {
@@ -246,10 +262,7 @@ impl Proposal {
     /// The drift of component `j` at `step` for a rollout in `state`.
     #[inline]
     pub fn drift_at(&self, j: usize, step: usize, state: &PlantState, out: &mut [f64]) {
-        self.drift(j, step, out.len(), out);
-        if let Some(f) = &self.components[j].feedback {
-            f.correct(step, state, out);
-        }
+        self.components[j].input_at(step, state, out);
     }
 
     /// The open-loop drift of component `j` at `step` (zero past the end of its sequence).

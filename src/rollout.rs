@@ -35,10 +35,6 @@ pub struct RolloutRequest<'a> {
     /// Keep every step's state `x_k = (q, v)` before its input, and a survivor's final state
     /// (for fitting a feedback proposal to the weighted rollouts).
     pub keep_states: bool,
-    /// No noise: each rollout follows its component's law deterministically (a sampler's
-    /// line search). Rollout `i`'s action is then `state_cost + lambda log_ratios[j]` for its
-    /// component `j` (see [`Rollout::action`]).
-    pub noise_free: bool,
 }
 
 /// One sampled trajectory, reduced to what the estimator and the recorder need.
@@ -217,11 +213,7 @@ impl<P: Plant> crate::engine::Driver<P> for Sampling<'_, P> {
         let dt = problem.dt;
         slot.cost += running_rate(problem, state, poses) * dt;
         let eps = &mut self.eps;
-        if request.noise_free {
-            eps.fill(0.0);
-        } else {
-            problem.noise.sample(&mut slot.rng, dt, eps);
-        }
+        problem.noise.sample(&mut slot.rng, dt, eps);
         match slot.rollout.component {
             Some(c) => {
                 let widen = self.scales[c].sqrt();
@@ -312,7 +304,7 @@ fn simulate_batch<P: Plant>(
         .iter()
         .zip(counts)
         .map(|(c, &count)| match c.shaping {
-            Some(_) if !request.noise_free => {
+            Some(_) => {
                 let share = crate::proposal::DEFENSIVE_SHARE * count as f64;
                 (share.round() as usize).clamp(count.min(1), count)
             }

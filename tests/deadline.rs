@@ -60,7 +60,6 @@ fn a_draw_is_abandoned_whole_or_not_at_all() {
         kept_inputs: 1,
         keep_paths: false,
         keep_states: false,
-        noise_free: false,
     };
     assert_eq!(
         rollout::sample_within(&problem, &request, Some(Instant::now())).err(),

@@ -45,7 +45,6 @@ fn mixture_weights_use_the_realised_counts() {
             kept_inputs: 1,
             keep_paths: false,
             keep_states: false,
-            noise_free: false,
         };
         let rollouts = rollout::sample(&problem, &request);
         let mean_w = |log_w: &dyn Fn(&rollout::Rollout) -> f64| {

@@ -66,7 +66,6 @@ fn guided_j(problem: &Problem<PointMass>, x: f64, l: &Laplace, samples: usize, s
         kept_inputs: 1,
         keep_paths: false,
         keep_states: false,
-        noise_free: false,
     };
     let rollouts = rollout::sample(problem, &request);
     estimator::estimate(&rollouts, 0.1, &[0.0], 1).cost_to_go
@@ -218,7 +217,6 @@ fn mixture_with_a_poor_component_stays_unbiased() {
                 kept_inputs: 1,
                 keep_paths: false,
                 keep_states: false,
-                noise_free: false,
             };
             let rollouts = rollout::sample(&problem, &request);
             (estimator::estimate(&rollouts, 0.1, &[0.0], 1).log_psi.exp()) / exact_psi

@@ -47,7 +47,6 @@ fn reach_costs_give_an_arm_feedback_that_holds_the_tool() {
             kept_inputs: 1,
             keep_paths: false,
             keep_states: false,
-            noise_free: false,
         };
         rollout::sample(&problem, &request)
             .iter()

@@ -43,7 +43,6 @@ fn draw(
         kept_inputs: 1,
         keep_paths: false,
         keep_states: false,
-        noise_free: false,
     };
     rollout::sample(problem, &request)
 }

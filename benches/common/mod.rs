@@ -69,7 +69,6 @@ impl<'a, P: Plant> SampleTimer<'a, P> {
                 kept_inputs: 1,
                 keep_paths: false,
                 keep_states: false,
-                noise_free: false,
             };
             let t0 = Instant::now();
             let rollouts = black_box(sample(self.problem, black_box(&request)));

@@ -527,22 +527,9 @@ fn newton_step<P: Plant>(
             noise_scale: 1.0,
             shaping: None,
         })
-        .collect();
-    let proposal = Proposal::mixture(components).expect("equal shares");
-    let request = crate::rollout::RolloutRequest {
-        start: ctx.state,
-        steps: ctx.steps,
-        proposal: &proposal,
-        samples: FRACTIONS.len(),
-        key: ctx.key,
-        kept_inputs: 0,
-        keep_paths: false,
-        keep_states: false,
-        noise_free: true,
-    };
-    let lambda = ctx.problem.noise.lambda();
-    let tried = crate::rollout::sample(ctx.problem, &request);
-    let actions: Vec<f64> = tried.iter().map(|r| r.action(lambda)).collect();
+        .collect::<Vec<_>>();
+    let actions =
+        crate::laplace::noise_free_actions(ctx.problem, ctx.state, ctx.steps, &components);
     let blocked = actions[..FRACTIONS.len() - 1]
         .iter()
         .all(|s| !s.is_finite());
@@ -663,19 +650,15 @@ fn search_modes<P: Plant>(ctx: &StepContext<P>, draw: usize) -> Vec<Policy> {
             modes.push(mode);
         }
     }
-    let lambda = problem.noise.lambda();
-    let best = modes.iter().map(|k| k.action).fold(f64::INFINITY, f64::min);
-    let total: f64 = modes
-        .iter()
-        .map(|k| (-(k.action - best) / lambda).exp())
-        .sum();
+    let shares = crate::laplace::mode_shares(&modes, problem.noise.lambda(), MIN_SHARE);
     let laws = modes
         .into_iter()
-        .map(|mode| {
+        .zip(shares)
+        .map(|(mode, share)| {
             let feedback =
                 lqr::linear_feedback(problem, &mode.states, &mode.controls, barrier(ctx));
             Policy {
-                share: ((-(mode.action - best) / lambda).exp() / total).max(MIN_SHARE),
+                share,
                 drift: mode.controls,
                 gains: feedback.gains,
                 reference: feedback.reference,

@@ -93,22 +93,17 @@ impl Proposal {
         if modes.is_empty() {
             return Self::naive();
         }
-        let lambda = problem.noise.lambda();
-        let best = modes.iter().map(|m| m.action).fold(f64::INFINITY, f64::min);
-        let weights: Vec<f64> = modes
-            .iter()
-            .map(|m| (-(m.action - best) / lambda).exp())
-            .collect();
-        let total: f64 = weights.iter().sum();
-        let floor = 0.05 / modes.len() as f64;
+        // A twentieth of an equal share at least: nothing refits these shares.
+        let shares =
+            crate::laplace::mode_shares(modes, problem.noise.lambda(), 0.05 / modes.len() as f64);
         let components = modes
             .iter()
-            .zip(&weights)
-            .map(|(mode, w)| {
+            .zip(shares)
+            .map(|(mode, share)| {
                 let law = lqr::linear_law(problem, &mode.states, &mode.controls, None);
                 Component {
                     drift: mode.controls.clone(),
-                    share: (w / total).max(floor),
+                    share,
                     feedback: Some(law.feedback),
                     noise_scale: 1.0,
                     shaping: NoiseShaping::from_covariances(

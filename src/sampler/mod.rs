@@ -179,7 +179,6 @@ impl<P: Plant> StepContext<'_, P> {
             },
             keep_paths: self.settings.keep_paths,
             keep_states,
-            noise_free: false,
         };
         let rollouts =
             match rollout::sample_within(self.problem, &request, self.budget.abandon_at()) {
