@@ -253,6 +253,10 @@ impl Region {
         noise_free: [Option<f64>; 3],
         dt: f64,
     ) -> bool {
+        if noise_free.iter().all(Option::is_none) {
+            // An arm's every query: no bounds to compute.
+            return true;
+        }
         // The tight bounds: the loosened pre-filter's margin would thicken a thin wall.
         let own = self.shape.compute_aabb(&self.pose);
         noise_free.iter().enumerate().all(|(i, v)| {
