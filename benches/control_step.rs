@@ -15,7 +15,8 @@
 //!   cost.
 //!
 //! `-- --scenarios` runs the first table alone, `-- --slit` the second; `--realtime` keeps
-//! the first table's realtime rows only.
+//! the first table's realtime rows only. `-- --push` runs the pushing task alone (see
+//! `push_table`).
 
 use pathint::controller::Controller;
 use pathint::episode::{EpisodeReport, run_episode};
@@ -47,10 +48,14 @@ impl ProblemTask for Episodes {
         scenario: &Scenario,
         problem: Problem<P>,
     ) -> pathint::error::Result<Self::Output> {
-        let start = scenario.start_state(None);
+        let base = scenario.start_state(None);
+        let seed = scenario.settings.seed;
         let mut controller = Controller::new(problem, scenario.settings.clone())?;
         (0..EPISODES)
-            .map(|e| run_episode(&mut controller, &start, e as u64, None))
+            .map(|e| {
+                let start = scenario.episode_start(&base, seed, e as u64)?;
+                run_episode(&mut controller, &start, e as u64, None)
+            })
             .collect()
     }
 }
@@ -100,9 +105,58 @@ fn scenario_table(modes: &[bool]) {
     }
 }
 
+/// The pushing task: `EPISODES` episodes of cylinder_push from their random starts (the
+/// episode's stream), with its sampler and with `nominal` on the same plant noise: the step
+/// times, how many ended within 0.3 m, the median final distance and the median time to 5 cm.
+fn push_table() {
+    println!(
+        "| sampler | median ms | p90 | p99 | max | median ESS | within 0.3 m | median final distance (cm) | median time to 5 cm (s) |"
+    );
+    println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
+    let path = format!(
+        "{}/scenarios/cylinder_push.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    for sampler in [None, Some("nominal")] {
+        let mut scenario = Scenario::load(&path).expect("the bundled scenario");
+        if let Some(name) = sampler {
+            scenario.settings.sampler = pathint::sampler::SamplerKind::parse(name).unwrap();
+        }
+        let reports = scenario.with_problem(Episodes).expect("episodes");
+        let deadline = scenario.settings.deadline_ms(scenario.dt);
+        let steps: Vec<f64> = reports.iter().flat_map(|r| r.step_ms.clone()).collect();
+        let ess: Vec<f64> = reports.iter().flat_map(|r| r.ess.clone()).collect();
+        let t = StepTimes::of(&steps, deadline);
+        let errors: Vec<f64> = reports
+            .iter()
+            .map(|r| r.object_error.unwrap_or(f64::INFINITY))
+            .collect();
+        let settle: Vec<f64> = reports
+            .iter()
+            .map(|r| r.object_settle_time.flatten().unwrap_or(f64::INFINITY))
+            .collect();
+        let within = errors.iter().filter(|d| **d <= 0.3).count();
+        println!(
+            "| {} | {:.1} | {:.1} | {:.1} | {:.1} | {:.0} | {within}/{EPISODES} | {:.2} | {:.2} |",
+            scenario.settings.sampler.name(),
+            t.median_step_ms,
+            t.p90_step_ms,
+            t.p99_step_ms,
+            t.max_step_ms,
+            median(&ess),
+            100.0 * median(&errors),
+            median(&settle),
+        );
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let only = |flag: &str| args.iter().any(|a| a == flag);
+    if only("--push") {
+        push_table();
+        return;
+    }
     if !only("--slit") {
         scenario_table(if only("--realtime") {
             &[true]

@@ -41,7 +41,7 @@ fn bench_rapier(set_velocities: bool, warmup: usize, repeats: usize) -> f64 {
             .map(|_| {
                 world
                     .bodies
-                    .insert(pathint::plant::point_mass::replica_body(props))
+                    .insert(pathint::plant::point_mass::replica_body(props, 0.0))
             })
             .collect();
         let t0 = Instant::now();

@@ -46,6 +46,7 @@ fn main() -> pathint::error::Result<()> {
             potentials: vec![],
             contact: None,
         },
+        object_goal: None,
     };
     let problem = Problem::new(plant.clone(), noise.clone(), costs, dt, 2.0)?;
     // The adaptive sampler; the control window is chosen from the problem (Controller::window).

@@ -683,6 +683,145 @@ impl ReachCost {
     }
 }
 
+/// `weight/2 * |p - s|^2`: a pusher's planar position `p` drawn to the spot `s` behind an
+/// object as seen from the object's goal, `s = c - offset * (g - c) / |g - c|` for the
+/// object's position `c` and goal `g`. From there a push moves the object towards its goal;
+/// without the term a pusher's cost would not see the object until it touched it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BehindCost {
+    /// Indices into `PlantState::q` of the pusher's x and y.
+    pub pusher: [usize; 2],
+    /// Indices of the object's x and y.
+    pub object: [usize; 2],
+    /// The object's goal `g` (x, y), m.
+    pub goal: [f64; 2],
+    /// The distance of the spot behind the object's centre, m.
+    pub offset: f64,
+    /// Weight of the squared distance to the spot, per m^2.
+    pub weight: f64,
+}
+
+impl BehindCost {
+    /// The residual `p - s` and the unit direction `u` from the object to its goal with the
+    /// distance between them (`u = 0` at the goal, where the spot is the object's centre).
+    fn residual(&self, state: &PlantState) -> ([f64; 2], [f64; 2], f64) {
+        let q = &state.q;
+        let c = [q[self.object[0]], q[self.object[1]]];
+        let to_goal = [self.goal[0] - c[0], self.goal[1] - c[1]];
+        let d = to_goal[0].hypot(to_goal[1]);
+        let u = if d > 1e-9 {
+            [to_goal[0] / d, to_goal[1] / d]
+        } else {
+            [0.0; 2]
+        };
+        let r = [0, 1].map(|i| q[self.pusher[i]] - c[i] + self.offset * u[i]);
+        (r, u, d)
+    }
+
+    /// The Jacobian of the residual: `I` in the pusher's coordinates and
+    /// `-I - offset (I - u u^T) / d` in the object's.
+    fn jacobian(&self, u: [f64; 2], d: f64) -> [[f64; 2]; 2] {
+        let k = if d > 1e-9 { self.offset / d } else { 0.0 };
+        let mut j = [[0.0; 2]; 2];
+        for (a, row) in j.iter_mut().enumerate() {
+            for (b, x) in row.iter_mut().enumerate() {
+                let eye = if a == b { 1.0 } else { 0.0 };
+                *x = -eye - k * (eye - u[a] * u[b]);
+            }
+        }
+        j
+    }
+
+    /// The cost at `state`.
+    pub fn eval(&self, state: &PlantState) -> f64 {
+        let (r, _, _) = self.residual(state);
+        0.5 * self.weight * (r[0] * r[0] + r[1] * r[1])
+    }
+
+    /// Adds its gradient in `q` at `state` to the top of `g`.
+    pub fn add_gradient(&self, state: &PlantState, g: &mut nalgebra::DVector<f64>) {
+        let (r, u, d) = self.residual(state);
+        let j = self.jacobian(u, d);
+        for a in 0..2 {
+            g[self.pusher[a]] += self.weight * r[a];
+            g[self.object[a]] += self.weight * (j[0][a] * r[0] + j[1][a] * r[1]);
+        }
+    }
+
+    /// Adds its Gauss-Newton Hessian (`weight J^T J`, positive semi-definite) in `q` at
+    /// `state` to the top-left block of `h`.
+    pub fn add_hessian(&self, state: &PlantState, h: &mut nalgebra::DMatrix<f64>) {
+        let (_, u, d) = self.residual(state);
+        let j = self.jacobian(u, d);
+        let w = self.weight;
+        for a in 0..2 {
+            for b in 0..2 {
+                let pp = if a == b { 1.0 } else { 0.0 };
+                h[(self.pusher[a], self.pusher[b])] += w * pp;
+                h[(self.pusher[a], self.object[b])] += w * j[a][b];
+                h[(self.object[b], self.pusher[a])] += w * j[a][b];
+                let oo = j[0][a] * j[0][b] + j[1][a] * j[1][b];
+                h[(self.object[a], self.object[b])] += w * oo;
+            }
+        }
+    }
+}
+
+/// A running cost rate `V(x)` on the state.
+#[derive(Clone, Debug, PartialEq)]
+pub enum RunningCost {
+    /// Quadratic in chosen coordinates.
+    Quadratic(QuadraticCost),
+    /// A pusher drawn behind an object.
+    Behind(BehindCost),
+}
+
+impl RunningCost {
+    /// The rate at `state`, per second.
+    pub fn eval(&self, state: &PlantState) -> f64 {
+        match self {
+            RunningCost::Quadratic(c) => c.eval(state),
+            RunningCost::Behind(c) => c.eval(state),
+        }
+    }
+
+    /// Adds its gradient in `q` at `state` to the top of `g`.
+    pub fn add_gradient(&self, state: &PlantState, g: &mut nalgebra::DVector<f64>) {
+        match self {
+            RunningCost::Quadratic(c) => c.add_gradient(state, g),
+            RunningCost::Behind(c) => c.add_gradient(state, g),
+        }
+    }
+
+    /// Adds its Hessian (Gauss-Newton where it is not quadratic) in `q` at `state`.
+    pub fn add_hessian(&self, state: &PlantState, h: &mut nalgebra::DMatrix<f64>) {
+        match self {
+            RunningCost::Quadratic(c) => c.add_hessian(h),
+            RunningCost::Behind(c) => c.add_hessian(state, h),
+        }
+    }
+}
+
+/// An object's goal, for reports: the object's coordinates a cost draws to a target.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjectGoal {
+    /// The object's name.
+    pub object: String,
+    /// Indices into `PlantState::q` of its x and y.
+    pub indices: [usize; 2],
+    /// The target (x, y), m.
+    pub target: [f64; 2],
+}
+
+impl ObjectGoal {
+    /// The object's planar distance to its target at `state`, m.
+    pub fn distance(&self, state: &PlantState) -> f64 {
+        let dx = state.q[self.indices[0]] - self.target[0];
+        let dy = state.q[self.indices[1]] - self.target[1];
+        dx.hypot(dy)
+    }
+}
+
 /// What the task charges: `phi` at the end of a rollout and `V` per second along it.
 #[derive(Clone, Default)]
 pub struct Costs {
@@ -691,9 +830,11 @@ pub struct Costs {
     /// End cost on a task frame's position (adds to `terminal`).
     pub reach: Option<ReachCost>,
     /// State-dependent running costs, summed into the rate `V` (per second).
-    pub running: Vec<QuadraticCost>,
+    pub running: Vec<RunningCost>,
     /// Killing sets and finite potentials.
     pub hazards: Hazards,
+    /// The object a cost moves to a target (the first `object` cost), for reports.
+    pub object_goal: Option<ObjectGoal>,
 }
 
 impl Costs {
@@ -852,5 +993,61 @@ mod tests {
         let d =
             thick.reachable_clearance(&probes, &at(0.9, -0.05), [Some(0.0), None, None], dt, far);
         assert_eq!(d, far);
+    }
+
+    #[test]
+    fn the_behind_cost_s_gradient_is_its_derivative() {
+        let cost = BehindCost {
+            pusher: [0, 1],
+            object: [3, 4],
+            goal: [0.3, -0.2],
+            offset: 0.25,
+            weight: 0.7,
+        };
+        for (i, q) in [
+            [1.0, 0.5, 0.0, 2.0, -1.0, 0.3],
+            [-0.4, 0.2, 0.0, 0.8, 0.9, -2.0],
+            [0.0, 0.0, 0.0, 0.31, -0.19, 0.0],
+        ]
+        .iter()
+        .enumerate()
+        {
+            let state = PlantState {
+                q: q.to_vec(),
+                v: vec![0.0; 6],
+            };
+            let mut g = nalgebra::DVector::zeros(12);
+            cost.add_gradient(&state, &mut g);
+            for k in 0..6 {
+                let h = 1e-6;
+                let mut up = state.clone();
+                up.q[k] += h;
+                let mut down = state.clone();
+                down.q[k] -= h;
+                let numeric = (cost.eval(&up) - cost.eval(&down)) / (2.0 * h);
+                assert!(
+                    (g[k] - numeric).abs() < 1e-6,
+                    "case {i}, q{k}: {} vs {numeric}",
+                    g[k]
+                );
+            }
+            let mut hess = nalgebra::DMatrix::zeros(12, 12);
+            cost.add_hessian(&state, &mut hess);
+            assert!((&hess - hess.transpose()).amax() < 1e-12);
+            let smallest = hess.symmetric_eigenvalues().min();
+            assert!(smallest > -1e-12, "case {i}: eigenvalue {smallest}");
+        }
+        // At the spot the cost and its gradient vanish.
+        let at_spot = PlantState {
+            q: vec![2.0 - 0.25 * -0.8, 0.0 - 0.25 * 0.6, 0.0, 2.0, 0.0, 0.0]
+                .into_iter()
+                .collect(),
+            v: vec![0.0; 6],
+        };
+        let cost = BehindCost {
+            goal: [2.0 - 0.8, 0.6],
+            ..cost
+        };
+        assert!(cost.eval(&at_spot) < 1e-24);
     }
 }

@@ -103,6 +103,9 @@ pub struct EpisodeReport {
     /// The executed controls.
     #[serde(skip)]
     pub controls: Vec<Vec<f64>>,
+    /// Where the episode started, when its start was drawn (a scenario's `ring` starts).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub start: Option<Vec<f64>>,
     /// What killed the plant, if something did.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub death: Option<String>,
@@ -113,7 +116,18 @@ pub struct EpisodeReport {
     /// target rotation at the end, rad.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub orientation_error: Option<f64>,
+    /// With an `object` cost: the object's final planar distance to its target, m.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub object_error: Option<f64>,
+    /// With an `object` cost: the first time the object was within
+    /// [`OBJECT_SETTLED`] of its target, s (`null` if it never was).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub object_settle_time: Option<Option<f64>>,
 }
+
+/// The distance to its target (m) within which an object counts as placed, for
+/// [`EpisodeReport::object_settle_time`].
+pub const OBJECT_SETTLED: f64 = 0.05;
 
 /// What an observer sees of one control step of an episode.
 pub struct StepView<'a> {
@@ -390,6 +404,9 @@ pub fn run_episode<P: Plant>(
         controls: Vec::with_capacity(total_steps),
         reach_error: None,
         orientation_error: None,
+        object_error: None,
+        object_settle_time: None,
+        start: None,
         death: None,
     };
     let efforts = problem.plant.effort_limits();
@@ -453,6 +470,15 @@ pub fn run_episode<P: Plant>(
         // A diverged plant has no pose to measure from.
         report.reach_error = Some(reach.distance(&frames)).filter(|d| d.is_finite());
         report.orientation_error = reach.angle(&frames).filter(|a| a.is_finite());
+    }
+    if let Some(goal) = &controller.problem().costs.object_goal {
+        let dt = controller.problem().dt;
+        report.object_error = Some(goal.distance(&state)).filter(|d| d.is_finite());
+        let settled = report
+            .states
+            .iter()
+            .position(|s| goal.distance(s) < OBJECT_SETTLED);
+        report.object_settle_time = Some(settled.map(|k| k as f64 * dt));
     }
     if let Some(obs) = observer {
         plant.link_poses(0, &mut links);

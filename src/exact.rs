@@ -44,7 +44,10 @@ impl SlitProblem {
         let Ok((plant, _)) = scenario.point_mass() else {
             return None;
         };
-        if plant.control_mode() != ControlMode::Velocity || plant.actuated().len() != 1 {
+        let closed = plant.control_mode() == ControlMode::Velocity
+            && plant.actuated().len() == 1
+            && plant.objects().is_empty();
+        if !closed {
             return None;
         }
         let axis = plant.actuated()[0];

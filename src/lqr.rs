@@ -334,11 +334,6 @@ fn backward_pass<P: Plant>(
     let dt = problem.dt;
     let costs = &problem.costs;
     let barrier_at = |k: usize| barriers.and_then(|b| b[k].as_ref());
-    let mut q_run = DMatrix::<f64>::zeros(n, n);
-    for c in &costs.running {
-        c.add_hessian(&mut q_run);
-    }
-    q_run *= dt;
     let mut vxx = DMatrix::<f64>::zeros(n, n);
     let mut vx = DVector::<f64>::zeros(n);
     let last = &states[steps];
@@ -368,7 +363,11 @@ fn backward_pass<P: Plant>(
             c.add_gradient(&states[k], &mut lx);
         }
         lx *= dt;
-        let mut q_here = q_run.clone();
+        let mut q_here = DMatrix::<f64>::zeros(n, n);
+        for c in &costs.running {
+            c.add_hessian(&states[k], &mut q_here);
+        }
+        q_here *= dt;
         if let Some((g, h)) = barrier_at(k) {
             lx += g;
             q_here += h;

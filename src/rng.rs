@@ -24,6 +24,8 @@ pub enum Purpose {
     Fallback = 5,
     /// Noise of the pre-start plan's rollouts, before an episode's first step.
     Warmup = 6,
+    /// An episode's random start (places drawn on rings).
+    Start = 7,
 }
 
 /// Identifies one stream.

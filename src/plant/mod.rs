@@ -8,8 +8,10 @@
 //! of one.
 
 mod chain;
+pub mod contact;
 pub mod hull;
 mod joint_space;
+pub mod object;
 pub mod point_mass;
 pub mod pool;
 mod self_contact;
@@ -17,6 +19,7 @@ mod spatial;
 pub mod urdf_arm;
 
 pub use hull::HullSimplification;
+pub use object::{Material, Object, Solid};
 pub use point_mass::{ControlMode, PointMass};
 pub use urdf_arm::{
     ArmControl, ArmDynamics, ArmOptions, DEFAULT_HULL_VERTICES, LimitHandling, UrdfArm,
@@ -155,6 +158,12 @@ pub trait Plant: Send + Sync + 'static {
     /// none for a plant drawn by its probes alone.
     fn visuals(&self) -> Result<Vec<Visual>> {
         Ok(Vec::new())
+    }
+
+    /// The links (see [`Plant::link_count`]) that are free bodies the plant pushes, not
+    /// parts of it.
+    fn free_bodies(&self) -> Vec<usize> {
+        Vec::new()
     }
 
     /// Running cost rate the plant itself charges (soft joint limits).

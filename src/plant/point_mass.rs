@@ -1,8 +1,13 @@
 //! A point mass (a small ball) in Rapier, driven on chosen axes.
 
+use super::contact::{self, ReplicaFilter};
+use super::object::{Material, Object, Solid};
 use super::{Plant, PlantState, RolloutBatch};
 use crate::error::{Error, Result};
 use rapier3d::prelude::*;
+
+/// Replicas per world of a plant with objects (see [`Plant::batch_size`]).
+pub const CONTACT_BATCH: usize = 16;
 
 /// Names of the world axes, by index; also the point mass's coordinate names.
 pub const AXES: [&str; 3] = ["x", "y", "z"];
@@ -16,8 +21,12 @@ pub enum ControlMode {
     Force,
 }
 
-/// A ball of `radius` and `mass`. Unactuated axes are noise-free: in velocity mode they move
-/// with the constant `drift`; in force mode `drift` is the initial velocity.
+/// A ball of `radius` and `mass` (or an upright cylinder, [`PointMass::with_solid`]).
+/// Unactuated axes are noise-free: in velocity mode they move with the constant `drift`; in
+/// force mode `drift` is the initial velocity.
+///
+/// With objects ([`PointMass::with_objects`]) it is a pusher: its solid and the objects'
+/// collide in Rapier, and the objects' planar poses follow its position in the state.
 #[derive(Clone, Debug)]
 pub struct PointMass {
     mass: f64,
@@ -26,6 +35,10 @@ pub struct PointMass {
     drift: [f64; 3],
     channels: Vec<String>,
     probes: Vec<SharedShape>,
+    solid: Solid,
+    material: Material,
+    damping: f64,
+    objects: Vec<Object>,
     /// Worlds returned by earlier calls (see [`super::pool`]).
     worlds: super::pool::WorldPool<PointMassBatch>,
 }
@@ -59,16 +72,87 @@ impl PointMass {
             return Err(Error::input("drift must be finite"));
         }
         let channels = actuated.iter().map(|&a| AXES[a].to_string()).collect();
-        let probes = vec![SharedShape::ball(radius as f32)];
+        let solid = Solid::Ball { radius };
         Ok(Self {
             mass,
             control,
             actuated,
             drift,
             channels,
-            probes,
+            probes: vec![solid.shape()],
+            solid,
+            material: Material {
+                friction: 0.5,
+                restitution: 0.0,
+            },
+            damping: 0.0,
+            objects: Vec::new(),
             worlds: Default::default(),
         })
+    }
+
+    /// The body's solid (the probe killing sets test, and what touches the objects).
+    pub fn with_solid(mut self, solid: Solid) -> Result<Self> {
+        solid.check("the point mass")?;
+        self.probes = vec![solid.shape()];
+        self.solid = solid;
+        Ok(self)
+    }
+
+    /// Its surface, for contact with the objects.
+    pub fn with_material(mut self, material: Material) -> Result<Self> {
+        let ok = |x: f64| x.is_finite() && x >= 0.0;
+        if !(ok(material.friction) && ok(material.restitution)) {
+            return Err(Error::input(
+                "the point mass's friction and restitution must be >= 0 and finite",
+            ));
+        }
+        self.material = material;
+        Ok(self)
+    }
+
+    /// Linear damping (1/s): without input its velocity decays as `v' = -damping v`, the
+    /// drag of a surface it slides on.
+    pub fn with_damping(mut self, damping: f64) -> Result<Self> {
+        if !(damping.is_finite() && damping >= 0.0) {
+            return Err(Error::input(format!(
+                "the point mass's damping must be >= 0 and finite, got {damping}"
+            )));
+        }
+        self.damping = damping;
+        Ok(self)
+    }
+
+    /// Free bodies it pushes, simulated with it (their names must differ from each other and
+    /// from the axes).
+    pub fn with_objects(mut self, objects: Vec<Object>) -> Result<Self> {
+        for (i, o) in objects.iter().enumerate() {
+            o.check()?;
+            let clash = objects[..i].iter().any(|p| p.name == o.name);
+            if clash || o.name.is_empty() || o.name.contains('.') {
+                return Err(Error::input(format!(
+                    "object names must be distinct, non-empty and without a dot; `{}` is not",
+                    o.name
+                )));
+            }
+        }
+        self.objects = objects;
+        Ok(self)
+    }
+
+    /// The objects it pushes.
+    pub fn objects(&self) -> &[Object] {
+        &self.objects
+    }
+
+    /// The body's solid.
+    pub fn solid(&self) -> Solid {
+        self.solid
+    }
+
+    /// Whether anything in its worlds touches (it has objects).
+    fn has_contact(&self) -> bool {
+        !self.objects.is_empty()
     }
 
     /// How control and noise enter the actuated axes.
@@ -89,12 +173,21 @@ impl PointMass {
     }
 
     /// The state at `position`: at rest on the actuated axes, moving with the drift elsewhere
-    /// (in force mode the drift is the whole initial velocity).
+    /// (in force mode the drift is the whole initial velocity); the objects at rest at the
+    /// origin, yaw 0 (see [`PointMass::state_with`]).
     pub fn state_at(&self, position: [f64; 3]) -> PlantState {
-        PlantState {
-            q: position.to_vec(),
-            v: self.drift.to_vec(),
+        self.state_with(position, &vec![[0.0; 3]; self.objects.len()])
+    }
+
+    /// The state at `position` with the objects at rest at planar poses `[x, y, yaw]`.
+    pub fn state_with(&self, position: [f64; 3], objects: &[[f64; 3]]) -> PlantState {
+        let mut q = position.to_vec();
+        let mut v = self.drift.to_vec();
+        for pose in objects {
+            q.extend(pose);
+            v.extend([0.0; 3]);
         }
+        PlantState { q, v }
     }
 }
 
@@ -106,11 +199,13 @@ impl Plant for PointMass {
     }
 
     fn coordinate_index(&self, name: &str) -> Option<usize> {
-        AXES.iter().position(|a| *a == name)
+        self.coordinate_names().iter().position(|a| *a == name)
     }
 
     fn coordinate_names(&self) -> Vec<String> {
-        AXES.iter().map(|a| a.to_string()).collect()
+        let axes = AXES.iter().map(|a| a.to_string());
+        axes.chain(self.objects.iter().flat_map(|o| o.coordinate_names()))
+            .collect()
     }
 
     fn probes(&self) -> &[SharedShape] {
@@ -125,6 +220,37 @@ impl Plant for PointMass {
         (coordinate < 3).then_some(coordinate)
     }
 
+    fn link_count(&self) -> usize {
+        // With objects the recording draws the scene's bodies: the point mass, then each
+        // object (see `visuals`).
+        if self.has_contact() {
+            1 + self.objects.len()
+        } else {
+            0
+        }
+    }
+
+    fn free_bodies(&self) -> Vec<usize> {
+        (1..=self.objects.len()).collect()
+    }
+
+    fn visuals(&self) -> Result<Vec<crate::urdf::visual::Visual>> {
+        if !self.has_contact() {
+            return Ok(Vec::new());
+        }
+        let body = |link: usize, solid: &Solid, color: [u8; 4]| crate::urdf::visual::Visual {
+            link,
+            origin: Pose::from_parts(Vector::ZERO, solid.upright()),
+            shape: solid.shape(),
+            color,
+        };
+        let mut out = vec![body(0, &self.solid, [70, 130, 220, 255])];
+        for (j, o) in self.objects.iter().enumerate() {
+            out.push(body(1 + j, &o.solid, [235, 150, 40, 255]));
+        }
+        Ok(out)
+    }
+
     fn noise_free_motion(&self, state: &PlantState) -> [Option<f64>; 3] {
         [0, 1, 2].map(|axis| (!self.actuated.contains(&axis)).then(|| state.v[axis]))
     }
@@ -134,12 +260,16 @@ impl Plant for PointMass {
     }
 
     fn check_state(&self, state: &PlantState) -> Result<()> {
-        if state.q.len() != 3 || state.v.len() != 3 {
-            return Err(Error::input(
-                "a point-mass state has 3 positions and 3 velocities",
-            ));
+        let n = 3 + 3 * self.objects.len();
+        if state.q.len() != n || state.v.len() != n {
+            return Err(Error::input(format!(
+                "this point-mass state has {n} positions and {n} velocities (3 of its own, 3 \
+                 per object), got {} and {}",
+                state.q.len(),
+                state.v.len()
+            )));
         }
-        let names = AXES.map(String::from);
+        let names = self.coordinate_names();
         super::check_representable(state, &names, &names)
     }
 
@@ -147,12 +277,31 @@ impl Plant for PointMass {
         self.worlds
             .take(capacity, dt, || PointMassBatch::new(self, capacity, dt))
     }
+
+    fn batch_size(&self, samples: usize) -> usize {
+        // Contacts cost per replica, so a world's fixed cost is soon amortised, and smaller
+        // worlds spread a step's few tens of rollouts over the cores (8 and 16 gave the same
+        // control-step time on 2 cores). A world's 32 collision groups keep up to 32
+        // replicas apart in the broad phase.
+        let most = if self.has_contact() {
+            CONTACT_BATCH
+        } else {
+            super::BATCH
+        };
+        most.min(samples.max(1))
+    }
 }
 
-/// Many independent point masses in one Rapier world.
+/// Many independent point masses (each with its own objects) in one Rapier world.
 pub struct PointMassBatch {
     world: PhysicsWorld,
     handles: Vec<RigidBodyHandle>,
+    /// Replica `slot`'s objects are `objects[slot * k..(slot + 1) * k]`, `k` per replica.
+    objects: Vec<RigidBodyHandle>,
+    /// Each object's yaw, unwrapped along its path from where it was restored.
+    yaws: Vec<f64>,
+    specs: Vec<Object>,
+    upright: Rotation,
     control: ControlMode,
     actuated: Vec<usize>,
     drift: Vector,
@@ -176,12 +325,12 @@ pub fn integration_parameters(dt: f64) -> IntegrationParameters {
 }
 
 /// A replica's body: dynamic, with the given mass properties (no collider), rotations locked,
-/// never asleep, undamped, without gravity or CCD.
-pub fn replica_body(props: MassProperties) -> RigidBody {
+/// never asleep, with linear `damping` (1/s), without gravity or CCD.
+pub fn replica_body(props: MassProperties, damping: f64) -> RigidBody {
     RigidBodyBuilder::dynamic()
         .additional_mass_properties(props)
         .lock_rotations()
-        .linear_damping(0.0)
+        .linear_damping(damping as Real)
         .angular_damping(0.0)
         .can_sleep(false)
         .ccd_enabled(false)
@@ -194,17 +343,36 @@ impl PointMassBatch {
         let mut world = PhysicsWorld::new();
         world.gravity = Vector::ZERO;
         world.integration_parameters = integration_parameters(dt);
+        if plant.has_contact() {
+            world.integration_parameters =
+                contact::contact_parameters(world.integration_parameters);
+            world.narrow_phase = contact::narrow_phase();
+        }
         let m = plant.mass as Real;
-        let r = plant.probes[0].as_ball().map_or(0.0, |b| b.radius);
+        let r = plant.solid.plan_radius() as Real;
         let inertia = 0.4 * m * r * r;
         let props = MassProperties::new(Vector::ZERO, m, Vector::splat(inertia.max(1e-12)));
-        let handles = (0..capacity)
-            .map(|_| world.bodies.insert(replica_body(props)))
-            .collect();
+        let mut handles = Vec::with_capacity(capacity);
+        let mut objects = Vec::with_capacity(capacity * plant.objects.len());
+        for slot in 0..capacity {
+            let body = world.insert_body(replica_body(props, plant.damping));
+            if plant.has_contact() {
+                // Its mass is the body's own: the collider only touches.
+                let mut collider = plant.solid.collider(1.0, plant.material, slot);
+                collider.set_density(0.0);
+                world.insert_collider(collider, Some(body));
+            }
+            handles.push(body);
+            objects.extend(plant.objects.iter().map(|o| o.insert(&mut world, slot)));
+        }
         let d = plant.drift;
         Self {
             world,
             handles,
+            yaws: vec![0.0; objects.len()],
+            objects,
+            specs: plant.objects.clone(),
+            upright: plant.solid.upright(),
             control: plant.control,
             actuated: plant.actuated.clone(),
             drift: Vector::new(d[0] as Real, d[1] as Real, d[2] as Real),
@@ -225,6 +393,13 @@ impl RolloutBatch for PointMassBatch {
         body.set_translation(Vector::new(q[0] as Real, q[1] as Real, q[2] as Real), true);
         body.set_linvel(Vector::new(v[0] as Real, v[1] as Real, v[2] as Real), true);
         body.reset_forces(true);
+        let k = self.specs.len();
+        for (j, spec) in self.specs.iter().enumerate() {
+            let body = &mut self.world.bodies[self.objects[slot * k + j]];
+            let at = 3 + 3 * j;
+            spec.restore(body, &q[at..at + 3], &v[at..at + 3]);
+            self.yaws[slot * k + j] = q[at + 2];
+        }
     }
 
     fn apply(&mut self, slot: usize, input: &[f64]) {
@@ -249,11 +424,22 @@ impl RolloutBatch for PointMassBatch {
     }
 
     fn step(&mut self) {
-        self.world.step();
+        if self.specs.is_empty() {
+            self.world.step();
+        } else {
+            self.world.step_with_events(&ReplicaFilter, &());
+            for (yaw, handle) in self.yaws.iter_mut().zip(&self.objects) {
+                *yaw = Object::yaw_near(&self.world.bodies[*handle], *yaw);
+            }
+        }
     }
 
     fn retire(&mut self, slot: usize) {
         self.world.bodies[self.handles[slot]].set_enabled(false);
+        let k = self.specs.len();
+        for handle in &self.objects[slot * k..(slot + 1) * k] {
+            self.world.bodies[*handle].set_enabled(false);
+        }
     }
 
     fn read(&self, slot: usize, out: &mut PlantState) {
@@ -264,9 +450,24 @@ impl RolloutBatch for PointMassBatch {
         out.q.extend([t.x as f64, t.y as f64, t.z as f64]);
         out.v.clear();
         out.v.extend([v.x as f64, v.y as f64, v.z as f64]);
+        let k = self.specs.len();
+        for i in slot * k..(slot + 1) * k {
+            let body = &self.world.bodies[self.objects[i]];
+            Object::read(body, self.yaws[i], &mut out.q, &mut out.v);
+        }
     }
 
     fn probe_poses(&self, slot: usize, out: &mut [Pose]) {
-        out[0] = Pose::from_translation(self.world.bodies[self.handles[slot]].translation());
+        let at = self.world.bodies[self.handles[slot]].translation();
+        out[0] = Pose::from_parts(at, self.upright);
+    }
+
+    fn link_poses(&self, slot: usize, out: &mut [Pose]) {
+        let k = self.specs.len();
+        let bodies =
+            std::iter::once(&self.handles[slot]).chain(&self.objects[slot * k..(slot + 1) * k]);
+        for (o, b) in out.iter_mut().zip(bodies) {
+            *o = *self.world.bodies[*b].position();
+        }
     }
 }

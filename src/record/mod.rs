@@ -78,6 +78,8 @@ pub struct Scene {
     pub drift: [Option<f64>; 3],
     /// The probes' start position along each drifting axis plus the horizon's travel.
     pub end: [Option<f64>; 3],
+    /// The links that are free bodies the plant pushes: their paths are drawn.
+    pub free_bodies: Vec<usize>,
 }
 
 impl Scene {
@@ -95,6 +97,8 @@ impl Scene {
         let costs = &problem.costs;
         let target = if let Some(reach) = &costs.reach {
             Some(reach.target.map(Some))
+        } else if let Some(goal) = &costs.object_goal {
+            Some([Some(goal.target[0]), Some(goal.target[1]), None])
         } else if let Some(c) = &costs.terminal {
             let axes: Option<Vec<usize>> = c.indices.iter().map(|&i| plant.world_axis(i)).collect();
             axes.map(|axes| {
@@ -112,6 +116,7 @@ impl Scene {
             hazards: costs.hazards.clone(),
             probes: plant.probes().to_vec(),
             visuals: plant.visuals()?,
+            free_bodies: plant.free_bodies(),
             channels: plant.channels().to_vec(),
             dt: problem.dt,
             target,
@@ -140,6 +145,9 @@ pub mod entity {
     pub const TRAJECTORY: &str = "world/trajectory";
     /// Where the episode's plant died (only in an episode that did).
     pub const EPISODE_DEATH: &str = "world/trajectory/death";
+    /// The path of each free body the plant pushes, `world/objects/<i>` (see
+    /// [`crate::plant::Plant::free_bodies`]).
+    pub const OBJECT_PATHS: &str = "world/objects";
     /// Where the end cost is least (a reach target, a slit problem's target point), static.
     pub const TARGET: &str = "world/target";
     /// Where the horizon ends along the axes the plant drifts along free of noise, static.
@@ -171,6 +179,7 @@ const DEATH: [u8; 4] = [255, 60, 40, 255];
 const OBSTACLE: [u8; 4] = [120, 120, 130, 110];
 const POTENTIAL: [u8; 4] = [255, 165, 0, 60];
 const TRAJECTORY: [u8; 4] = [255, 255, 255, 255];
+const OBJECT_PATH: [u8; 4] = [235, 150, 40, 255];
 const LAPLACE: [u8; 4] = [0, 200, 255, 255];
 const PLANT: [u8; 4] = [250, 250, 250, 255];
 const TARGET: [u8; 4] = [80, 230, 80, 255];
@@ -259,6 +268,12 @@ pub fn select_rollouts(rollouts: &[Rollout], max: usize, key: StreamKey) -> Vec<
 pub struct Recorder {
     settings: RecordSettings,
     dt: f64,
+    /// Each visual's link, its pose there and its bounds in its own frame (what the first
+    /// step frames of the bodies).
+    bodies: Vec<(usize, Pose, SharedShape)>,
+    /// The scene's target, and whether the plant pushes free bodies to it.
+    target: Option<[Option<f64>; 3]>,
+    pushes: bool,
     episode: u64,
     first: bool,
     /// Frames not yet handed to the writer: sent in bunches, so that the writer (and with it
@@ -331,11 +346,20 @@ impl Recorder {
             }
         };
         let dt = scene.dt;
+        let bodies = scene
+            .visuals
+            .iter()
+            .map(|v| (v.link, v.origin, v.shape.clone()))
+            .collect();
+        let target = scene.target;
+        let pushes = !scene.free_bodies.is_empty();
+        let object_paths = scene.free_bodies.iter().map(|&l| (l, Vec::new())).collect();
         let mut writer = Writer {
             stream,
             control_paths: scene.channels.iter().map(|c| control_path(c)).collect(),
             scene,
             trajectory: Vec::new(),
+            object_paths,
         };
         let (frames, inbox) = mpsc::channel::<Vec<Frame>>();
         let writer = thread::Builder::new()
@@ -353,6 +377,9 @@ impl Recorder {
         Ok(Self {
             settings,
             dt,
+            bodies,
+            target,
+            pushes,
             episode,
             first: true,
             pending: Vec::new(),
@@ -399,6 +426,26 @@ impl EpisodeObserver for Recorder {
             let mut bounds = Bounds::default();
             for p in view.probe_poses.iter().chain(view.link_poses) {
                 bounds.add(p.translation.to_array());
+            }
+            // Bodies' footprints whole, not their centres only (a pushed object at the
+            // picture's edge); their height would make a planar scene look 3-D. Where bodies
+            // are pushed to a target, room for them about it (the object there, the pusher
+            // behind it).
+            let mut reach = 0.0f32;
+            for (link, origin, shape) in &self.bodies {
+                if let Some(pose) = view.link_poses.get(*link) {
+                    let aabb = shape.compute_aabb(&(*pose * *origin));
+                    let z = pose.translation.z;
+                    bounds.add([aabb.mins.x, aabb.mins.y, z]);
+                    bounds.add([aabb.maxs.x, aabb.maxs.y, z]);
+                    reach += aabb.half_extents().x.max(aabb.half_extents().y) * 2.0;
+                }
+            }
+            if let (Some([Some(x), Some(y), _]), true) = (self.target, self.pushes) {
+                let z = view.link_poses.first().map_or(0.0, |p| p.translation.z);
+                let (x, y) = (x as f32, y as f32);
+                bounds.add([x - reach, y - reach, z]);
+                bounds.add([x + reach, y + reach, z]);
             }
             let (mut sum, mut count) = ([0.0f64; 2], 0usize);
             for r in &outcome.rollouts {
@@ -527,6 +574,8 @@ struct Writer {
     control_paths: Vec<String>,
     scene: Scene,
     trajectory: Vec<[f32; 3]>,
+    /// The free bodies' paths, with their links.
+    object_paths: Vec<(usize, Vec<[f32; 3]>)>,
 }
 
 impl Writer {
@@ -702,6 +751,19 @@ impl Writer {
             for (i, v) in self.scene.visuals.iter().enumerate() {
                 if let Some(link) = plant.links.get(v.link) {
                     check(rec.log(visual_path(i), &transform(&(*link * v.origin))))?;
+                }
+            }
+            for (i, (link, path)) in self.object_paths.iter_mut().enumerate() {
+                if let Some(pose) = plant.links.get(*link) {
+                    path.push(pose.translation.to_array());
+                    check(
+                        rec.log(
+                            format!("{}/{i}", entity::OBJECT_PATHS),
+                            &rerun::LineStrips3D::new([path.as_slice()])
+                                .with_colors([rgba(OBJECT_PATH)])
+                                .with_radii([rerun::Radius::new_ui_points(2.0)]),
+                        ),
+                    )?;
                 }
             }
             check(

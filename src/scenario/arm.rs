@@ -30,6 +30,16 @@ impl Context<'_> {
             ("plant.radius", raw.radius.as_ref().map(|v| v.span())),
             ("plant.mass", raw.mass.as_ref().map(|v| v.span())),
             ("plant.drift", raw.drift.as_ref().map(|v| v.span())),
+            (
+                "plant.half_height",
+                raw.half_height.as_ref().map(|v| v.span()),
+            ),
+            ("plant.friction", raw.friction.as_ref().map(|v| v.span())),
+            (
+                "plant.restitution",
+                raw.restitution.as_ref().map(|v| v.span()),
+            ),
+            ("plant.damping", raw.damping.as_ref().map(|v| v.span())),
         ] {
             if let Some(s) = present {
                 return Err(self.err(s, key, "applies only to type = \"point_mass\""));
@@ -285,6 +295,18 @@ impl Context<'_> {
         if let Some(axes) = &raw.axes {
             return Err(self.err(axes.span(), key, "`axes` belongs to a quadratic cost"));
         }
+        self.only(
+            c,
+            key,
+            &[
+                "type",
+                "link",
+                "target",
+                "weight",
+                "orientation",
+                "orientation_weight",
+            ],
+        )?;
         let Some(link) = &raw.link else {
             return Err(self.err(
                 c.span(),

@@ -4,9 +4,12 @@
 //! range are errors that name the key and its line.
 
 mod arm;
+mod objects;
 mod schema;
+mod start;
 mod validate;
 
+pub use start::{Ring, StartDraw};
 pub use validate::{PlantSpec, ProblemTask, Scenario};
 
 use crate::error::{Error, Result};

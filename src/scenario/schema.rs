@@ -19,6 +19,8 @@ pub struct RawScenario {
     #[serde(default)]
     pub potential: Vec<Spanned<RawShape>>,
     #[serde(default)]
+    pub object: Vec<Spanned<RawObject>>,
+    #[serde(default)]
     pub controller: Option<Spanned<RawController>>,
 }
 
@@ -33,6 +35,11 @@ pub struct RawPlant {
     pub actuated: Option<Spanned<Vec<String>>>,
     pub drift: Option<Spanned<Vec<f64>>>,
     pub start: Option<Spanned<toml::Value>>,
+    // Keys of a point mass that pushes objects.
+    pub half_height: Option<Spanned<f64>>,
+    pub friction: Option<Spanned<f64>>,
+    pub restitution: Option<Spanned<f64>>,
+    pub damping: Option<Spanned<f64>>,
     // Keys of `type = "urdf"`.
     pub urdf: Option<Spanned<String>>,
     pub package_paths: Option<Spanned<Vec<String>>>,
@@ -78,6 +85,28 @@ pub struct RawCost {
     pub link: Option<Spanned<String>>,
     pub orientation: Option<Spanned<Vec<f64>>>,
     pub orientation_weight: Option<Spanned<f64>>,
+    /// `object` and `behind` costs: the object's name.
+    pub object: Option<Spanned<String>>,
+    /// `behind` costs: the spot's distance behind the object's centre.
+    pub offset: Option<Spanned<f64>>,
+}
+
+/// A free body (`[[object]]`).
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawObject {
+    pub name: Spanned<String>,
+    pub shape: Spanned<String>,
+    pub radius: Option<Spanned<f64>>,
+    pub half_height: Option<Spanned<f64>>,
+    pub half_extents: Option<Spanned<Vec<f64>>>,
+    pub mass: Option<Spanned<f64>>,
+    pub friction: Option<Spanned<f64>>,
+    pub restitution: Option<Spanned<f64>>,
+    pub damping: Option<Spanned<f64>>,
+    pub angular_damping: Option<Spanned<f64>>,
+    pub height: Option<Spanned<f64>>,
+    pub start: Option<Spanned<toml::Value>>,
 }
 
 #[derive(Debug, Deserialize)]

@@ -1,8 +1,9 @@
 //! From the raw TOML schema to a validated [`Scenario`].
 
 use super::schema::*;
+use super::start::{Place, StartDraw};
 use crate::controller::Settings;
-use crate::cost::{Costs, Hazards, QuadraticCost, Region};
+use crate::cost::{Costs, Hazards, QuadraticCost, Region, RunningCost};
 use crate::error::{Error, Result};
 use crate::noise::NoiseModel;
 use crate::plant::point_mass::AXES;
@@ -27,6 +28,8 @@ pub enum PlantSpec {
         plant: PointMass,
         /// Start position (m).
         start: [f64; 3],
+        /// Its objects' start poses `[x, y, yaw]` (m, rad), in the order of `[[object]]`.
+        objects: Vec<[f64; 3]>,
     },
     /// A URDF arm and its start state (joint positions, at rest).
     Urdf {
@@ -60,6 +63,8 @@ pub struct Scenario {
     pub settings: Settings,
     /// Accepted input that deserves the user's attention (from the URDF loader).
     pub warnings: Vec<String>,
+    /// The parts of the start each episode draws (see [`Scenario::episode_start`]).
+    pub start_draw: StartDraw,
 }
 
 /// Work on a scenario's control problem that does not care which plant it is (see
@@ -117,7 +122,11 @@ impl Scenario {
     /// its joint positions; see [`Scenario::is_point_mass`]).
     pub fn start_state(&self, position: Option<[f64; 3]>) -> PlantState {
         match &self.plant {
-            PlantSpec::PointMass { plant, start } => plant.state_at(position.unwrap_or(*start)),
+            PlantSpec::PointMass {
+                plant,
+                start,
+                objects,
+            } => plant.state_with(position.unwrap_or(*start), objects),
             PlantSpec::Urdf { start, .. } => start.clone(),
         }
     }
@@ -144,10 +153,28 @@ impl Scenario {
         Ok(())
     }
 
+    /// The start of episode `episode` under root seed `seed`: `base` with the scenario's
+    /// random parts drawn (see [`StartDraw::draw`]); without random parts, `base`.
+    pub fn episode_start(&self, base: &PlantState, seed: u64, episode: u64) -> Result<PlantState> {
+        let PlantSpec::PointMass { plant, .. } = &self.plant else {
+            return Ok(base.clone());
+        };
+        let mut radii = vec![plant.solid().plan_radius()];
+        radii.extend(plant.objects().iter().map(|o| o.solid.plan_radius()));
+        self.start_draw
+            .draw(base, &radii, seed, episode)
+            .map_err(|e| Error::input(format!("{}: {e}", self.path.display())))
+    }
+
+    /// Fixes the point mass's start at its scenario position or `--start` (no ring).
+    pub fn pin_start(&mut self) {
+        self.start_draw.pusher = None;
+    }
+
     /// The point mass and its start position, or an error for an arm scenario.
     pub fn point_mass(&self) -> Result<(&PointMass, [f64; 3])> {
         match &self.plant {
-            PlantSpec::PointMass { plant, start } => Ok((plant, *start)),
+            PlantSpec::PointMass { plant, start, .. } => Ok((plant, *start)),
             PlantSpec::Urdf { .. } => Err(Error::input(format!(
                 "{}: this command needs a point-mass scenario; this one is a URDF arm",
                 self.path.display()
@@ -276,7 +303,17 @@ impl Context<'_> {
         let task = raw.task.into_inner();
         let raw_plant = raw.plant.into_inner();
         let mut warnings = Vec::new();
+        let mut start_draw = StartDraw::default();
+        let mut object_goal = None;
         let (plant, terminal, reach, running) = if raw_plant.kind.get_ref() == "urdf" {
+            if let Some(o) = raw.object.first() {
+                return Err(self.err(
+                    o.span(),
+                    "object",
+                    "objects are pushed by a point mass (`plant.type = \"point_mass\"`); arms \
+                     do not yet touch objects",
+                ));
+            }
             let (arm, start, reach, w) =
                 self.urdf_plant(raw_plant, plant_span, task.terminal_cost.as_ref())?;
             warnings = w;
@@ -287,22 +324,59 @@ impl Context<'_> {
             let running = task
                 .running_cost
                 .iter()
-                .map(|c| self.cost(c, &*arm, "task.running_cost"))
+                .map(|c| {
+                    self.cost(c, &*arm, "task.running_cost")
+                        .map(RunningCost::Quadratic)
+                })
                 .collect::<Result<Vec<_>>>()?;
             (PlantSpec::Urdf { arm, start }, terminal, reach, running)
         } else {
-            let (plant, start) = self.point_mass(raw_plant, plant_span)?;
+            let (plant, start) = self.point_mass(&raw_plant, plant_span)?;
+            let plant = self.pusher(&raw_plant, plant)?;
+            let (objects, places): (Vec<_>, Vec<_>) = raw
+                .object
+                .iter()
+                .map(|o| self.object(o))
+                .collect::<Result<Vec<_>>>()?
+                .into_iter()
+                .unzip();
+            let plant = plant
+                .with_objects(objects)
+                .map_err(|e| self.err(raw.object[0].span(), "object", e))?;
+            start_draw = StartDraw {
+                pusher: start.ring(),
+                objects: places.iter().map(Place::ring).collect(),
+            };
             let terminal = match &task.terminal_cost {
+                Some(c) if c.get_ref().kind.get_ref() == "object" => {
+                    let (cost, goal) = self.object_cost(c, &plant, "task.terminal_cost")?;
+                    object_goal = Some(goal);
+                    Some(cost)
+                }
                 Some(c) => Some(self.cost(c, &plant, "task.terminal_cost")?),
                 None => None,
             };
-            let running = task
-                .running_cost
-                .iter()
-                .map(|c| self.cost(c, &plant, "task.running_cost"))
-                .collect::<Result<Vec<_>>>()?;
+            let mut running = Vec::new();
+            for c in &task.running_cost {
+                let key = "task.running_cost";
+                running.push(match c.get_ref().kind.get_ref().as_str() {
+                    "object" => {
+                        let (cost, goal) = self.object_cost(c, &plant, key)?;
+                        object_goal.get_or_insert(goal);
+                        RunningCost::Quadratic(cost)
+                    }
+                    "behind" => RunningCost::Behind(self.behind_cost(c, &plant, key)?),
+                    _ => RunningCost::Quadratic(self.cost(c, &plant, key)?),
+                });
+            }
+            let objects = places.iter().map(Place::nominal).collect();
+            let start = start.nominal();
             (
-                PlantSpec::PointMass { plant, start },
+                PlantSpec::PointMass {
+                    plant,
+                    start,
+                    objects,
+                },
                 terminal,
                 None,
                 running,
@@ -407,13 +481,15 @@ impl Context<'_> {
                     potentials,
                     contact,
                 },
+                object_goal,
             },
             settings,
             warnings,
+            start_draw,
         })
     }
 
-    fn point_mass(&self, raw: RawPlant, span: Range<usize>) -> Result<(PointMass, [f64; 3])> {
+    fn point_mass(&self, raw: &RawPlant, span: Range<usize>) -> Result<(PointMass, Place)> {
         let kind = raw.kind.get_ref().as_str();
         match kind {
             "point_mass" => {}
@@ -514,25 +590,8 @@ impl Context<'_> {
             None => [0.0; 3],
         };
         let start = match &raw.start {
-            None => [0.0; 3],
-            Some(s) => {
-                let values = s
-                    .get_ref()
-                    .as_array()
-                    .map(|a| a.iter().map(toml_number).collect::<Option<Vec<f64>>>());
-                match values {
-                    Some(Some(v)) if v.len() == 3 && v.iter().all(|x| x.is_finite()) => {
-                        [v[0], v[1], v[2]]
-                    }
-                    _ => {
-                        return Err(self.err(
-                            s.span(),
-                            "plant.start",
-                            "a point mass starts at a position: three numbers [x, y, z]",
-                        ));
-                    }
-                }
-            }
+            None => Place::At([0.0; 3]),
+            Some(s) => self.place(s, "plant.start", "point mass")?,
         };
         let plant = PointMass::new(radius, mass, control, actuated, drift)
             .map_err(|e| self.err(span, "plant", e))?;
@@ -602,8 +661,17 @@ impl Context<'_> {
             }
         };
         let (nu, first_order) = match plant {
-            PlantSpec::PointMass { plant, start } => (
-                crate::plant::acceleration_noise(plant, &plant.state_at(*start), dt, variance),
+            PlantSpec::PointMass {
+                plant,
+                start,
+                objects,
+            } => (
+                crate::plant::acceleration_noise(
+                    plant,
+                    &plant.state_with(*start, objects),
+                    dt,
+                    variance,
+                ),
                 plant.first_order(),
             ),
             PlantSpec::Urdf { arm, start } => (
@@ -690,11 +758,22 @@ impl Context<'_> {
             "reach" => {
                 return Err(self.err(raw.kind.span(), key, "`reach` is an end cost only"));
             }
+            "behind" if key == "task.terminal_cost" => {
+                return Err(self.err(raw.kind.span(), key, "`behind` is a running cost only"));
+            }
+            kind @ ("object" | "behind") => {
+                return Err(self.err(
+                    raw.kind.span(),
+                    key,
+                    format!("an `{kind}` cost names an [[object]], which only a point mass pushes"),
+                ));
+            }
             other => {
                 return Err(self.err(
                     raw.kind.span(),
                     key,
-                    format!("unknown cost type \"{other}\": expected \"quadratic\" or \"reach\""),
+                    format!("unknown cost type \"{other}\": expected \"quadratic\", \"reach\", \"object\" or \
+                         \"behind\""),
                 ));
             }
         }
@@ -711,6 +790,7 @@ impl Context<'_> {
                 "`orientation_weight` belongs to a `reach` cost",
             ));
         }
+        self.only(c, key, &["type", "axes", "target", "weight"])?;
         let Some(axes) = &raw.axes else {
             return Err(self.err(c.span(), key, "a quadratic cost needs `axes`"));
         };
@@ -957,7 +1037,7 @@ impl Context<'_> {
     }
 }
 
-fn toml_number(v: &toml::Value) -> Option<f64> {
+pub(super) fn toml_number(v: &toml::Value) -> Option<f64> {
     match v {
         toml::Value::Float(x) => Some(*x),
         toml::Value::Integer(i) => Some(*i as f64),

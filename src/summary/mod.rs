@@ -120,6 +120,23 @@ pub struct RunSummary {
     /// Mean over the episodes of their `mean_squared_jerk`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mean_squared_jerk: Option<f64>,
+    /// With an `object` cost: the median over episodes of `object_error` (m; a diverged
+    /// episode's counts as infinite).
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "crate::report::finite_or_string_option"
+    )]
+    pub median_object_error: Option<f64>,
+    /// With an `object` cost: episodes whose object ended within 0.3 m of its target.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub object_within_30cm: Option<usize>,
+    /// With an `object` cost: the median over episodes of `object_settle_time` (s; an
+    /// episode whose object never came within 5 cm counts as infinite, `"inf"`).
+    #[serde(
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "crate::report::finite_or_string_option"
+    )]
+    pub median_object_settle_time: Option<f64>,
 }
 
 /// `run --json`.
@@ -251,7 +268,33 @@ pub fn summarize(episodes: &[EpisodeReport], deadline_ms: f64) -> RunSummary {
         peak_effort_fraction: largest(|e| e.peak_effort_fraction),
         mean_squared_jerk: (!jerks.is_empty())
             .then(|| jerks.iter().sum::<f64>() / jerks.len() as f64),
+        median_object_error: object_median(episodes, |e| {
+            e.object_settle_time
+                .map(|_| e.object_error.unwrap_or(f64::INFINITY))
+        }),
+        object_within_30cm: episodes
+            .iter()
+            .any(|e| e.object_settle_time.is_some())
+            .then(|| {
+                episodes
+                    .iter()
+                    .filter(|e| e.object_error.is_some_and(|d| d <= 0.3))
+                    .count()
+            }),
+        median_object_settle_time: object_median(episodes, |e| {
+            e.object_settle_time.map(|t| t.unwrap_or(f64::INFINITY))
+        }),
     }
+}
+
+/// The median over the episodes of a value that every episode of a task with an object goal
+/// has; `None` without one.
+fn object_median(
+    episodes: &[EpisodeReport],
+    value: fn(&EpisodeReport) -> Option<f64>,
+) -> Option<f64> {
+    let values: Vec<f64> = episodes.iter().filter_map(value).collect();
+    (!values.is_empty()).then(|| median(&values))
 }
 
 /// Both controllers' trajectories and controls, and the mean |u| over the first half.

@@ -111,7 +111,14 @@ impl Display for RunReport<'_> {
             "scenario  {} (sampler {}, {} rollouts per step, seed {})",
             self.scenario, self.sampler, self.samples, self.seed
         )?;
-        writeln!(f, "start     {:?}", self.start)?;
+        if self.episodes.iter().any(|e| e.start.is_some()) {
+            writeln!(
+                f,
+                "start     drawn per episode on the scenario's rings (each episode's `start` in --json)"
+            )?;
+        } else {
+            writeln!(f, "start     {:?}", self.start)?;
+        }
         Episodes {
             title: "path-integral control",
             episodes: self.episodes,
@@ -226,6 +233,15 @@ impl Display for Episodes<'_> {
         self.per_episode(f, "orientation error", "rad, end of each episode", |e| {
             e.orientation_error
         })?;
+        self.per_episode(f, "object error", "m, end of each episode", |e| {
+            e.object_error
+        })?;
+        self.per_episode(
+            f,
+            "object settle time",
+            "s, first within 5 cm; - never",
+            |e| e.object_settle_time.flatten(),
+        )?;
         self.per_episode(
             f,
             "peak speed",
@@ -250,6 +266,21 @@ impl Display for Episodes<'_> {
             Readable(s.mean_cost_survivors, 4),
             Readable(s.std_error_cost, 4)
         )?;
+        if let (Some(d), Some(within)) = (s.median_object_error, s.object_within_30cm) {
+            writeln!(
+                f,
+                "object_error         median {} m; {within} of {} episodes within 0.3 m",
+                Readable(d, 4),
+                s.episodes
+            )?;
+        }
+        if let Some(t) = s.median_object_settle_time {
+            writeln!(
+                f,
+                "object_settle_time   median {} s (first within 5 cm; inf: never)",
+                Readable(t, 4)
+            )?;
+        }
         let t = &s.step_times;
         if sampled {
             writeln!(

@@ -140,6 +140,9 @@ fn scenario(common: &Common) -> Result<Scenario> {
                 .into(),
         ));
     }
+    if common.start.is_some() {
+        scenario.pin_start();
+    }
     if !common.q.is_empty() {
         scenario.set_joint_start(&common.q)?;
     }

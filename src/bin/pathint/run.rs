@@ -265,7 +265,9 @@ fn episodes_with<P: Plant>(
     let steps = controller.problem().total_steps();
     let line = progress(format!("{label} 1/{count}"));
     let mut episodes = Vec::with_capacity(count);
+    let seed = controller.settings().seed;
     for e in 0..count {
+        let start = &scenario.episode_start(start, seed, e as u64)?;
         #[cfg(feature = "rerun")]
         let mut recorder = match recording {
             Some(r) if r.episode == RecordEpisode::Index(e) => {
@@ -285,12 +287,11 @@ fn episodes_with<P: Plant>(
             line: &line,
             inner,
         };
-        episodes.push(run_episode(
-            &mut controller,
-            start,
-            e as u64,
-            Some(&mut shown),
-        )?);
+        let mut report = run_episode(&mut controller, start, e as u64, Some(&mut shown))?;
+        if !scenario.start_draw.is_fixed() {
+            report.start = Some(start.q.clone());
+        }
+        episodes.push(report);
     }
     // The first survivor, run again with the recorder: an episode's noise is its own
     // streams', so the second run is the first (under `--realtime` only nearly: its steps'
@@ -298,6 +299,7 @@ fn episodes_with<P: Plant>(
     #[cfg(feature = "rerun")]
     if let Some(r) = recording.filter(|r| r.episode == RecordEpisode::FirstSurvivor) {
         let e = episodes.iter().position(|e| e.survived).unwrap_or(0);
+        let start = &scenario.episode_start(start, seed, e as u64)?;
         let mut recorder = recorder(scenario, &controller, start, r, e)?;
         run_episode(&mut controller, start, e as u64, Some(&mut recorder))?;
         let which = if episodes[e].survived {

@@ -1,0 +1,130 @@
+//! Where a point mass's episodes start: fixed places, or places drawn per episode on a ring
+//! (`start = { ring = R, center = [...] }`), as pushing tasks start the pusher and the object at
+//! random angles about the goal.
+
+use crate::error::{Error, Result};
+use crate::plant::PlantState;
+use crate::rng::{Purpose, StreamKey};
+use rand::Rng;
+
+/// A circle in the horizontal plane: the points `center + radius (cos a, sin a, 0)`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Ring {
+    /// Its centre; for an object the third number is the yaw it starts with.
+    pub center: [f64; 3],
+    /// Its radius, m.
+    pub radius: f64,
+}
+
+impl Ring {
+    /// The point at angle `a` (rad).
+    pub fn point(&self, a: f64) -> [f64; 3] {
+        let [x, y, z] = self.center;
+        [x + self.radius * a.cos(), y + self.radius * a.sin(), z]
+    }
+}
+
+/// Where something starts: a fixed place, or a ring its place is drawn on per episode.
+pub enum Place {
+    /// A fixed place.
+    At([f64; 3]),
+    /// Drawn on a ring.
+    Ring(Ring),
+}
+
+impl Place {
+    /// The fixed place, or the ring's point at angle 0 (where single estimates start).
+    pub fn nominal(&self) -> [f64; 3] {
+        match self {
+            Place::At(p) => *p,
+            Place::Ring(r) => r.point(0.0),
+        }
+    }
+
+    /// The ring, if drawn.
+    pub fn ring(&self) -> Option<Ring> {
+        match self {
+            Place::At(_) => None,
+            Place::Ring(r) => Some(*r),
+        }
+    }
+}
+
+/// The parts of a point-mass start drawn per episode.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct StartDraw {
+    /// The point mass's position, on a ring.
+    pub pusher: Option<Ring>,
+    /// Each object's position (in the order of `[[object]]`), on a ring.
+    pub objects: Vec<Option<Ring>>,
+}
+
+impl StartDraw {
+    /// Nothing is drawn.
+    pub fn is_fixed(&self) -> bool {
+        self.pusher.is_none() && self.objects.iter().all(Option::is_none)
+    }
+}
+
+/// Draws a start at most this often before giving up on separating the bodies.
+const ATTEMPTS: usize = 1000;
+
+impl StartDraw {
+    /// Episode `episode`'s start under root seed `seed`: `base` with the random parts drawn
+    /// from the episode's own stream (angles uniform on each ring), drawn again while two
+    /// bodies' footprints (discs of `radii`: the point mass's, then each object's) overlap.
+    pub fn draw(
+        &self,
+        base: &PlantState,
+        radii: &[f64],
+        seed: u64,
+        episode: u64,
+    ) -> Result<PlantState> {
+        if self.is_fixed() {
+            return Ok(base.clone());
+        }
+        let mut rng = StreamKey {
+            seed,
+            purpose: Purpose::Start,
+            episode,
+            step: 0,
+            index: 0,
+        }
+        .rng();
+        let tau = std::f64::consts::TAU;
+        for _ in 0..ATTEMPTS {
+            let mut state = base.clone();
+            if let Some(ring) = &self.pusher {
+                let p = ring.point(rng.random::<f64>() * tau);
+                state.q[..3].copy_from_slice(&p);
+            }
+            for (j, ring) in self.objects.iter().enumerate() {
+                if let Some(ring) = ring {
+                    let p = ring.point(rng.random::<f64>() * tau);
+                    state.q[3 + 3 * j..6 + 3 * j].copy_from_slice(&p);
+                }
+            }
+            if separated(&state, radii) {
+                return Ok(state);
+            }
+        }
+        Err(Error::input(format!(
+            "the random starts overlap in each of {ATTEMPTS} draws: the point mass and the \
+             objects need rings on which their footprints can lie apart"
+        )))
+    }
+}
+
+/// No two bodies' footprints (discs of `radii` about their planar positions) overlap.
+fn separated(state: &PlantState, radii: &[f64]) -> bool {
+    let at = |i: usize| {
+        let k = if i == 0 { 0 } else { 3 * i };
+        [state.q[k], state.q[k + 1]]
+    };
+    (0..radii.len()).all(|i| {
+        (0..i).all(|j| {
+            let (a, b) = (at(i), at(j));
+            (a[0] - b[0]).hypot(a[1] - b[1]) > radii[i] + radii[j]
+        })
+    })
+}
