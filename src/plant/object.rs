@@ -236,15 +236,6 @@ impl Object {
         let lin = body.linvel();
         v.extend([lin.x as f64, lin.y as f64, body.angvel().z as f64]);
     }
-
-    /// The world pose of the object at planar pose `q = [x, y, yaw]`, its shape upright.
-    pub fn pose(&self, q: &[f64]) -> Pose {
-        let at = Vector::new(q[0] as Real, q[1] as Real, self.height as Real);
-        Pose::from_parts(
-            at,
-            Rotation::from_rotation_z(q[2] as Real) * self.solid.upright(),
-        )
-    }
 }
 
 /// The angle in `(-pi, pi]`.
