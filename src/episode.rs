@@ -123,6 +123,76 @@ pub struct EpisodeReport {
     /// [`OBJECT_SETTLED`] of its target, s (`null` if it never was).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub object_settle_time: Option<Option<f64>>,
+    /// Where the rollouts step a model of the true plant ([`Plant::simulator`]): how far the
+    /// model's step parts from the simulator's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model_mismatch: Option<ModelMismatch>,
+    /// Each step's deviation behind `model_mismatch`, m (empty without a simulator).
+    #[serde(skip)]
+    pub model_deviations: Vec<f64>,
+}
+
+/// How far the rollouts' model of the plant parts from the simulator the episode's true plant
+/// steps: from each true state, with the input the true plant received (control and noise),
+/// the distance between the traced point (an arm's tool) after the model's step and after the
+/// simulator's, over the episode's steps.
+#[derive(Clone, Copy, Debug, Serialize)]
+pub struct ModelMismatch {
+    /// What the true plant steps (e.g. `"rapier"`: Rapier's multibody pipeline).
+    pub simulator: &'static str,
+    /// Median over the steps, m.
+    pub median_m: f64,
+    /// 99th percentile over the steps, m.
+    pub p99_m: f64,
+    /// Largest, m.
+    pub max_m: f64,
+}
+
+impl ModelMismatch {
+    /// The statistics of per-step deviations (m; those that are not finite are left out),
+    /// `None` without any.
+    pub fn of(simulator: &'static str, deviations: &[f64]) -> Option<Self> {
+        let mut finite: Vec<f64> = deviations
+            .iter()
+            .copied()
+            .filter(|d| d.is_finite())
+            .collect();
+        finite.sort_by(f64::total_cmp);
+        (!finite.is_empty()).then(|| Self {
+            simulator,
+            median_m: median(&finite),
+            p99_m: crate::timing::quantile(&finite, 0.99),
+            max_m: finite[finite.len() - 1],
+        })
+    }
+}
+
+/// The rollouts' model beside an episode's simulator: one replica that repeats each true step.
+struct ModelCheck<B> {
+    simulator: &'static str,
+    world: B,
+    /// The true state the step starts from, and the input it received.
+    from: PlantState,
+    input: Vec<f64>,
+    poses: Vec<Pose>,
+    /// Each step's deviation, m.
+    deviations: Vec<f64>,
+}
+
+impl<B: RolloutBatch> ModelCheck<B> {
+    /// The model's step from the true step's start, against where the simulator took it.
+    fn repeat(&mut self, simulated: [f32; 3]) {
+        self.world.restore(0, &self.from);
+        self.world.apply(0, &self.input);
+        self.world.step();
+        self.world.probe_poses(0, &mut self.poses);
+        let modelled = self.world.trace_point(0, &self.poses);
+        let d = (0..3)
+            .map(|i| (modelled[i] as f64 - simulated[i] as f64).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        self.deviations.push(d);
+    }
 }
 
 /// The distance to its target (m) within which an object counts as placed, for
@@ -190,6 +260,8 @@ struct TruePlant<'a, 'o, P: Plant> {
     /// Under `realtime`: the control that was late, and the plant steps left before it
     /// applies (the last applied control is held until then).
     late: Option<(Vec<f64>, usize)>,
+    /// Where the true plant is a simulator the rollouts only model: the model's steps.
+    check: Option<ModelCheck<P::Batch>>,
 }
 
 impl<P: Plant> TruePlant<'_, '_, P> {
@@ -239,6 +311,9 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
 
     fn input(&mut self, at: &At<P::Batch>, input: &mut [f64]) -> bool {
         let (k, world, state, poses) = (at.step, at.world, at.state, at.poses);
+        if let Some(check) = &mut self.check {
+            check.from.clone_from(state);
+        }
         let dt = self.controller.problem().dt;
         let time = k as f64 * dt;
         if let Some(start) = self.clock {
@@ -320,10 +395,22 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
         true
     }
 
+    fn applied(&mut self, _slot: usize, _step: usize, input: &[f64]) {
+        if let Some(check) = &mut self.check {
+            check.input.clear();
+            check.input.extend_from_slice(input);
+        }
+    }
+
     fn stepped(&mut self, at: &At<P::Batch>, step: &Transition, fate: Fate) {
         let (k, state, to) = (at.step, at.state, at.poses);
         if self.error.is_some() {
             return;
+        }
+        if let Some(check) = &mut self.check
+            && fate != Fate::Diverged
+        {
+            check.repeat(at.world.trace_point(0, to));
         }
         let report = &mut self.report;
         report.states.push(state.clone());
@@ -360,7 +447,21 @@ pub fn run_episode<P: Plant>(
     let dt = problem.dt;
     let m = problem.channels();
     let total_steps = problem.total_steps();
-    let mut plant = problem.plant.batch(1, dt);
+    // The true plant: the simulator where the rollouts step a model of it, checked against
+    // the model step by step.
+    let simulator = problem.plant.simulator();
+    let mut plant = match &simulator {
+        Some(s) => s.plant.batch(1, dt),
+        None => problem.plant.batch(1, dt),
+    };
+    let check = simulator.as_ref().map(|s| ModelCheck {
+        simulator: s.name,
+        world: problem.plant.batch(1, dt),
+        from: start.clone(),
+        input: vec![0.0; m],
+        poses: vec![Pose::IDENTITY; problem.plant.probes().len()],
+        deviations: Vec::with_capacity(total_steps),
+    });
     let links = vec![Pose::IDENTITY; problem.plant.link_count()];
     let rng = StreamKey {
         seed: controller.settings().seed,
@@ -406,6 +507,8 @@ pub fn run_episode<P: Plant>(
         orientation_error: None,
         object_error: None,
         object_settle_time: None,
+        model_mismatch: None,
+        model_deviations: Vec::new(),
         start: None,
         death: None,
     };
@@ -423,6 +526,7 @@ pub fn run_episode<P: Plant>(
         error: None,
         clock: None,
         late: None,
+        check,
     };
     let starts = [crate::engine::Start {
         step: 0,
@@ -437,6 +541,7 @@ pub fn run_episode<P: Plant>(
         mut links,
         poses,
         error,
+        check,
         ..
     } = driver;
     if let Some(e) = error {
@@ -458,6 +563,10 @@ pub fn run_episode<P: Plant>(
         &controller.problem().plant.speed_limits(),
     );
     report.mean_squared_jerk = crate::motion::mean_squared_jerk(&report.states, dt);
+    if let Some(c) = check {
+        report.model_mismatch = ModelMismatch::of(c.simulator, &c.deviations);
+        report.model_deviations = c.deviations;
+    }
     report.median_ess = median(&report.ess);
     report.median_ess_fraction = median(&report.ess_fraction);
     report.median_pareto_k = median(&report.pareto_k);

@@ -109,6 +109,87 @@ fn torque_reach_holds(seed: &str) {
     }
 }
 
+/// In `run` a torque-driven arm's true plant is Rapier's multibody pipeline (the default
+/// `plant.simulator`) and its rollouts step the joint-space model: each episode reports the
+/// model's deviation from the simulator per step, and it is small against the task. Were the
+/// 50 steps' largest deviation to add up in one direction, the tool would drift a tenth of the
+/// reach's 2 cm tolerance (so 0.04 mm a step at most). It is not 0 (another simulator ran).
+/// With `simulator = "joint_space"` the model is the true plant: no mismatch, other numbers.
+#[test]
+fn a_torque_arm_s_true_plant_is_rapier_and_the_model_mismatch_is_reported() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let text = std::fs::read_to_string(dir.join("arm_reach_torque.toml")).unwrap();
+    let path = dir.join("arm_reach_torque_model_simulator.toml");
+    std::fs::write(
+        &path,
+        text.replace(
+            "control = \"torque\"\n",
+            "control = \"torque\"\nsimulator = \"joint_space\"\n",
+        ),
+    )
+    .unwrap();
+    let model = run_scenario(path.to_str().unwrap(), &["--episodes", "2"]);
+    std::fs::remove_file(&path).unwrap();
+    let rapier = run_scenario("scenarios/arm_reach_torque.toml", &["--episodes", "2"]);
+    for e in rapier["episodes"].as_array().unwrap() {
+        let m = &e["model_mismatch"];
+        assert_eq!(m["simulator"], "rapier", "{e}");
+        let (median, max) = (
+            m["median_m"].as_f64().unwrap(),
+            m["max_m"].as_f64().unwrap(),
+        );
+        assert!(median > 0.0 && median <= max, "{m}");
+        assert!(max < 0.1 * 0.02 / 50.0, "{m}");
+    }
+    assert_eq!(rapier["summary"]["model_mismatch"]["simulator"], "rapier");
+    assert!(model["summary"].get("model_mismatch").is_none());
+    for (a, b) in rapier["episodes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .zip(model["episodes"].as_array().unwrap())
+    {
+        assert!(b.get("model_mismatch").is_none(), "{b}");
+        assert_ne!(a["reach_error"], b["reach_error"]);
+    }
+}
+
+/// `plant.simulator` is refused with the key named where it means nothing (a velocity-driven
+/// arm follows its commands; a point mass has no model apart from its simulator) and for an
+/// unknown value.
+#[test]
+fn a_simulator_where_it_means_nothing_is_refused() {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let read = |name: &str| std::fs::read_to_string(dir.join(name)).unwrap();
+    let cases = [
+        (
+            read("arm_reach.toml").replace("[noise]", "simulator = \"rapier\"\n[noise]"),
+            "applies only to control = \"torque\"",
+        ),
+        (
+            read("arm_reach_torque.toml").replace(
+                "control = \"torque\"\n",
+                "control = \"torque\"\nsimulator = \"mujoco\"\n",
+            ),
+            "\"rapier\"",
+        ),
+        (
+            read("double_slit.toml").replace("[noise]", "simulator = \"rapier\"\n[noise]"),
+            "applies only to type = \"urdf\"",
+        ),
+    ];
+    for (text, why) in cases {
+        let err = pathint::scenario::Scenario::parse(&text, &dir.join("x.toml"))
+            .err()
+            .expect("refused")
+            .to_string();
+        assert!(
+            err.contains("plant.simulator") && err.contains(why),
+            "{err}"
+        );
+    }
+}
+
 #[test]
 fn a_torque_driven_arm_under_gravity_reaches_within_2_cm() {
     torque_reach_holds("1");

@@ -42,6 +42,13 @@ fn the_panda_reaches_within_2_cm_in_10_of_10() {
     reaches_in_ten_of_ten("scenarios/panda_reach.toml");
 }
 
+/// The Panda driven by joint torques on top of its gravity compensation, its true plant
+/// Rapier's multibody pipeline and its rollouts the joint-space model.
+#[test]
+fn the_torque_driven_panda_reaches_within_2_cm_in_10_of_10() {
+    reaches_in_ten_of_ten("scenarios/panda_reach_torque.toml");
+}
+
 #[test]
 fn the_ur5_reaches_within_2_cm_in_10_of_10() {
     reaches_in_ten_of_ten("scenarios/ur5_reach.toml");

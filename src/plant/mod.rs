@@ -213,6 +213,17 @@ pub trait Plant: Send + Sync + 'static {
     /// A Rapier world with room for `capacity` replicas, stepping by `dt` seconds.
     fn batch(&self, capacity: usize, dt: f64) -> Self::Batch;
 
+    /// The plant an episode's true system is, where the rollouts step a model of it (a
+    /// torque-driven arm's joint-space dynamics against Rapier's multibody pipeline); `None`
+    /// where the rollouts simulate the true plant itself. The episode then reports how far
+    /// the model's step parts from the simulator's ([`crate::episode::ModelMismatch`]).
+    fn simulator(&self) -> Option<Simulator<Self>>
+    where
+        Self: Sized,
+    {
+        None
+    }
+
     /// Replicas per world for a request of `samples` rollouts. A plant whose world step has a
     /// fixed cost (a point mass: one pipeline step for the whole batch) wants large batches; a
     /// plant whose step costs per replica (an arm) wants batches small enough that every core
@@ -230,6 +241,15 @@ pub trait Plant: Send + Sync + 'static {
         batch.probe_poses(0, &mut poses);
         poses
     }
+}
+
+/// The true plant of an episode where the rollouts step a model of it
+/// ([`Plant::simulator`]).
+pub struct Simulator<P> {
+    /// The plant as the simulator steps it.
+    pub plant: P,
+    /// What steps it, for reports (`"rapier"`: Rapier's multibody pipeline).
+    pub name: &'static str,
 }
 
 /// One Rapier world holding replicas of a plant in slots `0..capacity`.

@@ -71,6 +71,16 @@ pub enum ArmDynamics {
     Rapier,
 }
 
+impl ArmDynamics {
+    /// The scenario's name of it (`plant.dynamics`, `plant.simulator`).
+    pub fn name(self) -> &'static str {
+        match self {
+            ArmDynamics::JointSpace => "joint_space",
+            ArmDynamics::Rapier => "rapier",
+        }
+    }
+}
+
 /// What happens at a joint limit.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum LimitHandling {
@@ -115,6 +125,11 @@ pub struct ArmOptions {
     /// What computes the motion under torque control (velocity and acceleration control
     /// follow their commands without dynamics, unless some joint is passive).
     pub dynamics: ArmDynamics,
+    /// What computes a torque-driven arm's motion in an episode's true plant. Rapier's
+    /// pipeline by default: the rollouts may step a model of the arm (the joint-space
+    /// dynamics), the plant they control is the physics engine's, and the episode reports how
+    /// far the two part in a step ([`super::Plant::simulator`]).
+    pub simulator: ArmDynamics,
     /// Vertex budget of a mesh link's collision hull (`None`: hulls kept whole). A hull with
     /// more vertices is replaced by one of at most this many, grown to contain it (see
     /// [`super::hull`]): every kill query scans a hull's vertices.
@@ -141,6 +156,7 @@ impl Default for ArmOptions {
             // iterations beyond one; mimic couplings (constraints) get four.
             solver_iterations: 1,
             dynamics: ArmDynamics::JointSpace,
+            simulator: ArmDynamics::Rapier,
             hull_vertices: Some(DEFAULT_HULL_VERTICES),
         }
     }
@@ -779,6 +795,20 @@ impl Plant for UrdfArm {
     fn batch(&self, capacity: usize, dt: f64) -> Self::Batch {
         self.worlds
             .take(capacity, dt, || ArmBatch::new(self, capacity, dt))
+    }
+
+    /// A torque-driven arm whose rollouts step other dynamics than
+    /// [`ArmOptions::simulator`]: the same arm stepped by the simulator's.
+    fn simulator(&self) -> Option<super::Simulator<Self>> {
+        let o = &self.options;
+        (o.control == ArmControl::Torque && o.dynamics != o.simulator).then(|| {
+            let mut arm = self.clone();
+            arm.options.dynamics = o.simulator;
+            super::Simulator {
+                plant: arm,
+                name: o.simulator.name(),
+            }
+        })
     }
 
     /// An arm's step is forward kinematics (and dynamics) replica by replica, with little cost

@@ -93,6 +93,26 @@ impl Context<'_> {
             ],
             ArmDynamics::JointSpace,
         )?;
+        let simulator = self.one_of(
+            raw.simulator.as_ref(),
+            "plant.simulator",
+            "value",
+            &[
+                ("rapier", ArmDynamics::Rapier),
+                ("joint_space", ArmDynamics::JointSpace),
+            ],
+            ArmDynamics::Rapier,
+        )?;
+        if let Some(s) = &raw.simulator
+            && control != ArmControl::Torque
+        {
+            return Err(self.err(
+                s.span(),
+                "plant.simulator",
+                "applies only to control = \"torque\": a velocity- or acceleration-driven \
+                 arm follows its commands, in its rollouts as in its true plant",
+            ));
+        }
         let self_collision = self.one_of(
             raw.self_collision.as_ref(),
             "plant.self_collision",
@@ -187,6 +207,7 @@ impl Context<'_> {
             self_collision_ignore,
             limits,
             dynamics,
+            simulator,
             hull_vertices,
             frames: reach.iter().map(|r| r.link.clone()).collect(),
             ..ArmOptions::default()

@@ -47,6 +47,7 @@ pub struct RawPlant {
     pub gravity: Option<Spanned<Vec<f64>>>,
     pub gravity_compensation: Option<Spanned<bool>>,
     pub dynamics: Option<Spanned<String>>,
+    pub simulator: Option<Spanned<String>>,
     pub self_collision: Option<Spanned<String>>,
     pub self_collision_ignore: Option<Spanned<Vec<Vec<String>>>>,
     pub srdf: Option<Spanned<toml::Value>>,

@@ -521,6 +521,7 @@ impl Context<'_> {
                 raw.self_collision.as_ref().map(|v| v.span()),
             ),
             ("plant.dynamics", raw.dynamics.as_ref().map(|v| v.span())),
+            ("plant.simulator", raw.simulator.as_ref().map(|v| v.span())),
             (
                 "plant.self_collision_ignore",
                 raw.self_collision_ignore.as_ref().map(|v| v.span()),

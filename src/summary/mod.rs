@@ -137,6 +137,10 @@ pub struct RunSummary {
         serialize_with = "crate::report::finite_or_string_option"
     )]
     pub median_object_settle_time: Option<f64>,
+    /// Where the rollouts step a model of the true plant: the model's deviation from the
+    /// simulator per step, over every episode's steps.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub model_mismatch: Option<crate::episode::ModelMismatch>,
 }
 
 /// `run --json`.
@@ -284,6 +288,16 @@ pub fn summarize(episodes: &[EpisodeReport], deadline_ms: f64) -> RunSummary {
         median_object_settle_time: object_median(episodes, |e| {
             e.object_settle_time.map(|t| t.unwrap_or(f64::INFINITY))
         }),
+        model_mismatch: episodes
+            .iter()
+            .find_map(|e| e.model_mismatch)
+            .and_then(|m| {
+                let all: Vec<f64> = episodes
+                    .iter()
+                    .flat_map(|e| e.model_deviations.iter().copied())
+                    .collect();
+                crate::episode::ModelMismatch::of(m.simulator, &all)
+            }),
     }
 }
 

@@ -281,6 +281,17 @@ impl Display for Episodes<'_> {
                 Readable(t, 4)
             )?;
         }
+        if let Some(m) = &s.model_mismatch {
+            writeln!(
+                f,
+                "model_mismatch       the rollouts' model against the simulator ({}): the \
+                 tool parts by {} mm a step (median), p99 {} mm, max {} mm",
+                m.simulator,
+                Readable(1e3 * m.median_m, 3),
+                Readable(1e3 * m.p99_m, 3),
+                Readable(1e3 * m.max_m, 3)
+            )?;
+        }
         let t = &s.step_times;
         if sampled {
             writeln!(
