@@ -3,7 +3,8 @@
 //!
 //! Run with `cargo bench --bench arms` (`-- --quick` for fewer repeats, `-- --no-mujoco` for
 //! pathint alone, `-- --parallel` for the parallel-efficiency table alone, `-- --fingers` for
-//! the Panda with free fingers against locked alone). The workload on both sides: N = 1000 rollouts of 50 steps of 0.02 s from the
+//! the Panda with free fingers against locked alone, `-- --push` for contact rollouts on
+//! cylinder_push's scene alone, see `push`). The workload on both sides: N = 1000 rollouts of 50 steps of 0.02 s from the
 //! Panda's ready pose, torque control under gravity with gravity compensation (pathint: the
 //! rollouts drift along `plant::holding_input`; MuJoCo: `gravcomp = 1` on every body) plus
 //! i.i.d. Gaussian torques of 1 N m per step and joint (pathint: `nu = 0.02` at dt = 0.02),
@@ -126,11 +127,20 @@ struct Mujoco {
 }
 
 impl Mujoco {
+    /// The arms' server, `benches/mujoco_arms.py`.
     fn start() -> Result<Self, String> {
+        Self::serve(
+            "benches/mujoco_arms.py",
+            &["--rollouts", &N.to_string(), "--steps", &STEPS.to_string()],
+        )
+    }
+
+    /// A server script started with `args` and `--serve`, once it says it is ready.
+    fn serve(script: &str, args: &[&str]) -> Result<Self, String> {
         let python = mujoco_python()?;
         let mut child = Command::new(&python)
-            .arg(root().join("benches/mujoco_arms.py"))
-            .args(["--rollouts", &N.to_string(), "--steps", &STEPS.to_string()])
+            .arg(root().join(script))
+            .args(args)
             .arg("--serve")
             .stdin(Stdio::piped())
             .stdout(Stdio::piped())
@@ -141,9 +151,9 @@ impl Mujoco {
         let mut line = String::new();
         answers
             .read_line(&mut line)
-            .map_err(|e| format!("benches/mujoco_arms.py: {e}"))?;
+            .map_err(|e| format!("{script}: {e}"))?;
         if line.trim() != "ready" {
-            return Err("benches/mujoco_arms.py --serve did not start".into());
+            return Err(format!("{script} --serve did not start"));
         }
         Ok(Self {
             child,
@@ -155,16 +165,19 @@ impl Mujoco {
     /// MuJoCo's rollout-steps/s in one call of a robot, thread count and contact setting.
     fn rate(&mut self, robot: &str, threads: usize, contacts: bool) -> f64 {
         let setting = if contacts { "on" } else { "off" };
-        writeln!(self.requests, "{robot} {threads} {setting}").expect("a request to MuJoCo");
+        (N * STEPS) as f64 / self.seconds(&format!("{robot} {threads} {setting}"))
+    }
+
+    /// The seconds of the one call a request asks for.
+    fn seconds(&mut self, request: &str) -> f64 {
+        writeln!(self.requests, "{request}").expect("a request to MuJoCo");
         let mut line = String::new();
         self.answers
             .read_line(&mut line)
             .expect("an answer from MuJoCo");
-        let secs: f64 = line
-            .trim()
+        line.trim()
             .parse()
-            .unwrap_or_else(|_| panic!("benches/mujoco_arms.py answered {line:?}"));
-        (N * STEPS) as f64 / secs
+            .unwrap_or_else(|_| panic!("MuJoCo answered {line:?} to {request:?}"))
     }
 }
 
@@ -304,12 +317,73 @@ fn parallel_efficiency(robots: &[(&str, PathBuf, &str, &str)], repeats: usize) {
     }
 }
 
+/// Contact rollouts against MuJoCo on cylinder_push's scene (`benches/mujoco_push.py`
+/// describes MuJoCo's side): every rollout starts at rest with the pusher touching the cart
+/// from the left and pushes it, a drift of (2, 0) N plus the scenario's force noise (nu =
+/// 0.3 N^2 s), 50 steps of 0.02 s; the scenario's own costs are evaluated along pathint's
+/// rollouts. At the control step's 32 rollouts and at 1000, on 1 and 2 threads, rounds
+/// alternating one pathint call and one MuJoCo call; the ratio is the median of the rounds'
+/// ratios.
+fn push(repeats: usize) {
+    let scenario = Scenario::load(root().join("scenarios/cylinder_push.toml")).expect("bundled");
+    let problem = scenario.point_mass_problem().expect("a point mass");
+    let start = problem.plant.state_with([-0.5, 0.0, 0.0], &[[0.0; 3]]);
+    let proposal = Proposal::nominal((0..STEPS).flat_map(|_| [2.0, 0.0]).collect());
+    let mut reference = Mujoco::serve("benches/mujoco_push.py", &["--steps", &STEPS.to_string()])
+        .map_err(|why| eprintln!("MuJoCo reference not run: {why}"))
+        .ok();
+    println!(
+        "Contact rollouts on cylinder_push's scene, {STEPS} steps from a push, {repeats} rounds of one pathint call then one MuJoCo call (medians):"
+    );
+    println!();
+    println!(
+        "| rollouts | threads | pathint rollout-steps/s | steps simulated | MuJoCo rollout-steps/s | ratio |"
+    );
+    println!("| --- | --- | --- | --- | --- | --- |");
+    for samples in [32, 1000] {
+        for threads in [1, 2] {
+            let timer = SampleTimer::new(&problem, &start, &proposal, samples, STEPS, threads);
+            timer.warm_up(1);
+            let mut rounds = Vec::new();
+            for r in 0..repeats as u64 {
+                let (secs, simulated) = timer.call(r + 1);
+                let theirs = reference
+                    .as_mut()
+                    .map(|m| (samples * STEPS) as f64 / m.seconds(&format!("{samples} {threads}")));
+                rounds.push(((samples * STEPS) as f64 / secs, simulated, theirs));
+            }
+            let rate = median(rounds.iter().map(|r| r.0));
+            let simulated = rounds.iter().map(|r| r.1).sum::<usize>() as f64
+                / (repeats * samples * STEPS) as f64;
+            let (theirs, ratio) = if reference.is_some() {
+                (
+                    format!("{:.0}", median(rounds.iter().filter_map(|r| r.2))),
+                    format!(
+                        "{:.2}",
+                        median(rounds.iter().filter_map(|r| Some(r.0 / r.2?)))
+                    ),
+                )
+            } else {
+                ("-".into(), "-".into())
+            };
+            println!(
+                "| {samples} | {threads} | {rate:.0} | {:.0}% | {theirs} | {ratio} |",
+                100.0 * simulated
+            );
+        }
+    }
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let quick = args.iter().any(|a| a == "--quick");
     let with_mujoco = !args.iter().any(|a| a == "--no-mujoco");
     let parallel_only = args.iter().any(|a| a == "--parallel");
     let repeats = if quick { 5 } else { 7 };
+    if args.iter().any(|a| a == "--push") {
+        push(repeats);
+        return;
+    }
     let fetch = Command::new("python3")
         .arg(root().join("robots/tools/fetch_example_robot_data.py"))
         .status();
