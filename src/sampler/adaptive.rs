@@ -424,48 +424,71 @@ fn fit<P: Plant>(
 
     // Per-step weighted covariances of the regressors and of the residuals of the inputs
     // from the prior law.
+    // (Column-major slices: `(i, j)` of an `f x f` matrix is `i + j f`, of `m x f` `c + i m`.
+    // The products keep the order `(w dx_i) dx_j`, so that the sums are the same numbers
+    // however the loops are laid out.)
     let mut cxx = vec![DMatrix::<f64>::zeros(f, f); steps];
     let mut crx = vec![DMatrix::<f64>::zeros(m, f); steps];
     let mut crr = vec![vec![0.0; m]; steps];
     let mut dx = vec![0.0; n];
+    let mut wdx = vec![0.0; f];
     let mut res = vec![0.0; m];
+    let mut wres = vec![0.0; m];
     for k in 0..steps {
         let mx = &mean_x[k * n..(k + 1) * n];
         let g = &gains[k * m * n..(k + 1) * m * n];
-        for (r, w) in live.iter().zip(&weights) {
-            for i in 0..n {
-                dx[i] = r.states[k * n + i] - mx[i];
+        let (xx, rx) = (cxx[k].as_mut_slice(), crx[k].as_mut_slice());
+        for (r, &w) in live.iter().zip(&weights) {
+            for ((d, s), x) in dx.iter_mut().zip(&r.states[k * n..(k + 1) * n]).zip(mx) {
+                *d = s - x;
             }
             for c in 0..m {
-                let correction: f64 = (0..n).map(|i| g[c * n + i] * dx[i]).sum();
+                let correction: f64 = g[c * n..(c + 1) * n]
+                    .iter()
+                    .zip(&dx)
+                    .map(|(g, d)| g * d)
+                    .sum();
                 res[c] = r.inputs[k * m + c] - mean_v[k * m + c] + correction;
                 crr[k][c] += w * res[c] * res[c];
+                wres[c] = w * res[c];
             }
-            for i in 0..f {
-                for j in 0..=i {
-                    cxx[k][(i, j)] += w * dx[i] * dx[j];
+            for (a, d) in wdx.iter_mut().zip(&dx[..f]) {
+                *a = w * d;
+            }
+            for j in 0..f {
+                let dj = dx[j];
+                for (x, a) in xx[j + j * f..(j + 1) * f].iter_mut().zip(&wdx[j..]) {
+                    *x += a * dj;
                 }
-                for c in 0..m {
-                    crx[k][(c, i)] += w * res[c] * dx[i];
+                for (x, a) in rx[j * m..(j + 1) * m].iter_mut().zip(&wres) {
+                    *x += a * dj;
                 }
             }
         }
         for i in 0..f {
             for j in 0..i {
-                cxx[k][(j, i)] = cxx[k][(i, j)];
+                xx[j + i * f] = xx[i + j * f];
             }
         }
     }
+    let mut sxx = DMatrix::<f64>::zeros(f, f);
+    let mut srx = DMatrix::<f64>::zeros(m, f);
+    let mut srr = vec![0.0; m];
     for k in 0..steps {
         let (lo, hi) = pool(k);
-        let mut sxx = DMatrix::<f64>::zeros(f, f);
-        let mut srx = DMatrix::<f64>::zeros(m, f);
-        let mut srr = vec![0.0; m];
+        sxx.fill(0.0);
+        srx.fill(0.0);
+        srr.fill(0.0);
         for j in lo..=hi {
-            sxx += &cxx[j] * kappa(j, k);
-            srx += &crx[j] * kappa(j, k);
+            let kj = kappa(j, k);
+            for (s, c) in sxx.as_mut_slice().iter_mut().zip(cxx[j].as_slice()) {
+                *s += c * kj;
+            }
+            for (s, c) in srx.as_mut_slice().iter_mut().zip(crx[j].as_slice()) {
+                *s += c * kj;
+            }
             for c in 0..m {
-                srr[c] += crr[j][c] * kappa(j, k);
+                srr[c] += crr[j][c] * kj;
             }
         }
         let pooled = (ess * (hi - lo + 1) as f64).max(1.0);
