@@ -349,6 +349,7 @@ mod tests {
             noise: vec![],
             states: vec![],
             path: vec![],
+            bodies: vec![],
             component: None,
             log_ratios: vec![],
         }

@@ -58,6 +58,9 @@ pub struct Rollout {
     pub states: Vec<f64>,
     /// World positions of the first probe, the start included (empty unless requested).
     pub path: Vec<[f32; 3]>,
+    /// Beside `path`, at the same steps, the positions of the free bodies the plant pushes
+    /// (`path.len() x bodies`, body by body within a step; empty without any).
+    pub bodies: Vec<[f32; 3]>,
     /// Index of the proposal component it followed (`None` for the uncontrolled diffusion).
     pub component: Option<usize>,
     /// `log q_j/p0` of its path under each proposal component `j` (empty for the
@@ -79,6 +82,7 @@ impl Rollout {
             noise: Vec::new(),
             states: Vec::new(),
             path: Vec::new(),
+            bodies: Vec::new(),
             component: None,
             log_ratios: Vec::new(),
         }
@@ -187,6 +191,7 @@ impl<P: Plant> crate::engine::Driver<P> for Sampling<'_, P> {
         }
         if self.request.keep_paths {
             rollout.path.push(at.world.trace_point(at.slot, at.poses));
+            at.world.body_points(at.slot, &mut rollout.bodies);
         }
     }
 
@@ -266,6 +271,7 @@ impl<P: Plant> crate::engine::Driver<P> for Sampling<'_, P> {
         let rollout = &mut self.slots[at.slot].rollout;
         if fate != Fate::Diverged && self.request.keep_paths {
             rollout.path.push(at.world.trace_point(at.slot, at.poses));
+            at.world.body_points(at.slot, &mut rollout.bodies);
         }
         if fate != Fate::Alive {
             rollout.death_step = Some(at.step);
@@ -342,6 +348,7 @@ fn simulate_batch<P: Plant>(
                     } else {
                         Vec::new()
                     },
+                    bodies: Vec::new(),
                     component,
                     log_ratios: vec![0.0; ncomp],
                 },

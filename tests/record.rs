@@ -297,3 +297,47 @@ fn an_arm_recording_poses_every_link_every_step() {
     assert_eq!(count(&rows, entity::HORIZON_END, "LineStrips3D"), 0);
     assert_eq!(count(&rows, "world", "Transform3D"), 0);
 }
+
+/// A pushing recording (cylinder_push cut to 1 s): the pusher and the cart drawn as bodies
+/// (a shape each, posed every step and at the end), the cart's own path every step, its paths
+/// along each step's drawn rollouts (beside the pusher's) and along the first step's, and the
+/// target at the cart's goal.
+#[test]
+fn a_pushing_recording_draws_the_object_its_path_and_its_rollouts() {
+    let text = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/cylinder_push.toml"),
+    )
+    .unwrap();
+    assert!(text.contains("duration = 15.0"));
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("record");
+    std::fs::create_dir_all(&dir).unwrap();
+    let scenario = dir.join("cylinder_push_1s.toml");
+    std::fs::write(&scenario, text.replace("duration = 15.0", "duration = 1.0")).unwrap();
+    let (file, report) = record_scenario(scenario.to_str().unwrap(), "cylinder_push.rrd", &[]);
+    let steps = report["episodes"][0]["steps"].as_u64().unwrap() as usize;
+    assert_eq!(steps, 50);
+    assert!(rerun(&["rrd", "verify"], &file).contains("verified without error"));
+    let rows = rows(&rerun(&["rrd", "print"], &file));
+    for i in 0..2 {
+        let shape = format!("{}/shape", visual_path(i));
+        assert_eq!(count(&rows, &shape, "Cylinders3D"), 1, "body {i}: {rows:?}");
+        assert_eq!(count(&rows, &visual_path(i), "Transform3D"), steps + 1);
+    }
+    let object = format!("{}/0", entity::OBJECT_PATHS);
+    assert_eq!(count(&rows, &object, "LineStrips3D"), steps + 1, "{rows:?}");
+    assert_eq!(
+        count(
+            &rows,
+            &format!("{}/1", entity::OBJECT_PATHS),
+            "LineStrips3D"
+        ),
+        0
+    );
+    assert_eq!(count(&rows, entity::ROLLOUTS, "LineStrips3D"), steps);
+    assert_eq!(count(&rows, entity::OBJECT_ROLLOUTS, "LineStrips3D"), steps);
+    assert_eq!(
+        count(&rows, entity::FIRST_OBJECT_ROLLOUTS, "LineStrips3D"),
+        1
+    );
+    assert_eq!(count(&rows, entity::TARGET, "Points3D"), 1, "{rows:?}");
+}

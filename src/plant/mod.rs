@@ -280,6 +280,9 @@ pub trait RolloutBatch: Send {
             .first()
             .map_or([0.0; 3], |p| p.translation.to_array())
     }
+    /// Appends the positions of replica `slot`'s free bodies (see [`Plant::free_bodies`]), in
+    /// their order, for a recording's rollouts; nothing for a plant that pushes none.
+    fn body_points(&self, _slot: usize, _out: &mut Vec<[f32; 3]>) {}
 }
 
 /// One step of `dt` from `state`, read from the plant's own batch: the velocity change with no

@@ -462,6 +462,13 @@ impl RolloutBatch for PointMassBatch {
         out[0] = Pose::from_parts(at, self.upright);
     }
 
+    fn body_points(&self, slot: usize, out: &mut Vec<[f32; 3]>) {
+        let k = self.specs.len();
+        for b in &self.objects[slot * k..(slot + 1) * k] {
+            out.push(self.world.bodies[*b].translation().to_array());
+        }
+    }
+
     fn link_poses(&self, slot: usize, out: &mut [Pose]) {
         let k = self.specs.len();
         let bodies =

@@ -125,4 +125,7 @@ impl<B: RolloutBatch> RolloutBatch for Pooled<B> {
     fn trace_point(&self, slot: usize, probe_poses: &[Pose]) -> [f32; 3] {
         (**self).trace_point(slot, probe_poses)
     }
+    fn body_points(&self, slot: usize, out: &mut Vec<[f32; 3]>) {
+        (**self).body_points(slot, out);
+    }
 }

@@ -148,6 +148,10 @@ pub mod entity {
     /// The path of each free body the plant pushes, `world/objects/<i>` (see
     /// [`crate::plant::Plant::free_bodies`]).
     pub const OBJECT_PATHS: &str = "world/objects";
+    /// The pushed bodies' paths along each step's drawn rollouts (coloured as the rollouts).
+    pub const OBJECT_ROLLOUTS: &str = "world/rollouts/objects";
+    /// The same along the first step's rollouts, faded and static.
+    pub const FIRST_OBJECT_ROLLOUTS: &str = "world/first_rollouts/objects";
     /// Where the end cost is least (a reach target, a slit problem's target point), static.
     pub const TARGET: &str = "world/target";
     /// Where the horizon ends along the axes the plant drifts along free of noise, static.
@@ -274,6 +278,9 @@ pub struct Recorder {
     /// The scene's target, and whether the plant pushes free bodies to it.
     target: Option<[Option<f64>; 3]>,
     pushes: bool,
+    /// Where the plant pushes bodies on a plane: the height just above their tops, at which
+    /// the rollouts are drawn (at the bodies' own height the bodies would hide them).
+    overlay: Option<f32>,
     episode: u64,
     first: bool,
     /// Frames not yet handed to the writer: sent in bunches, so that the writer (and with it
@@ -294,8 +301,18 @@ struct PlantFrame {
     trace: [f32; 3],
 }
 
-/// A step's drawn rollouts: strips, their colours, and where the killed ones died.
-type DrawnRollouts = (Vec<Strip>, Vec<rerun::Color>, Vec<[f32; 3]>);
+/// A step's drawn rollouts.
+struct DrawnRollouts {
+    /// The traced point's path along each, and its colour.
+    strips: Vec<Strip>,
+    colors: Vec<rerun::Color>,
+    /// Where the killed ones died.
+    deaths: Vec<[f32; 3]>,
+    /// The paths of the bodies the plant pushes along the same rollouts, each in its
+    /// rollout's colour.
+    bodies: Vec<Strip>,
+    body_colors: Vec<rerun::Color>,
+}
 
 /// What the writer draws for one step.
 struct Frame {
@@ -380,6 +397,7 @@ impl Recorder {
             bodies,
             target,
             pushes,
+            overlay: None,
             episode,
             first: true,
             pending: Vec::new(),
@@ -432,6 +450,7 @@ impl EpisodeObserver for Recorder {
             // are pushed to a target, room for them about it (the object there, the pusher
             // behind it).
             let mut reach = 0.0f32;
+            let mut top = f32::NEG_INFINITY;
             for (link, origin, shape) in &self.bodies {
                 if let Some(pose) = view.link_poses.get(*link) {
                     let aabb = shape.compute_aabb(&(*pose * *origin));
@@ -439,7 +458,11 @@ impl EpisodeObserver for Recorder {
                     bounds.add([aabb.mins.x, aabb.mins.y, z]);
                     bounds.add([aabb.maxs.x, aabb.maxs.y, z]);
                     reach += aabb.half_extents().x.max(aabb.half_extents().y) * 2.0;
+                    top = top.max(aabb.maxs.z);
                 }
+            }
+            if self.pushes && top.is_finite() {
+                self.overlay = Some(top + 1e-3);
             }
             if let (Some([Some(x), Some(y), _]), true) = (self.target, self.pushes) {
                 let z = view.link_poses.first().map_or(0.0, |p| p.translation.z);
@@ -487,22 +510,39 @@ impl EpisodeObserver for Recorder {
             .iter()
             .map(|r| r.log_weight)
             .fold(f64::NEG_INFINITY, f64::max);
-        let mut strips = Vec::with_capacity(chosen.len());
-        let mut colors = Vec::with_capacity(chosen.len());
-        let mut deaths = Vec::new();
+        let mut drawn = DrawnRollouts {
+            strips: Vec::with_capacity(chosen.len()),
+            colors: Vec::with_capacity(chosen.len()),
+            deaths: Vec::new(),
+            bodies: Vec::new(),
+            body_colors: Vec::new(),
+        };
         for &i in &chosen {
             let r = &outcome.rollouts[i];
             if r.path.len() < 2 {
                 continue;
             }
-            strips.push(thin(&r.path, MAX_SEGMENTS));
-            colors.push(if r.alive() {
+            let lifted = |mut strip: Strip| {
+                if let Some(z) = self.overlay {
+                    strip.iter_mut().for_each(|p| p[2] = z);
+                }
+                strip
+            };
+            drawn.strips.push(lifted(thin(&r.path, MAX_SEGMENTS)));
+            let color = if r.alive() {
                 let c = viridis((r.log_weight - best).exp());
                 rerun::Color::from_rgb(c[0], c[1], c[2])
             } else {
-                deaths.extend(r.path.last().copied());
+                drawn.deaths.extend(r.path.last().copied());
                 rgba(KILLED)
-            });
+            };
+            drawn.colors.push(color);
+            let bodies = r.bodies.len() / r.path.len();
+            for b in 0..bodies {
+                let path: Strip = r.bodies.iter().skip(b).step_by(bodies).copied().collect();
+                drawn.bodies.push(lifted(thin(&path, MAX_SEGMENTS)));
+                drawn.body_colors.push(color);
+            }
         }
         let modes = outcome.laplace.as_ref().map(|l| {
             let traces = l.modes.iter().map(|m| m.trace.clone()).collect();
@@ -534,7 +574,7 @@ impl EpisodeObserver for Recorder {
                     links: view.link_poses.to_vec(),
                     trace: view.trace,
                 }),
-                rollouts: Some((strips, colors, deaths)),
+                rollouts: Some(drawn),
                 modes,
                 metrics,
                 control: e.control.clone(),
@@ -709,27 +749,42 @@ impl Writer {
         rec.set_time_sequence("step", frame.step as i64);
         rec.set_duration_secs("sim_time", frame.time);
         if let Some((b, facing)) = frame.bounds {
-            if let Some((strips, colors, deaths)) = &frame.rollouts {
+            if let Some(drawn) = &frame.rollouts {
                 check(
                     rec.log_static(
                         format!("{}/deaths", entity::FIRST_ROLLOUTS),
-                        &rerun::Points3D::new(deaths.iter().copied())
+                        &rerun::Points3D::new(drawn.deaths.iter().copied())
                             .with_colors([rgba(DEATH)])
                             .with_radii([rerun::Radius::new_ui_points(3.0)]),
                     ),
                 )?;
-                let faded = colors.iter().map(|c| {
-                    let [r, g, b, _] = c.to_array();
-                    rerun::Color::from_unmultiplied_rgba(r, g, b, 90)
-                });
+                let faded = |colors: &[rerun::Color]| -> Vec<rerun::Color> {
+                    colors
+                        .iter()
+                        .map(|c| {
+                            let [r, g, b, _] = c.to_array();
+                            rerun::Color::from_unmultiplied_rgba(r, g, b, 90)
+                        })
+                        .collect()
+                };
                 check(
                     rec.log_static(
                         entity::FIRST_ROLLOUTS,
-                        &rerun::LineStrips3D::new(strips.iter().cloned())
-                            .with_colors(faded)
+                        &rerun::LineStrips3D::new(drawn.strips.iter().cloned())
+                            .with_colors(faded(&drawn.colors))
                             .with_radii([rerun::Radius::new_ui_points(1.0)]),
                     ),
                 )?;
+                if !drawn.bodies.is_empty() {
+                    check(
+                        rec.log_static(
+                            entity::FIRST_OBJECT_ROLLOUTS,
+                            &rerun::LineStrips3D::new(drawn.bodies.iter().cloned())
+                                .with_colors(faded(&drawn.body_colors))
+                                .with_radii([rerun::Radius::new_ui_points(1.0)]),
+                        ),
+                    )?;
+                }
             }
             let b = self.log_obstacles(b)?;
             let stretch = b.stretch(self.scene.drift);
@@ -786,19 +841,29 @@ impl Writer {
                 )?;
             }
         }
-        if let Some((strips, colors, deaths)) = frame.rollouts {
+        if let Some(drawn) = frame.rollouts {
             check(
                 rec.log(
                     entity::ROLLOUTS,
-                    &rerun::LineStrips3D::new(strips)
-                        .with_colors(colors)
+                    &rerun::LineStrips3D::new(drawn.strips)
+                        .with_colors(drawn.colors)
                         .with_radii([rerun::Radius::new_ui_points(1.5)]),
                 ),
             )?;
+            if !drawn.bodies.is_empty() {
+                check(
+                    rec.log(
+                        entity::OBJECT_ROLLOUTS,
+                        &rerun::LineStrips3D::new(drawn.bodies)
+                            .with_colors(drawn.body_colors)
+                            .with_radii([rerun::Radius::new_ui_points(1.0)]),
+                    ),
+                )?;
+            }
             check(
                 rec.log(
                     entity::DEATHS,
-                    &rerun::Points3D::new(deaths)
+                    &rerun::Points3D::new(drawn.deaths)
                         .with_colors([rgba(DEATH)])
                         .with_radii([rerun::Radius::new_ui_points(3.0)]),
                 ),
