@@ -12,6 +12,19 @@ fn run_scenario(scenario: &str, args: &[&str]) -> serde_json::Value {
     json(&pathint(&[&["run", scenario, "--json"], args].concat()))
 }
 
+/// A copy of `arm_reach_torque.toml` with `key` added to its plant, written beside the bundled
+/// one (so that its relative paths hold) as `arm_reach_torque_<suffix>.toml`; the caller
+/// removes it.
+fn torque_reach_with(suffix: &str, key: &str) -> std::path::PathBuf {
+    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
+    let text = std::fs::read_to_string(dir.join("arm_reach_torque.toml")).unwrap();
+    assert!(text.contains("control = \"torque\"\n"));
+    let path = dir.join(format!("arm_reach_torque_{suffix}.toml"));
+    let plant = format!("control = \"torque\"\n{key}\n");
+    std::fs::write(&path, text.replace("control = \"torque\"\n", &plant)).unwrap();
+    path
+}
+
 /// Episodes of a `run --json` report that survived and ended within `metres` of the target
 /// (and, with `radians`, within that angle of the target rotation).
 fn reached(report: &serde_json::Value, metres: f64, radians: Option<f64>) -> usize {
@@ -117,17 +130,7 @@ fn torque_reach_holds(seed: &str) {
 /// With `simulator = "joint_space"` the model is the true plant: no mismatch, other numbers.
 #[test]
 fn a_torque_arm_s_true_plant_is_rapier_and_the_model_mismatch_is_reported() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
-    let text = std::fs::read_to_string(dir.join("arm_reach_torque.toml")).unwrap();
-    let path = dir.join("arm_reach_torque_model_simulator.toml");
-    std::fs::write(
-        &path,
-        text.replace(
-            "control = \"torque\"\n",
-            "control = \"torque\"\nsimulator = \"joint_space\"\n",
-        ),
-    )
-    .unwrap();
+    let path = torque_reach_with("model_simulator", "simulator = \"joint_space\"");
     let model = run_scenario(path.to_str().unwrap(), &["--episodes", "2"]);
     std::fs::remove_file(&path).unwrap();
     let rapier = run_scenario("scenarios/arm_reach_torque.toml", &["--episodes", "2"]);
@@ -290,19 +293,7 @@ fn planar_reach_slit_threads_the_tool_through_the_opening() {
 /// each with most rollouts alive; and they are not the same numbers (another simulator ran).
 #[test]
 fn rapier_dynamics_give_the_joint_space_cost_to_go() {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
-    let text = std::fs::read_to_string(dir.join("arm_reach_torque.toml")).unwrap();
-    assert!(text.contains("control = \"torque\"\n"));
-    // Beside the bundled one, so that its relative paths hold.
-    let path = dir.join("arm_reach_torque_rapier_dynamics.toml");
-    std::fs::write(
-        &path,
-        text.replace(
-            "control = \"torque\"\n",
-            "control = \"torque\"\ndynamics = \"rapier\"\n",
-        ),
-    )
-    .unwrap();
+    let path = torque_reach_with("rapier_dynamics", "dynamics = \"rapier\"");
     let estimate = |scenario: &str| {
         json(&pathint(&[
             "estimate",

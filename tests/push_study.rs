@@ -6,6 +6,8 @@
 
 mod common;
 use common::{json, pathint};
+use pathint::episode::mean_and_std_error;
+use pathint::math::median;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -101,25 +103,6 @@ fn run(task: &Task, index: usize, sampler: &str, episodes: usize, duration: f64)
         .collect()
 }
 
-/// Mean and standard error of the paired differences.
-fn paired(d: &[f64]) -> (f64, f64) {
-    let n = d.len() as f64;
-    let mean = d.iter().sum::<f64>() / n;
-    let var = d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
-    (mean, (var / n).sqrt())
-}
-
-fn median(xs: &[f64]) -> f64 {
-    let mut v = xs.to_vec();
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
 /// `tasks` tasks drawn from `seed`, `episodes` episodes each of `duration` s: prints a line
 /// per task and asserts that the default is not worse than `nominal` (see the module doc). A
 /// final distance counts as at most 0.3 m in the paired difference: beyond that a push has
@@ -153,8 +136,8 @@ fn study(seed: u64, tasks: usize, episodes: usize, duration: f64) {
             med(&nominal, |o| o.settle),
         );
     }
-    let (ds, ses) = paired(&settle);
-    let (de, see) = paired(&error);
+    let (ds, ses) = mean_and_std_error(&settle);
+    let (de, see) = mean_and_std_error(&error);
     println!(
         "default - nominal over {} paired episodes: time to 5 cm {ds:.3} s (se {ses:.3}), \
          final distance {:.3} cm (se {:.3}); placed {placed_default} against {placed_nominal}",
