@@ -72,12 +72,18 @@ pub enum ArmDynamics {
 }
 
 impl ArmDynamics {
-    /// The scenario's name of it (`plant.dynamics`, `plant.simulator`).
+    /// Each with its scenario name (`plant.dynamics`, `plant.simulator`).
+    pub const NAMED: [(&'static str, ArmDynamics); 2] = [
+        ("joint_space", ArmDynamics::JointSpace),
+        ("rapier", ArmDynamics::Rapier),
+    ];
+
+    /// Its scenario name.
     pub fn name(self) -> &'static str {
-        match self {
-            ArmDynamics::JointSpace => "joint_space",
-            ArmDynamics::Rapier => "rapier",
-        }
+        Self::NAMED
+            .iter()
+            .find(|(_, d)| *d == self)
+            .map_or("", |(name, _)| name)
     }
 }
 

@@ -517,17 +517,17 @@ impl EpisodeObserver for Recorder {
             bodies: Vec::new(),
             body_colors: Vec::new(),
         };
+        let lifted = |mut strip: Strip| {
+            if let Some(z) = self.overlay {
+                strip.iter_mut().for_each(|p| p[2] = z);
+            }
+            strip
+        };
         for &i in &chosen {
             let r = &outcome.rollouts[i];
             if r.path.len() < 2 {
                 continue;
             }
-            let lifted = |mut strip: Strip| {
-                if let Some(z) = self.overlay {
-                    strip.iter_mut().for_each(|p| p[2] = z);
-                }
-                strip
-            };
             drawn.strips.push(lifted(thin(&r.path, MAX_SEGMENTS)));
             let color = if r.alive() {
                 let c = viridis((r.log_weight - best).exp());

@@ -87,20 +87,14 @@ impl Context<'_> {
             raw.dynamics.as_ref(),
             "plant.dynamics",
             "value",
-            &[
-                ("joint_space", ArmDynamics::JointSpace),
-                ("rapier", ArmDynamics::Rapier),
-            ],
+            &ArmDynamics::NAMED,
             ArmDynamics::JointSpace,
         )?;
         let simulator = self.one_of(
             raw.simulator.as_ref(),
             "plant.simulator",
             "value",
-            &[
-                ("rapier", ArmDynamics::Rapier),
-                ("joint_space", ArmDynamics::JointSpace),
-            ],
+            &ArmDynamics::NAMED,
             ArmDynamics::Rapier,
         )?;
         if let Some(s) = &raw.simulator
