@@ -683,14 +683,16 @@ impl ReachCost {
     }
 }
 
-/// `weight/2 * |p - s|^2`: a pusher's planar position `p` drawn to the spot `s` behind an
-/// object as seen from the object's goal, `s = c - offset * (g - c) / |g - c|` for the
-/// object's position `c` and goal `g`. From there a push moves the object towards its goal;
-/// without the term a pusher's cost would not see the object until it touched it.
+/// `weight/2 * |p - s|^2`: a pusher's position `p` drawn to the spot `s` behind an object as
+/// seen from the object's goal, `s = c - offset * (g - c) / |g - c|` for the object's planar
+/// position `c` and goal `g`. From there a push moves the object towards its goal; without the
+/// term a pusher's cost would not see the object until it touched it. A point mass's pusher is
+/// its planar position; an arm's is a task frame (its tool), drawn to the spot at the object's
+/// height as well.
 #[derive(Clone, Debug, PartialEq)]
 pub struct BehindCost {
-    /// Indices into `PlantState::q` of the pusher's x and y.
-    pub pusher: [usize; 2],
+    /// What pushes.
+    pub pusher: Pusher,
     /// Indices of the object's x and y.
     pub object: [usize; 2],
     /// The object's goal `g` (x, y), m.
@@ -701,10 +703,26 @@ pub struct BehindCost {
     pub weight: f64,
 }
 
+/// The pusher of a [`BehindCost`].
+#[derive(Clone, Debug, PartialEq)]
+pub enum Pusher {
+    /// Coordinates of the state: indices into `PlantState::q` of the pusher's x and y.
+    Coordinates([usize; 2]),
+    /// A task frame's origin (index among the plant's task frames), drawn to the spot at
+    /// `height` (m, the object's centre height).
+    Frame {
+        /// Index of the frame.
+        frame: usize,
+        /// The spot's height, m.
+        height: f64,
+    },
+}
+
 impl BehindCost {
-    /// The residual `p - s` and the unit direction `u` from the object to its goal with the
-    /// distance between them (`u = 0` at the goal, where the spot is the object's centre).
-    fn residual(&self, state: &PlantState) -> ([f64; 2], [f64; 2], f64) {
+    /// The planar residual `p - s` of a pusher at planar position `p`, with the unit
+    /// direction `u` from the object to its goal and the distance `d` between them (`u = 0` at
+    /// the goal, where the spot is the object's centre).
+    fn residual_at(&self, state: &PlantState, p: [f64; 2]) -> ([f64; 2], [f64; 2], f64) {
         let q = &state.q;
         let c = [q[self.object[0]], q[self.object[1]]];
         let to_goal = [self.goal[0] - c[0], self.goal[1] - c[1]];
@@ -714,12 +732,36 @@ impl BehindCost {
         } else {
             [0.0; 2]
         };
-        let r = [0, 1].map(|i| q[self.pusher[i]] - c[i] + self.offset * u[i]);
+        let r = [0, 1].map(|i| p[i] - c[i] + self.offset * u[i]);
         (r, u, d)
     }
 
-    /// The Jacobian of the residual: `I` in the pusher's coordinates and
-    /// `-I - offset (I - u u^T) / d` in the object's.
+    /// The residual of a pusher on state coordinates (see [`BehindCost::residual_at`]).
+    fn planar_residual(&self, state: &PlantState, pusher: [usize; 2]) -> ([f64; 2], [f64; 2], f64) {
+        self.residual_at(state, pusher.map(|i| state.q[i]))
+    }
+
+    /// The residual `p - s` at `state`, whose task frames are at `frames` (three numbers for
+    /// a frame, two for coordinates).
+    pub fn residual(&self, state: &PlantState, frames: &[Pose]) -> Vec<f64> {
+        match self.pusher {
+            Pusher::Coordinates(p) => self.planar_residual(state, p).0.to_vec(),
+            Pusher::Frame { frame, height } => {
+                let p = frames[frame].translation;
+                let (r, _, _) = self.residual_at(state, [p.x as f64, p.y as f64]);
+                vec![r[0], r[1], p.z as f64 - height]
+            }
+        }
+    }
+
+    /// Whether it reads task frames (then its expansion is by differences of the frames'
+    /// poses, not [`BehindCost::add_gradient`]).
+    pub fn reads_frames(&self) -> bool {
+        matches!(self.pusher, Pusher::Frame { .. })
+    }
+
+    /// The Jacobian of the planar residual in the object's coordinates:
+    /// `-I + offset (I - u u^T) / d` (and `I` in the pusher's).
     fn jacobian(&self, u: [f64; 2], d: f64) -> [[f64; 2]; 2] {
         let k = if d > 1e-9 { self.offset / d } else { 0.0 };
         let mut j = [[0.0; 2]; 2];
@@ -732,34 +774,40 @@ impl BehindCost {
         j
     }
 
-    /// The cost at `state`.
-    pub fn eval(&self, state: &PlantState) -> f64 {
-        let (r, _, _) = self.residual(state);
-        0.5 * self.weight * (r[0] * r[0] + r[1] * r[1])
+    /// The cost at `state`, whose task frames are at `frames`.
+    pub fn eval(&self, state: &PlantState, frames: &[Pose]) -> f64 {
+        let r = self.residual(state, frames);
+        0.5 * self.weight * r.iter().map(|x| x * x).sum::<f64>()
     }
 
-    /// Adds its gradient in `q` at `state` to the top of `g`.
+    /// Adds its gradient in `q` at `state` to the top of `g` (a pusher on coordinates).
     pub fn add_gradient(&self, state: &PlantState, g: &mut nalgebra::DVector<f64>) {
-        let (r, u, d) = self.residual(state);
+        let Pusher::Coordinates(pusher) = self.pusher else {
+            return;
+        };
+        let (r, u, d) = self.planar_residual(state, pusher);
         let j = self.jacobian(u, d);
         for a in 0..2 {
-            g[self.pusher[a]] += self.weight * r[a];
+            g[pusher[a]] += self.weight * r[a];
             g[self.object[a]] += self.weight * (j[0][a] * r[0] + j[1][a] * r[1]);
         }
     }
 
     /// Adds its Gauss-Newton Hessian (`weight J^T J`, positive semi-definite) in `q` at
-    /// `state` to the top-left block of `h`.
+    /// `state` to the top-left block of `h` (a pusher on coordinates).
     pub fn add_hessian(&self, state: &PlantState, h: &mut nalgebra::DMatrix<f64>) {
-        let (_, u, d) = self.residual(state);
+        let Pusher::Coordinates(pusher) = self.pusher else {
+            return;
+        };
+        let (_, u, d) = self.planar_residual(state, pusher);
         let j = self.jacobian(u, d);
         let w = self.weight;
         for a in 0..2 {
             for b in 0..2 {
                 let pp = if a == b { 1.0 } else { 0.0 };
-                h[(self.pusher[a], self.pusher[b])] += w * pp;
-                h[(self.pusher[a], self.object[b])] += w * j[a][b];
-                h[(self.object[b], self.pusher[a])] += w * j[a][b];
+                h[(pusher[a], pusher[b])] += w * pp;
+                h[(pusher[a], self.object[b])] += w * j[a][b];
+                h[(self.object[b], pusher[a])] += w * j[a][b];
                 let oo = j[0][a] * j[0][b] + j[1][a] * j[1][b];
                 h[(self.object[a], self.object[b])] += w * oo;
             }
@@ -777,15 +825,35 @@ pub enum RunningCost {
 }
 
 impl RunningCost {
-    /// The rate at `state`, per second.
-    pub fn eval(&self, state: &PlantState) -> f64 {
+    /// The rate at `state`, whose task frames are at `frames`, per second.
+    pub fn eval(&self, state: &PlantState, frames: &[Pose]) -> f64 {
         match self {
             RunningCost::Quadratic(c) => c.eval(state),
-            RunningCost::Behind(c) => c.eval(state),
+            RunningCost::Behind(c) => c.eval(state, frames),
         }
     }
 
-    /// Adds its gradient in `q` at `state` to the top of `g`.
+    /// Whether it reads task frames: its expansion is then by differences of the frames'
+    /// poses ([`RunningCost::residuals`]) rather than its own gradient and Hessian.
+    pub fn reads_frames(&self) -> bool {
+        matches!(self, RunningCost::Behind(c) if c.reads_frames())
+    }
+
+    /// Its residuals with their weights (the rate is `sum w r^2 / 2`), for a cost that reads
+    /// frames; empty otherwise.
+    pub fn residuals(&self, state: &PlantState, frames: &[Pose]) -> Vec<(f64, f64)> {
+        match self {
+            RunningCost::Behind(c) if c.reads_frames() => c
+                .residual(state, frames)
+                .into_iter()
+                .map(|r| (r, c.weight))
+                .collect(),
+            _ => Vec::new(),
+        }
+    }
+
+    /// Adds its gradient in `q` at `state` to the top of `g` (nothing for a cost that reads
+    /// frames).
     pub fn add_gradient(&self, state: &PlantState, g: &mut nalgebra::DVector<f64>) {
         match self {
             RunningCost::Quadratic(c) => c.add_gradient(state, g),
@@ -793,7 +861,8 @@ impl RunningCost {
         }
     }
 
-    /// Adds its Hessian (Gauss-Newton where it is not quadratic) in `q` at `state`.
+    /// Adds its Hessian (Gauss-Newton where it is not quadratic) in `q` at `state` (nothing
+    /// for a cost that reads frames).
     pub fn add_hessian(&self, state: &PlantState, h: &mut nalgebra::DMatrix<f64>) {
         match self {
             RunningCost::Quadratic(c) => c.add_hessian(h),
@@ -843,9 +912,15 @@ impl Costs {
         self.terminal.as_ref().map_or(0.0, |c| c.eval(state))
             + self.reach.as_ref().map_or(0.0, |c| c.eval(frames))
     }
-    /// State-dependent running rate (without potentials, which need the geometry).
-    pub fn running_rate(&self, state: &PlantState) -> f64 {
-        self.running.iter().map(|c| c.eval(state)).sum()
+    /// State-dependent running rate (without potentials, which need the geometry), the task
+    /// frames at `frames` (empty when no running cost reads them).
+    pub fn running_rate(&self, state: &PlantState, frames: &[Pose]) -> f64 {
+        self.running.iter().map(|c| c.eval(state, frames)).sum()
+    }
+
+    /// Whether a running cost reads task frames.
+    pub fn running_reads_frames(&self) -> bool {
+        self.running.iter().any(RunningCost::reads_frames)
     }
 }
 
@@ -998,7 +1073,7 @@ mod tests {
     #[test]
     fn the_behind_cost_s_gradient_is_its_derivative() {
         let cost = BehindCost {
-            pusher: [0, 1],
+            pusher: Pusher::Coordinates([0, 1]),
             object: [3, 4],
             goal: [0.3, -0.2],
             offset: 0.25,
@@ -1024,7 +1099,7 @@ mod tests {
                 up.q[k] += h;
                 let mut down = state.clone();
                 down.q[k] -= h;
-                let numeric = (cost.eval(&up) - cost.eval(&down)) / (2.0 * h);
+                let numeric = (cost.eval(&up, &[]) - cost.eval(&down, &[])) / (2.0 * h);
                 assert!(
                     (g[k] - numeric).abs() < 1e-6,
                     "case {i}, q{k}: {} vs {numeric}",
@@ -1048,6 +1123,6 @@ mod tests {
             goal: [2.0 - 0.8, 0.6],
             ..cost
         };
-        assert!(cost.eval(&at_spot) < 1e-24);
+        assert!(cost.eval(&at_spot, &[]) < 1e-24);
     }
 }

@@ -266,12 +266,12 @@ struct TruePlant<'a, 'o, P: Plant> {
 
 impl<P: Plant> TruePlant<'_, '_, P> {
     /// Applies control `u` (plus the plant's noise) for one step from `state`.
-    fn apply(&mut self, state: &PlantState, poses: &[Pose], u: &[f64], input: &mut [f64]) {
+    fn apply(&mut self, at: &At<P::Batch>, u: &[f64], input: &mut [f64]) {
         let problem = self.controller.problem();
         let dt = problem.dt;
         let report = &mut self.report;
         report.control_cost += problem.noise.control_cost_rate(u) * dt;
-        report.running_cost += running_rate(problem, state, poses) * dt;
+        report.running_cost += running_rate(problem, at) * dt;
         problem.noise.sample(&mut self.rng, dt, &mut self.eps);
         for ((x, u), e) in input.iter_mut().zip(u).zip(&self.eps) {
             *x = u + e;
@@ -329,7 +329,7 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
                 self.report.held_steps += 1;
                 self.held()
             };
-            self.apply(state, poses, &u, input);
+            self.apply(at, &u, input);
             return true;
         }
         let clock = Instant::now();
@@ -369,10 +369,10 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
             self.report.held_steps += 1;
             self.controller.skip(late_steps);
             let held = self.held();
-            self.apply(state, poses, &held, input);
+            self.apply(at, &held, input);
             self.late = Some((u, late_steps - 1));
         } else {
-            self.apply(state, poses, &u, input);
+            self.apply(at, &u, input);
         }
         let report = &self.report;
         if let Some(obs) = self.observer.as_deref_mut() {

@@ -7,7 +7,7 @@
 //! `psi(y, t1) = sqrt(l/(l + w nu T2)) exp(-w (y-c)^2 / (2 (l + w nu T2)))`. Integrating
 //! `N(y | x, nu (t1 - t))` over the openings against it is a sum of erf terms.
 
-use crate::plant::ControlMode;
+use crate::plant::{ControlMode, Plant};
 use crate::scenario::Scenario;
 
 /// The geometry of a slit problem read off a scenario.

@@ -261,9 +261,8 @@ impl<P: Plant, L: NoiseFreeLaw> Driver<P> for NoiseFree<'_, P, L> {
     fn input(&mut self, at: &At<P::Batch>, input: &mut [f64]) -> bool {
         let problem = self.problem;
         self.chunk[at.slot].input(at.step, at.state, input);
-        self.out[at.slot].action += (problem.noise.control_cost_rate(input)
-            + running_rate(problem, at.state, at.poses))
-            * problem.dt;
+        self.out[at.slot].action +=
+            (problem.noise.control_cost_rate(input) + running_rate(problem, at)) * problem.dt;
         true
     }
 

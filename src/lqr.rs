@@ -9,7 +9,6 @@
 //! a sampler that follows it around a mode has nearly uniform weights where obstacles do not
 //! act (any adapted drift keeps the importance weights unbiased).
 
-use crate::cost::ReachCost;
 use crate::engine::{self, At, Driver, Start};
 use crate::plant::{Plant, PlantState, RolloutBatch};
 use crate::problem::Problem;
@@ -135,39 +134,47 @@ fn linearise<P: Plant>(
         .collect()
 }
 
-/// The Gauss-Newton expansion in `x = (q, v)` of a reach cost at `state`: the gradient
-/// `sum_r w_r r g_r` and the Hessian `sum_r w_r g_r g_r^T` over its residuals `r` (position
-/// error, rotation vector), `g_r` their gradients in `q` by central differences of the frame
-/// poses read back from a Rapier world. The Hessian is exact at the target, where the
+/// A cost's weighted residuals `(r, w)` at a state and its task frames' poses.
+type Residuals<'a> = dyn Fn(&PlantState, &[parry3d::math::Pose]) -> Vec<(f64, f64)> + 'a;
+
+/// The Gauss-Newton expansion in `x = (q, v)` of a cost on task frames at `state`: the
+/// gradient `sum_r w_r r g_r` and the Hessian `sum_r w_r g_r g_r^T` over its weighted
+/// residuals `r` (`residuals` of a state and its frames' poses: a reach's position error and
+/// rotation vector, a pusher's offset from its spot), `g_r` their gradients in `q` by central
+/// differences of the poses read back from a Rapier world. The Hessian is exact where the
 /// residuals vanish, and positive semi-definite everywhere, as a Riccati recursion needs.
-fn reach_expansion<P: Plant>(
+fn frame_expansion<P: Plant>(
     problem: &Problem<P>,
-    reach: &ReachCost,
     state: &PlantState,
-) -> (DVector<f64>, DMatrix<f64>) {
+    residuals: &Residuals<'_>,
+) -> Expansion {
     let nq = state.q.len();
     let n = nq + state.v.len();
     let frames = problem.plant.frame_count();
     let mut world = problem.plant.batch(2 * nq + 1, problem.dt);
     const H: f64 = 1e-3;
+    let mut states = Vec::with_capacity(2 * nq + 1);
     for i in 0..nq {
-        for (slot, sign) in [(2 * i, 1.0), (2 * i + 1, -1.0)] {
+        for sign in [1.0, -1.0] {
             let mut s = state.clone();
             s.q[i] += sign * H;
-            world.restore(slot, &s);
+            states.push(s);
         }
     }
-    world.restore(2 * nq, state);
+    states.push(state.clone());
+    for (slot, s) in states.iter().enumerate() {
+        world.restore(slot, s);
+    }
     let mut poses = vec![parry3d::math::Pose::IDENTITY; frames];
-    let mut residuals = |slot: usize| {
+    let mut at = |slot: usize| {
         world.frame_poses(slot, &mut poses);
-        reach.residuals(&poses)
+        residuals(&states[slot], &poses)
     };
-    let at = residuals(2 * nq);
+    let here = at(2 * nq);
     let columns: Vec<Vec<f64>> = (0..nq)
         .map(|i| {
-            let plus = residuals(2 * i);
-            let minus = residuals(2 * i + 1);
+            let plus = at(2 * i);
+            let minus = at(2 * i + 1);
             plus.iter()
                 .zip(&minus)
                 .map(|(a, b)| (a.0 - b.0) / (2.0 * H))
@@ -176,7 +183,7 @@ fn reach_expansion<P: Plant>(
         .collect();
     let mut g = DVector::<f64>::zeros(n);
     let mut h = DMatrix::<f64>::zeros(n, n);
-    for (r, (value, w)) in at.iter().enumerate() {
+    for (r, (value, w)) in here.iter().enumerate() {
         for i in 0..nq {
             g[i] += w * value * columns[i][r];
             for j in 0..nq {
@@ -185,6 +192,24 @@ fn reach_expansion<P: Plant>(
         }
     }
     (g, h)
+}
+
+/// The expansion of the running costs that read task frames at `state`, per second (`None`
+/// when no running cost reads them).
+fn running_frame_expansion<P: Plant>(
+    problem: &Problem<P>,
+    state: &PlantState,
+) -> Option<Expansion> {
+    let costs = &problem.costs;
+    costs.running_reads_frames().then(|| {
+        frame_expansion(problem, state, &|s, frames| {
+            costs
+                .running
+                .iter()
+                .flat_map(|c| c.residuals(s, frames))
+                .collect()
+        })
+    })
 }
 
 /// The time over which the proposal barrier's running cost adds up to `lambda b(d)` (s).
@@ -293,8 +318,16 @@ pub fn linear_law<P: Plant>(
         ),
         _ => None,
     };
+    let framed: Vec<Option<Expansion>> = if costs.running_reads_frames() {
+        states[..steps]
+            .par_iter()
+            .map(|s| running_frame_expansion(problem, s))
+            .collect()
+    } else {
+        Vec::new()
+    };
     let pass = |barriers: Option<&[Option<Expansion>]>| {
-        backward_pass(problem, states, controls, &models, barriers)
+        backward_pass(problem, states, controls, &models, &framed, barriers)
     };
     let (gains, feedforward, mut covariance) = pass(barriers.as_deref());
     // The barrier steers the mean and the feedback; the noise stays that of the smooth
@@ -326,6 +359,7 @@ fn backward_pass<P: Plant>(
     states: &[PlantState],
     controls: &[f64],
     models: &[(DMatrix<f64>, DMatrix<f64>)],
+    framed: &[Option<Expansion>],
     barriers: Option<&[Option<Expansion>]>,
 ) -> (Vec<f64>, Vec<f64>, Vec<DMatrix<f64>>) {
     let m = problem.channels();
@@ -342,7 +376,7 @@ fn backward_pass<P: Plant>(
         c.add_gradient(last, &mut vx);
     }
     if let Some(reach) = &costs.reach {
-        let (g, h) = reach_expansion(problem, reach, last);
+        let (g, h) = frame_expansion(problem, last, &|_, frames| reach.residuals(frames));
         vx += g;
         vxx += h;
     }
@@ -366,6 +400,10 @@ fn backward_pass<P: Plant>(
         let mut q_here = DMatrix::<f64>::zeros(n, n);
         for c in &costs.running {
             c.add_hessian(&states[k], &mut q_here);
+        }
+        if let Some(Some((g, h))) = framed.get(k) {
+            lx += g * dt;
+            q_here += h;
         }
         q_here *= dt;
         if let Some((g, h)) = barrier_at(k) {

@@ -196,7 +196,7 @@ impl<P: Plant> crate::engine::Driver<P> for Sampling<'_, P> {
     }
 
     fn input(&mut self, at: &At<P::Batch>, input: &mut [f64]) -> bool {
-        let (s, k, state, poses) = (at.slot, at.step, at.state, at.poses);
+        let (s, k, state) = (at.slot, at.step, at.state);
         let (problem, request) = (self.problem, self.request);
         let proposal = request.proposal;
         let m = problem.channels();
@@ -216,7 +216,7 @@ impl<P: Plant> crate::engine::Driver<P> for Sampling<'_, P> {
             r.extend_from_slice(&state.v);
         }
         let dt = problem.dt;
-        slot.cost += running_rate(problem, state, poses) * dt;
+        slot.cost += running_rate(problem, at) * dt;
         let eps = &mut self.eps;
         problem.noise.sample(&mut slot.rng, dt, eps);
         match slot.rollout.component {
@@ -468,16 +468,19 @@ fn step_log_ratio<P: Plant>(
         + 0.5 * scale * (noise.r_product(v, v) - noise.r_product(diff, diff) / c)
 }
 
-/// Running cost rate `V` at a state: state costs plus the potentials the probes overlap.
-pub(crate) fn running_rate<P: Plant>(
-    problem: &Problem<P>,
-    state: &PlantState,
-    probes: &[Pose],
-) -> f64 {
+/// Running cost rate `V` at a replica's state: state costs (those on task frames read the
+/// frames' poses from its world) plus the potentials its probes overlap.
+pub(crate) fn running_rate<P: Plant>(problem: &Problem<P>, at: &At<P::Batch>) -> f64 {
     let costs = &problem.costs;
-    let mut rate = costs.running_rate(state) + problem.plant.penalty_rate(state);
+    let mut frames = Vec::new();
+    if costs.running_reads_frames() {
+        frames.resize(problem.plant.frame_count(), Pose::IDENTITY);
+        at.world.frame_poses(at.slot, &mut frames);
+    }
+    let state = at.state;
+    let mut rate = costs.running_rate(state, &frames) + problem.plant.penalty_rate(state);
     if !costs.hazards.potentials.is_empty() {
-        for ((shape, bounds), pose) in problem.probes().iter().zip(probes) {
+        for ((shape, bounds), pose) in problem.probes().iter().zip(at.poses) {
             rate += costs.hazards.potential_rate(&**shape, bounds, pose);
         }
     }

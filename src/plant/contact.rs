@@ -24,6 +24,26 @@ pub(super) fn replica_groups(replica: usize) -> InteractionGroups {
     InteractionGroups::new(bit, bit, InteractionTestMode::And)
 }
 
+/// The collision groups of a world where an arm pushes objects: each replica's link colliders
+/// meet its objects but not each other (the arm's own contacts are its self-collision test,
+/// and its neighbouring links overlap at their joints), and its objects meet its links and
+/// each other. 16 pairs of groups exist, so replicas 16 apart share one and the contact filter
+/// separates them.
+pub(super) fn arm_groups(replica: usize, link: bool) -> InteractionGroups {
+    let object = 1u32 << (replica % 16);
+    let arm = object << 16;
+    let (member, filter) = if link {
+        (arm, object)
+    } else {
+        (object, object | arm)
+    };
+    InteractionGroups::new(
+        Group::from_bits_truncate(member),
+        Group::from_bits_truncate(filter),
+        InteractionTestMode::And,
+    )
+}
+
 /// Keeps the replicas of one world apart: a contact is solved only between colliders of the
 /// same replica (their `user_data`).
 pub struct ReplicaFilter;
@@ -46,6 +66,24 @@ pub fn contact_parameters(mut base: IntegrationParameters) -> IntegrationParamet
     base.warmstart_coefficient = 0.0;
     base.contact_recycling = false;
     base
+}
+
+/// Forgets every collision pair of `world`: a fresh broad phase and narrow phase, into which
+/// the next step inserts the colliders in handle order. Where a replica has several contacts
+/// at once (an arm's links on an object) the solver takes them in the order the pairs were
+/// found, which otherwise depends on the world's whole history (its bounding-volume tree and
+/// pair graph): a restored replica would then depend, at the f32 rounding level, on what its
+/// world simulated before, and results on the thread count.
+pub fn forget_pairs(world: &mut PhysicsWorld) {
+    world.broad_phase = BroadPhaseBvh::new();
+    world.narrow_phase = narrow_phase();
+    let handles: Vec<ColliderHandle> = world.colliders.iter().map(|(h, _)| h).collect();
+    for h in handles {
+        if let Some(c) = world.colliders.get_mut(h) {
+            // A change of groups re-inserts a collider into the broad phase.
+            c.set_collision_groups(c.collision_groups());
+        }
+    }
 }
 
 /// A narrow phase whose contacts are computed from the shapes' poses alone.

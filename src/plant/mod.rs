@@ -166,6 +166,18 @@ pub trait Plant: Send + Sync + 'static {
         Vec::new()
     }
 
+    /// The free bodies it pushes (see [`object`]), whose coordinates follow the plant's own
+    /// in a state.
+    fn objects(&self) -> &[Object] {
+        &[]
+    }
+
+    /// Index among the task frames ([`Plant::frame_count`]) of the link named `link`, if the
+    /// task reads it.
+    fn frame_index(&self, _link: &str) -> Option<usize> {
+        None
+    }
+
     /// Running cost rate the plant itself charges (soft joint limits).
     fn penalty_rate(&self, _state: &PlantState) -> f64 {
         0.0

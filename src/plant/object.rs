@@ -84,8 +84,9 @@ impl Solid {
         }
     }
 
-    /// A collider of this solid with `mass` (kg), upright, in collision with nothing but the
-    /// colliders of its own replica (see [`super::contact::ReplicaFilter`]).
+    /// A collider of this solid with `mass` (kg), upright, in the collision `groups` of
+    /// replica `replica`, in contact with nothing but the colliders of its own replica (see
+    /// [`super::contact::ReplicaFilter`]).
     ///
     /// An upright cylinder touches as a vertical capsule of its radius whose segment is the
     /// cylinder's axis: against another such (or any side-on contact) wherever their heights
@@ -93,7 +94,13 @@ impl Solid {
     /// computes it in closed form. (Between cylinders parry searches for the normal (GJK,
     /// EPA) and stops within about a degree of it, and the search costs a pushing task's
     /// rollouts most of their time.) The mass properties stay the cylinder's.
-    pub fn collider(&self, mass: f64, material: Material, replica: usize) -> Collider {
+    pub fn collider(
+        &self,
+        mass: f64,
+        material: Material,
+        replica: usize,
+        groups: InteractionGroups,
+    ) -> Collider {
         let m = mass as Real;
         let builder = match *self {
             Solid::Cylinder {
@@ -114,7 +121,7 @@ impl Solid {
         builder
             .friction(material.friction as Real)
             .restitution(material.restitution as Real)
-            .collision_groups(super::contact::replica_groups(replica))
+            .collision_groups(groups)
             .active_hooks(ActiveHooks::FILTER_CONTACT_PAIRS)
             .user_data(replica as u128)
             .build()
@@ -190,8 +197,13 @@ impl Object {
             .map(move |c| format!("{}.{c}", self.name))
     }
 
-    /// A replica of it in `world`, for replica slot `replica`.
-    pub fn insert(&self, world: &mut PhysicsWorld, replica: usize) -> RigidBodyHandle {
+    /// A replica of it in `world`, for replica slot `replica`, in collision `groups`.
+    pub fn insert(
+        &self,
+        world: &mut PhysicsWorld,
+        replica: usize,
+        groups: InteractionGroups,
+    ) -> RigidBodyHandle {
         let body = RigidBodyBuilder::dynamic()
             .enabled_translations(true, true, false)
             .enabled_rotations(false, false, true)
@@ -202,7 +214,9 @@ impl Object {
             .gravity_scale(0.0)
             .build();
         let handle = world.insert_body(body);
-        let collider = self.solid.collider(self.mass, self.material, replica);
+        let collider = self
+            .solid
+            .collider(self.mass, self.material, replica, groups);
         world.insert_collider(collider, Some(handle));
         handle
     }
@@ -235,6 +249,114 @@ impl Object {
         q.extend([t.x as f64, t.y as f64, yaw]);
         let lin = body.linvel();
         v.extend([lin.x as f64, lin.y as f64, body.angvel().z as f64]);
+    }
+}
+
+/// Checks a plant's objects: each one's numbers, and names that are distinct, non-empty,
+/// without a dot and not one of the plant's own coordinates (`taken`).
+pub fn check_objects(objects: &[Object], taken: &[String]) -> Result<()> {
+    for (i, o) in objects.iter().enumerate() {
+        o.check()?;
+        let clash = objects[..i].iter().any(|p| p.name == o.name) || taken.contains(&o.name);
+        if clash || o.name.is_empty() || o.name.contains('.') {
+            return Err(Error::input(format!(
+                "object names must be distinct, non-empty, without a dot and not a coordinate \
+                 of the plant; `{}` is not",
+                o.name
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The objects of every replica of a world: replica `slot`'s are
+/// `handles[slot * k..(slot + 1) * k]`, `k` per replica, in the order of their specs. Their
+/// coordinates follow the plant's own in `PlantState::q` and `v`, three per object.
+pub struct ObjectReplicas {
+    handles: Vec<RigidBodyHandle>,
+    /// Each object's yaw, unwrapped along its path from where it was restored.
+    yaws: Vec<f64>,
+    specs: Vec<Object>,
+}
+
+impl ObjectReplicas {
+    /// No objects.
+    pub fn none() -> Self {
+        Self {
+            handles: Vec::new(),
+            yaws: Vec::new(),
+            specs: Vec::new(),
+        }
+    }
+
+    /// Adds replica `slot`'s objects to `world` (call once per slot, in slot order), in the
+    /// collision `groups`.
+    pub fn insert(
+        &mut self,
+        specs: &[Object],
+        world: &mut PhysicsWorld,
+        slot: usize,
+        groups: InteractionGroups,
+    ) {
+        if self.specs.is_empty() {
+            self.specs = specs.to_vec();
+        }
+        self.handles
+            .extend(specs.iter().map(|o| o.insert(world, slot, groups)));
+        self.yaws.resize(self.handles.len(), 0.0);
+    }
+
+    /// Whether the world has any.
+    pub fn is_empty(&self) -> bool {
+        self.specs.is_empty()
+    }
+
+    fn range(&self, slot: usize) -> std::ops::Range<usize> {
+        let k = self.specs.len();
+        slot * k..(slot + 1) * k
+    }
+
+    /// Puts replica `slot`'s objects where `q` and `v` (their coordinates alone) say.
+    pub fn restore(&mut self, world: &mut PhysicsWorld, slot: usize, q: &[f64], v: &[f64]) {
+        for (j, i) in self.range(slot).enumerate() {
+            let at = 3 * j;
+            let body = &mut world.bodies[self.handles[i]];
+            self.specs[j].restore(body, &q[at..at + 3], &v[at..at + 3]);
+            self.yaws[i] = q[at + 2];
+        }
+    }
+
+    /// Follows every object's yaw after a step.
+    pub fn stepped(&mut self, world: &PhysicsWorld) {
+        for (yaw, handle) in self.yaws.iter_mut().zip(&self.handles) {
+            *yaw = Object::yaw_near(&world.bodies[*handle], *yaw);
+        }
+    }
+
+    /// Takes replica `slot`'s objects out of the world's steps.
+    pub fn retire(&self, world: &mut PhysicsWorld, slot: usize) {
+        for i in self.range(slot) {
+            world.bodies[self.handles[i]].set_enabled(false);
+        }
+    }
+
+    /// Appends replica `slot`'s object coordinates to `q` and `v`.
+    pub fn read(&self, world: &PhysicsWorld, slot: usize, q: &mut Vec<f64>, v: &mut Vec<f64>) {
+        for i in self.range(slot) {
+            Object::read(&world.bodies[self.handles[i]], self.yaws[i], q, v);
+        }
+    }
+
+    /// Replica `slot`'s object bodies.
+    pub fn bodies(&self, slot: usize) -> &[RigidBodyHandle] {
+        &self.handles[self.range(slot)]
+    }
+
+    /// Appends the centres of replica `slot`'s objects to `out`.
+    pub fn points(&self, world: &PhysicsWorld, slot: usize, out: &mut Vec<[f32; 3]>) {
+        for b in self.bodies(slot) {
+            out.push(world.bodies[*b].translation().to_array());
+        }
     }
 }
 

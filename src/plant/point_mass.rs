@@ -1,7 +1,7 @@
 //! A point mass (a small ball) in Rapier, driven on chosen axes.
 
 use super::contact::{self, ReplicaFilter};
-use super::object::{Material, Object, Solid};
+use super::object::{Material, Object, ObjectReplicas, Solid};
 use super::{Plant, PlantState, RolloutBatch};
 use crate::error::{Error, Result};
 use rapier3d::prelude::*;
@@ -126,23 +126,10 @@ impl PointMass {
     /// Free bodies it pushes, simulated with it (their names must differ from each other and
     /// from the axes).
     pub fn with_objects(mut self, objects: Vec<Object>) -> Result<Self> {
-        for (i, o) in objects.iter().enumerate() {
-            o.check()?;
-            let clash = objects[..i].iter().any(|p| p.name == o.name);
-            if clash || o.name.is_empty() || o.name.contains('.') {
-                return Err(Error::input(format!(
-                    "object names must be distinct, non-empty and without a dot; `{}` is not",
-                    o.name
-                )));
-            }
-        }
+        let axes: Vec<String> = AXES.iter().map(|a| a.to_string()).collect();
+        super::object::check_objects(&objects, &axes)?;
         self.objects = objects;
         Ok(self)
-    }
-
-    /// The objects it pushes.
-    pub fn objects(&self) -> &[Object] {
-        &self.objects
     }
 
     /// The body's solid.
@@ -214,6 +201,10 @@ impl Plant for PointMass {
 
     fn probe_name(&self, _i: usize) -> String {
         "the point mass".into()
+    }
+
+    fn objects(&self) -> &[Object] {
+        &self.objects
     }
 
     fn world_axis(&self, coordinate: usize) -> Option<usize> {
@@ -296,11 +287,7 @@ impl Plant for PointMass {
 pub struct PointMassBatch {
     world: PhysicsWorld,
     handles: Vec<RigidBodyHandle>,
-    /// Replica `slot`'s objects are `objects[slot * k..(slot + 1) * k]`, `k` per replica.
-    objects: Vec<RigidBodyHandle>,
-    /// Each object's yaw, unwrapped along its path from where it was restored.
-    yaws: Vec<f64>,
-    specs: Vec<Object>,
+    objects: ObjectReplicas,
     upright: Rotation,
     control: ControlMode,
     actuated: Vec<usize>,
@@ -353,25 +340,29 @@ impl PointMassBatch {
         let inertia = 0.4 * m * r * r;
         let props = MassProperties::new(Vector::ZERO, m, Vector::splat(inertia.max(1e-12)));
         let mut handles = Vec::with_capacity(capacity);
-        let mut objects = Vec::with_capacity(capacity * plant.objects.len());
+        let mut objects = ObjectReplicas::none();
         for slot in 0..capacity {
             let body = world.insert_body(replica_body(props, plant.damping));
             if plant.has_contact() {
                 // Its mass is the body's own: the collider only touches.
-                let mut collider = plant.solid.collider(1.0, plant.material, slot);
+                let groups = contact::replica_groups(slot);
+                let mut collider = plant.solid.collider(1.0, plant.material, slot, groups);
                 collider.set_density(0.0);
                 world.insert_collider(collider, Some(body));
             }
             handles.push(body);
-            objects.extend(plant.objects.iter().map(|o| o.insert(&mut world, slot)));
+            objects.insert(
+                &plant.objects,
+                &mut world,
+                slot,
+                contact::replica_groups(slot),
+            );
         }
         let d = plant.drift;
         Self {
             world,
             handles,
-            yaws: vec![0.0; objects.len()],
             objects,
-            specs: plant.objects.clone(),
             upright: plant.solid.upright(),
             control: plant.control,
             actuated: plant.actuated.clone(),
@@ -393,13 +384,8 @@ impl RolloutBatch for PointMassBatch {
         body.set_translation(Vector::new(q[0] as Real, q[1] as Real, q[2] as Real), true);
         body.set_linvel(Vector::new(v[0] as Real, v[1] as Real, v[2] as Real), true);
         body.reset_forces(true);
-        let k = self.specs.len();
-        for (j, spec) in self.specs.iter().enumerate() {
-            let body = &mut self.world.bodies[self.objects[slot * k + j]];
-            let at = 3 + 3 * j;
-            spec.restore(body, &q[at..at + 3], &v[at..at + 3]);
-            self.yaws[slot * k + j] = q[at + 2];
-        }
+        self.objects
+            .restore(&mut self.world, slot, &q[3..], &v[3..]);
     }
 
     fn apply(&mut self, slot: usize, input: &[f64]) {
@@ -424,22 +410,17 @@ impl RolloutBatch for PointMassBatch {
     }
 
     fn step(&mut self) {
-        if self.specs.is_empty() {
+        if self.objects.is_empty() {
             self.world.step();
         } else {
             self.world.step_with_events(&ReplicaFilter, &());
-            for (yaw, handle) in self.yaws.iter_mut().zip(&self.objects) {
-                *yaw = Object::yaw_near(&self.world.bodies[*handle], *yaw);
-            }
+            self.objects.stepped(&self.world);
         }
     }
 
     fn retire(&mut self, slot: usize) {
         self.world.bodies[self.handles[slot]].set_enabled(false);
-        let k = self.specs.len();
-        for handle in &self.objects[slot * k..(slot + 1) * k] {
-            self.world.bodies[*handle].set_enabled(false);
-        }
+        self.objects.retire(&mut self.world, slot);
     }
 
     fn read(&self, slot: usize, out: &mut PlantState) {
@@ -450,11 +431,7 @@ impl RolloutBatch for PointMassBatch {
         out.q.extend([t.x as f64, t.y as f64, t.z as f64]);
         out.v.clear();
         out.v.extend([v.x as f64, v.y as f64, v.z as f64]);
-        let k = self.specs.len();
-        for i in slot * k..(slot + 1) * k {
-            let body = &self.world.bodies[self.objects[i]];
-            Object::read(body, self.yaws[i], &mut out.q, &mut out.v);
-        }
+        self.objects.read(&self.world, slot, &mut out.q, &mut out.v);
     }
 
     fn probe_poses(&self, slot: usize, out: &mut [Pose]) {
@@ -463,16 +440,11 @@ impl RolloutBatch for PointMassBatch {
     }
 
     fn body_points(&self, slot: usize, out: &mut Vec<[f32; 3]>) {
-        let k = self.specs.len();
-        for b in &self.objects[slot * k..(slot + 1) * k] {
-            out.push(self.world.bodies[*b].translation().to_array());
-        }
+        self.objects.points(&self.world, slot, out);
     }
 
     fn link_poses(&self, slot: usize, out: &mut [Pose]) {
-        let k = self.specs.len();
-        let bodies =
-            std::iter::once(&self.handles[slot]).chain(&self.objects[slot * k..(slot + 1) * k]);
+        let bodies = std::iter::once(&self.handles[slot]).chain(self.objects.bodies(slot));
         for (o, b) in out.iter_mut().zip(bodies) {
             *o = *self.world.bodies[*b].position();
         }

@@ -19,8 +19,10 @@
 //! against the task's hazards (and against each other for self-collision) by parry.
 
 use super::chain::{Chain, Coordinate, Crossing, StepMotion};
+use super::contact::{self, ReplicaFilter};
 use super::hull::HullSimplification;
 use super::joint_space::Tree;
+use super::object::{Material, Object, ObjectReplicas};
 use super::self_contact::ProbeVolume;
 use crate::error::{Error, Result};
 use crate::plant::{Plant, PlantState, RolloutBatch, Transition};
@@ -49,6 +51,21 @@ pub enum ArmControl {
 }
 
 impl ArmControl {
+    /// Each with its scenario name (`plant.control`).
+    pub const NAMED: [(&'static str, ArmControl); 3] = [
+        ("torque", ArmControl::Torque),
+        ("velocity", ArmControl::Velocity),
+        ("acceleration", ArmControl::Acceleration),
+    ];
+
+    /// Its scenario name.
+    pub fn name(self) -> &'static str {
+        Self::NAMED
+            .iter()
+            .find(|(_, c)| *c == self)
+            .map_or("", |(name, _)| name)
+    }
+
     /// The actuated joints are kinematic: they follow a commanded velocity or acceleration.
     pub fn kinematic(self) -> bool {
         self != ArmControl::Torque
@@ -142,6 +159,13 @@ pub struct ArmOptions {
     pub hull_vertices: Option<usize>,
 }
 
+/// The surface of an arm's links where they touch objects (Rapier averages it with the
+/// object's): a rubber-tipped gripper's friction on wood or plastic.
+pub const LINK_MATERIAL: Material = Material {
+    friction: 0.5,
+    restitution: 0.0,
+};
+
 /// The default hull budget: on the Panda's and the UR5's meshes (72 to 220 hull vertices) it
 /// costs 2.6 to 6.5 mm, and makes the kill queries 3 to 7 times fewer vertices to scan.
 pub const DEFAULT_HULL_VERTICES: usize = 32;
@@ -208,6 +232,8 @@ pub struct UrdfArm {
     /// The hulls cut down to the vertex budget: probe index and what it cost.
     simplified_hulls: Vec<(usize, HullSimplification)>,
     frames: Vec<usize>,
+    /// Free bodies the arm pushes ([`UrdfArm::with_objects`]).
+    objects: Vec<Object>,
     /// Worlds returned by earlier calls (see [`super::pool`]).
     worlds: super::pool::WorldPool<ArmBatch>,
 }
@@ -425,8 +451,51 @@ impl UrdfArm {
             chain,
             simplified_hulls,
             frames,
+            objects: Vec::new(),
             worlds: Default::default(),
         })
+    }
+
+    /// Free bodies the arm pushes, simulated with it in every replica and in the true plant:
+    /// its links' collision hulls touch them in Rapier's multibody pipeline, so that the arm
+    /// feels each contact as the objects do. Their coordinates follow the joints' in the
+    /// state, three per object (see [`super::object`]). Only a torque-driven arm stepped by
+    /// Rapier's pipeline (`dynamics` and `simulator` both [`ArmDynamics::Rapier`]) can push:
+    /// the kinematic and joint-space steps move the links where their coordinates say, and
+    /// nothing there would push back.
+    pub fn with_objects(mut self, objects: Vec<Object>) -> Result<Self> {
+        let o = &self.options;
+        if !objects.is_empty()
+            && (o.control != ArmControl::Torque
+                || o.dynamics != ArmDynamics::Rapier
+                || o.simulator != ArmDynamics::Rapier)
+        {
+            return Err(Error::input(format!(
+                "an arm pushes objects in torque control, stepped by Rapier's multibody \
+                 pipeline in its rollouts and its true plant (control = \"torque\", \
+                 dynamics = \"rapier\", simulator = \"rapier\"); this one has control = \
+                 \"{}\", dynamics = \"{}\", simulator = \"{}\"",
+                o.control.name(),
+                o.dynamics.name(),
+                o.simulator.name()
+            )));
+        }
+        super::object::check_objects(&objects, &self.dof_names)?;
+        self.objects = objects;
+        // Worlds built before hold no objects.
+        self.worlds = Default::default();
+        Ok(self)
+    }
+
+    /// `joints` (a state of the joints alone) with the objects at rest at planar poses
+    /// `[x, y, yaw]`.
+    pub fn state_with(&self, joints: &PlantState, objects: &[[f64; 3]]) -> PlantState {
+        let mut state = joints.clone();
+        for pose in objects {
+            state.q.extend(pose);
+            state.v.extend([0.0; 3]);
+        }
+        state
     }
 
     /// The collision hulls cut down to the vertex budget, by link name.
@@ -683,11 +752,12 @@ impl Plant for UrdfArm {
     }
 
     fn coordinate_index(&self, name: &str) -> Option<usize> {
-        self.dof_names.iter().position(|d| d == name)
+        self.coordinate_names().iter().position(|d| d == name)
     }
 
     fn coordinate_names(&self) -> Vec<String> {
-        self.dof_names.clone()
+        let objects = self.objects.iter().flat_map(|o| o.coordinate_names());
+        self.dof_names.iter().cloned().chain(objects).collect()
     }
 
     fn probes(&self) -> &[SharedShape] {
@@ -698,27 +768,56 @@ impl Plant for UrdfArm {
         format!("link `{}`", self.model.links[self.probe_links[i].0])
     }
 
+    /// The URDF's links, then the objects.
     fn link_count(&self) -> usize {
-        self.model.links.len()
+        self.model.links.len() + self.objects.len()
+    }
+
+    fn free_bodies(&self) -> Vec<usize> {
+        let links = self.model.links.len();
+        (links..links + self.objects.len()).collect()
     }
 
     fn visuals(&self) -> Result<Vec<Visual>> {
-        crate::urdf::visual::visuals(&self.model)
+        let mut out = crate::urdf::visual::visuals(&self.model)?;
+        let links = self.model.links.len();
+        for (j, o) in self.objects.iter().enumerate() {
+            out.push(Visual {
+                link: links + j,
+                origin: Pose::from_parts(Vector::ZERO, o.solid.upright()),
+                shape: o.solid.shape(),
+                color: [235, 150, 40, 255],
+            });
+        }
+        Ok(out)
     }
 
     fn frame_count(&self) -> usize {
         self.frames.len()
     }
 
+    fn frame_index(&self, link: &str) -> Option<usize> {
+        self.options.frames.iter().position(|f| f == link)
+    }
+
+    fn objects(&self) -> &[Object] {
+        &self.objects
+    }
+
     fn check_state(&self, state: &PlantState) -> Result<()> {
-        let n = self.dofs.len();
+        let n = self.dofs.len() + 3 * self.objects.len();
         if state.q.len() != n || state.v.len() != n {
             return Err(Error::input(format!(
-                "a state of {} has {n} joint positions and {n} velocities",
-                self.model.name
+                "a state of {} has {n} positions and {n} velocities ({} joints, 3 per \
+                 object), got {} and {}",
+                self.model.name,
+                self.dofs.len(),
+                state.q.len(),
+                state.v.len()
             )));
         }
-        super::check_representable(state, &self.dof_names, &self.dof_names)
+        let names = self.coordinate_names();
+        super::check_representable(state, &names, &names)
     }
 
     fn forbidden(&self, step: &Transition) -> bool {
@@ -888,6 +987,11 @@ pub struct ArmBatch {
     velocities: Vec<Real>,
     /// The kinematic step's link poses, by multibody link.
     poses: Vec<Pose>,
+    /// The objects the arm pushes, every replica's.
+    objects: ObjectReplicas,
+    /// A replica was restored since the last step: the next one starts from fresh collision
+    /// pairs ([`contact::forget_pairs`]).
+    restored: bool,
 }
 
 /// How an arm batch advances its replicas.
@@ -1110,6 +1214,17 @@ impl ArmBatch {
             normalized_max_linear_velocity: Real::MAX,
             ..IntegrationParameters::default()
         };
+        if !arm.objects.is_empty() {
+            // A substep of the multibody pipeline rebuilds each replica's mass matrix, so the
+            // arm keeps its own count (one): Rapier's default four for contacts doubled
+            // panda_push's control step (1244 against 624 ms) and pushed no better.
+            let substeps = world.integration_parameters.num_solver_iterations;
+            world.integration_parameters =
+                contact::contact_parameters(world.integration_parameters);
+            world.integration_parameters.num_solver_iterations = substeps;
+            world.narrow_phase = contact::narrow_phase();
+        }
+        let mut objects = ObjectReplicas::none();
         let mut axes = Vec::new();
         let mut joint_frames = Vec::new();
         let mut replicas = Vec::with_capacity(capacity);
@@ -1221,6 +1336,28 @@ impl ArmBatch {
                     })
                     .collect();
             }
+            if !arm.objects.is_empty() {
+                let slot = replicas.len();
+                for (shape, (link, local)) in arm.probes.iter().zip(&arm.probe_links) {
+                    let collider = ColliderBuilder::new(shape.clone())
+                        .position(*local)
+                        // The link's mass is the URDF's: the collider only touches.
+                        .density(0.0)
+                        .friction(LINK_MATERIAL.friction as Real)
+                        .restitution(LINK_MATERIAL.restitution as Real)
+                        .collision_groups(contact::arm_groups(slot, true))
+                        .active_hooks(ActiveHooks::FILTER_CONTACT_PAIRS)
+                        .user_data(slot as u128)
+                        .build();
+                    world.insert_collider(collider, Some(bodies[*link]));
+                }
+                objects.insert(
+                    &arm.objects,
+                    &mut world,
+                    slot,
+                    contact::arm_groups(slot, false),
+                );
+            }
             replicas.push(Replica {
                 bodies,
                 multibody,
@@ -1296,6 +1433,8 @@ impl ArmBatch {
             target: vec![0.0; ndofs],
             velocities: vec![0.0; ndofs],
             poses: Vec::new(),
+            objects,
+            restored: false,
         }
     }
 
@@ -1319,6 +1458,14 @@ impl RolloutBatch for ArmBatch {
             }
         }
         let r = &self.replicas[slot];
+        let joints = r.dofs.len();
+        self.objects.restore(
+            &mut self.world,
+            slot,
+            &state.q[joints..],
+            &state.v[joints..],
+        );
+        self.restored = !self.objects.is_empty();
         let Some(multibody) = r.multibody else {
             return;
         };
@@ -1433,7 +1580,15 @@ impl RolloutBatch for ArmBatch {
 
     fn step(&mut self) {
         if !self.stepping.placed() {
-            self.world.step();
+            if self.objects.is_empty() {
+                self.world.step();
+            } else {
+                if std::mem::take(&mut self.restored) {
+                    contact::forget_pairs(&mut self.world);
+                }
+                self.world.step_with_events(&ReplicaFilter, &());
+                self.objects.stepped(&self.world);
+            }
             return;
         }
         let world = &mut self.world;
@@ -1470,6 +1625,7 @@ impl RolloutBatch for ArmBatch {
                 self.world.bodies[b].set_enabled(false);
             }
         }
+        self.objects.retire(&mut self.world, slot);
     }
 
     fn read(&self, slot: usize, out: &mut PlantState) {
@@ -1484,6 +1640,7 @@ impl RolloutBatch for ArmBatch {
             out.q.push(self.coordinate(r, *s, self.prismatic[i]) as f64);
             out.v.push(v[s.assembly] as f64);
         }
+        self.objects.read(&self.world, slot, &mut out.q, &mut out.v);
     }
 
     fn probe_poses(&self, slot: usize, out: &mut [Pose]) {
@@ -1502,9 +1659,14 @@ impl RolloutBatch for ArmBatch {
 
     fn link_poses(&self, slot: usize, out: &mut [Pose]) {
         let r = &self.replicas[slot];
-        for (o, b) in out.iter_mut().zip(&r.bodies) {
+        let bodies = r.bodies.iter().chain(self.objects.bodies(slot));
+        for (o, b) in out.iter_mut().zip(bodies) {
             *o = *self.world.bodies[*b].position();
         }
+    }
+
+    fn body_points(&self, slot: usize, out: &mut Vec<[f32; 3]>) {
+        self.objects.points(&self.world, slot, out);
     }
 
     fn trace_point(&self, slot: usize, probe_poses: &[Pose]) -> [f32; 3] {

@@ -98,7 +98,13 @@ impl Scene {
         let target = if let Some(reach) = &costs.reach {
             Some(reach.target.map(Some))
         } else if let Some(goal) = &costs.object_goal {
-            Some([Some(goal.target[0]), Some(goal.target[1]), None])
+            // At the object's height: the goal of its centre.
+            let height = plant.objects().iter().find(|o| o.name == goal.object);
+            Some([
+                Some(goal.target[0]),
+                Some(goal.target[1]),
+                height.map(|o| o.height),
+            ])
         } else if let Some(c) = &costs.terminal {
             let axes: Option<Vec<usize>> = c.indices.iter().map(|&i| plant.world_axis(i)).collect();
             axes.map(|axes| {
@@ -278,6 +284,8 @@ pub struct Recorder {
     /// The scene's target, and whether the plant pushes free bodies to it.
     target: Option<[Option<f64>; 3]>,
     pushes: bool,
+    /// The links that are free bodies the plant pushes.
+    free_bodies: Vec<usize>,
     /// Where the plant pushes bodies on a plane: the height just above their tops, at which
     /// the rollouts are drawn (at the bodies' own height the bodies would hide them).
     overlay: Option<f32>,
@@ -370,6 +378,7 @@ impl Recorder {
             .collect();
         let target = scene.target;
         let pushes = !scene.free_bodies.is_empty();
+        let free_bodies = scene.free_bodies.clone();
         let object_paths = scene.free_bodies.iter().map(|&l| (l, Vec::new())).collect();
         let mut writer = Writer {
             stream,
@@ -397,6 +406,7 @@ impl Recorder {
             bodies,
             target,
             pushes,
+            free_bodies,
             overlay: None,
             episode,
             first: true,
@@ -447,8 +457,8 @@ impl EpisodeObserver for Recorder {
             }
             // Bodies' footprints whole, not their centres only (a pushed object at the
             // picture's edge); their height would make a planar scene look 3-D. Where bodies
-            // are pushed to a target, room for them about it (the object there, the pusher
-            // behind it).
+            // are pushed to a target, room for them about it (each object there, and a
+            // pusher of its size behind it).
             let mut reach = 0.0f32;
             let mut top = f32::NEG_INFINITY;
             for (link, origin, shape) in &self.bodies {
@@ -457,11 +467,16 @@ impl EpisodeObserver for Recorder {
                     let z = pose.translation.z;
                     bounds.add([aabb.mins.x, aabb.mins.y, z]);
                     bounds.add([aabb.maxs.x, aabb.maxs.y, z]);
-                    reach += aabb.half_extents().x.max(aabb.half_extents().y) * 2.0;
+                    if self.free_bodies.contains(link) {
+                        reach += aabb.half_extents().x.max(aabb.half_extents().y) * 4.0;
+                    }
                     top = top.max(aabb.maxs.z);
                 }
             }
-            if self.pushes && top.is_finite() {
+            // A planar picture is seen from above, where the bodies would hide the rollouts
+            // drawn through them: they are drawn just above the bodies' tops. (An arm's scene
+            // is seen from the side, its rollouts where its tool goes.)
+            if self.pushes && top.is_finite() && bounds.flat() {
                 self.overlay = Some(top + 1e-3);
             }
             if let (Some([Some(x), Some(y), _]), true) = (self.target, self.pushes) {

@@ -25,6 +25,8 @@ impl Context<'_> {
         raw: RawPlant,
         span: Range<usize>,
         terminal: Option<&Spanned<RawCost>>,
+        running: &[Spanned<RawCost>],
+        pushes: bool,
     ) -> Result<ArmPlant> {
         for (key, present) in [
             ("plant.radius", raw.radius.as_ref().map(|v| v.span())),
@@ -63,11 +65,7 @@ impl Context<'_> {
             raw.control.as_ref(),
             "plant.control",
             "control",
-            &[
-                ("torque", ArmControl::Torque),
-                ("velocity", ArmControl::Velocity),
-                ("acceleration", ArmControl::Acceleration),
-            ],
+            &ArmControl::NAMED,
             ArmControl::Torque,
         )?;
         if let Some(f) = &raw.fixed_base
@@ -88,7 +86,12 @@ impl Context<'_> {
             "plant.dynamics",
             "value",
             &ArmDynamics::NAMED,
-            ArmDynamics::JointSpace,
+            // An arm that pushes objects feels them through Rapier's pipeline alone.
+            if pushes {
+                ArmDynamics::Rapier
+            } else {
+                ArmDynamics::JointSpace
+            },
         )?;
         let simulator = self.one_of(
             raw.simulator.as_ref(),
@@ -203,7 +206,20 @@ impl Context<'_> {
             dynamics,
             simulator,
             hull_vertices,
-            frames: reach.iter().map(|r| r.link.clone()).collect(),
+            // The reach's link first (its cost reads frame 0), then the pushers' links.
+            frames: {
+                let mut frames: Vec<String> = reach.iter().map(|r| r.link.clone()).collect();
+                let pushers = running
+                    .iter()
+                    .filter(|c| c.get_ref().kind.get_ref() == "behind")
+                    .filter_map(|c| c.get_ref().link.as_ref());
+                for link in pushers {
+                    if !frames.contains(link.get_ref()) {
+                        frames.push(link.get_ref().clone());
+                    }
+                }
+                frames
+            },
             ..ArmOptions::default()
         };
         let arm = UrdfArm::new(model, options).map_err(|e| self.err(span.clone(), "plant", e))?;

@@ -3,7 +3,7 @@
 use super::schema::{RawCost, RawObject, RawPlant};
 use super::start::{Place, Ring};
 use super::validate::{Context, toml_number};
-use crate::cost::{BehindCost, ObjectGoal, QuadraticCost};
+use crate::cost::{BehindCost, ObjectGoal, Pusher, QuadraticCost, RunningCost};
 use crate::error::Result;
 use crate::plant::{Material, Object, Plant, PointMass, Solid};
 use toml::Spanned;
@@ -216,16 +216,107 @@ impl Context<'_> {
         Ok((cost, goal))
     }
 
-    /// `{ type = "behind", object = NAME, target = [x, y], offset = d, weight = w }`.
-    pub(super) fn behind_cost(
+    /// The `[[object]]` tables, each with its start.
+    pub(super) fn objects(&self, raw: &[Spanned<RawObject>]) -> Result<(Vec<Object>, Vec<Place>)> {
+        Ok(raw
+            .iter()
+            .map(|o| self.object(o))
+            .collect::<Result<Vec<_>>>()?
+            .into_iter()
+            .unzip())
+    }
+
+    /// The end cost: an `object` cost (which sets the reported object goal, `goal`) or a
+    /// quadratic one.
+    pub(super) fn end_cost<P: Plant>(
+        &self,
+        c: &Spanned<RawCost>,
+        plant: &P,
+        goal: &mut Option<ObjectGoal>,
+    ) -> Result<QuadraticCost> {
+        let key = "task.terminal_cost";
+        if c.get_ref().kind.get_ref() == "object" {
+            let (cost, g) = self.object_cost(c, plant, key)?;
+            *goal = Some(g);
+            return Ok(cost);
+        }
+        self.cost(c, plant, key)
+    }
+
+    /// The running costs: `object` (the first sets the reported object goal, unless the end
+    /// cost did), `behind` and quadratic ones.
+    pub(super) fn running_costs<P: Plant>(
+        &self,
+        raw: &[Spanned<RawCost>],
+        plant: &P,
+        goal: &mut Option<ObjectGoal>,
+    ) -> Result<Vec<RunningCost>> {
+        let key = "task.running_cost";
+        raw.iter()
+            .map(|c| {
+                Ok(match c.get_ref().kind.get_ref().as_str() {
+                    "object" => {
+                        let (cost, g) = self.object_cost(c, plant, key)?;
+                        goal.get_or_insert(g);
+                        RunningCost::Quadratic(cost)
+                    }
+                    "behind" => RunningCost::Behind(self.behind_cost(c, plant, key)?),
+                    _ => RunningCost::Quadratic(self.cost(c, plant, key)?),
+                })
+            })
+            .collect()
+    }
+
+    /// `{ type = "behind", object = NAME, target = [x, y], offset = d, weight = w }`, and
+    /// `link = NAME` for an arm (the link that pushes, drawn to the spot at the object's
+    /// height).
+    pub(super) fn behind_cost<P: Plant>(
         &self,
         raw: &Spanned<RawCost>,
-        plant: &PointMass,
+        plant: &P,
         key: &str,
     ) -> Result<BehindCost> {
         let c = raw.get_ref();
-        self.only(raw, key, &["type", "object", "target", "offset", "weight"])?;
-        let (_, object) = self.named_object(raw, plant, key)?;
+        let (name, object) = self.named_object(raw, plant, key)?;
+        let height = plant
+            .objects()
+            .iter()
+            .find(|o| o.name == name)
+            .map_or(0.0, |o| o.height);
+        let pusher = match &c.link {
+            Some(link) => match plant.frame_index(link.get_ref()) {
+                Some(frame) => Pusher::Frame { frame, height },
+                None if plant.world_axis(0).is_some() => {
+                    return Err(self.err(
+                        link.span(),
+                        key,
+                        "`link` names an arm's pushing link; a point mass pushes with itself",
+                    ));
+                }
+                None => {
+                    return Err(self.err(
+                        link.span(),
+                        key,
+                        format!("`{}` is not a link of the robot", link.get_ref()),
+                    ));
+                }
+            },
+            None if plant.world_axis(0).is_some() && plant.world_axis(1).is_some() => {
+                Pusher::Coordinates([0, 1])
+            }
+            None => {
+                return Err(self.err(
+                    raw.span(),
+                    key,
+                    "an arm's `behind` cost needs `link`, the link that pushes (its tool)",
+                ));
+            }
+        };
+        let allowed: &[&str] = match pusher {
+            Pusher::Coordinates(_) => &["type", "object", "target", "offset", "weight"],
+            Pusher::Frame { .. } => &["type", "object", "link", "target", "offset", "weight"],
+        };
+        self.only(raw, key, allowed)?;
         let target = match &c.target {
             Some(t) => self.finite_vec(t, &format!("{key}.target"), 2)?,
             None => vec![0.0; 2],
@@ -235,7 +326,7 @@ impl Context<'_> {
             None => 0.0,
         };
         Ok(BehindCost {
-            pusher: [0, 1],
+            pusher,
             object,
             goal: [target[0], target[1]],
             offset,

@@ -3,7 +3,7 @@
 use super::schema::*;
 use super::start::{Place, StartDraw};
 use crate::controller::Settings;
-use crate::cost::{Costs, Hazards, QuadraticCost, Region, RunningCost};
+use crate::cost::{Costs, Hazards, QuadraticCost, Region};
 use crate::error::{Error, Result};
 use crate::noise::NoiseModel;
 use crate::plant::point_mass::AXES;
@@ -306,40 +306,46 @@ impl Context<'_> {
         let mut start_draw = StartDraw::default();
         let mut object_goal = None;
         let (plant, terminal, reach, running) = if raw_plant.kind.get_ref() == "urdf" {
-            if let Some(o) = raw.object.first() {
-                return Err(self.err(
-                    o.span(),
-                    "object",
-                    "objects are pushed by a point mass (`plant.type = \"point_mass\"`); arms \
-                     do not yet touch objects",
-                ));
-            }
-            let (arm, start, reach, w) =
-                self.urdf_plant(raw_plant, plant_span, task.terminal_cost.as_ref())?;
+            let (arm, start, reach, w) = self.urdf_plant(
+                raw_plant,
+                plant_span,
+                task.terminal_cost.as_ref(),
+                &task.running_cost,
+                !raw.object.is_empty(),
+            )?;
             warnings = w;
-            let terminal = match (&task.terminal_cost, &reach) {
-                (Some(c), None) => Some(self.cost(c, &*arm, "task.terminal_cost")?),
-                _ => None,
-            };
-            let running = task
-                .running_cost
+            let (objects, places) = self.objects(&raw.object)?;
+            let poses = places
                 .iter()
-                .map(|c| {
-                    self.cost(c, &*arm, "task.running_cost")
-                        .map(RunningCost::Quadratic)
+                .zip(&raw.object)
+                .map(|(p, o)| match p {
+                    Place::At(pose) => Ok(*pose),
+                    Place::Ring(_) => Err(self.err(
+                        o.span(),
+                        "object.start",
+                        "an arm's objects start at [x, y] or [x, y, yaw]: random starts on a \
+                         ring are drawn for a point mass and its objects",
+                    )),
                 })
                 .collect::<Result<Vec<_>>>()?;
+            let arm = match raw.object.first() {
+                Some(o) => Box::new(
+                    arm.with_objects(objects)
+                        .map_err(|e| self.err(o.span(), "object", e))?,
+                ),
+                None => arm,
+            };
+            let start = arm.state_with(&start, &poses);
+            let terminal = match (&task.terminal_cost, &reach) {
+                (Some(c), None) => Some(self.end_cost(c, &*arm, &mut object_goal)?),
+                _ => None,
+            };
+            let running = self.running_costs(&task.running_cost, &*arm, &mut object_goal)?;
             (PlantSpec::Urdf { arm, start }, terminal, reach, running)
         } else {
             let (plant, start) = self.point_mass(&raw_plant, plant_span)?;
             let plant = self.pusher(&raw_plant, plant)?;
-            let (objects, places): (Vec<_>, Vec<_>) = raw
-                .object
-                .iter()
-                .map(|o| self.object(o))
-                .collect::<Result<Vec<_>>>()?
-                .into_iter()
-                .unzip();
+            let (objects, places) = self.objects(&raw.object)?;
             let plant = plant
                 .with_objects(objects)
                 .map_err(|e| self.err(raw.object[0].span(), "object", e))?;
@@ -347,28 +353,12 @@ impl Context<'_> {
                 pusher: start.ring(),
                 objects: places.iter().map(Place::ring).collect(),
             };
-            let terminal = match &task.terminal_cost {
-                Some(c) if c.get_ref().kind.get_ref() == "object" => {
-                    let (cost, goal) = self.object_cost(c, &plant, "task.terminal_cost")?;
-                    object_goal = Some(goal);
-                    Some(cost)
-                }
-                Some(c) => Some(self.cost(c, &plant, "task.terminal_cost")?),
-                None => None,
-            };
-            let mut running = Vec::new();
-            for c in &task.running_cost {
-                let key = "task.running_cost";
-                running.push(match c.get_ref().kind.get_ref().as_str() {
-                    "object" => {
-                        let (cost, goal) = self.object_cost(c, &plant, key)?;
-                        object_goal.get_or_insert(goal);
-                        RunningCost::Quadratic(cost)
-                    }
-                    "behind" => RunningCost::Behind(self.behind_cost(c, &plant, key)?),
-                    _ => RunningCost::Quadratic(self.cost(c, &plant, key)?),
-                });
-            }
+            let terminal = task
+                .terminal_cost
+                .as_ref()
+                .map(|c| self.end_cost(c, &plant, &mut object_goal))
+                .transpose()?;
+            let running = self.running_costs(&task.running_cost, &plant, &mut object_goal)?;
             let objects = places.iter().map(Place::nominal).collect();
             let start = start.nominal();
             (
@@ -749,7 +739,12 @@ impl Context<'_> {
         }
     }
 
-    fn cost<P: Plant>(&self, c: &Spanned<RawCost>, plant: &P, key: &str) -> Result<QuadraticCost> {
+    pub(super) fn cost<P: Plant>(
+        &self,
+        c: &Spanned<RawCost>,
+        plant: &P,
+        key: &str,
+    ) -> Result<QuadraticCost> {
         let raw = c.get_ref();
         match raw.kind.get_ref().as_str() {
             "quadratic" => {}
@@ -766,7 +761,7 @@ impl Context<'_> {
                 return Err(self.err(
                     raw.kind.span(),
                     key,
-                    format!("an `{kind}` cost names an [[object]], which only a point mass pushes"),
+                    format!("an `{kind}` cost is a running cost or an end cost of its own"),
                 ));
             }
             other => {

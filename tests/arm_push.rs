@@ -1,0 +1,213 @@
+//! An arm that pushes: example-robot-data's Panda, in torque control on Rapier's multibody
+//! pipeline, touching a cube on a table (scenarios/panda_push.toml). Checked against
+//! mechanics (the arm feels what it pushes), across thread counts, on the task itself, and on
+//! what the scenario format refuses. The robot files are fetched as tests/real_robots.rs
+//! says.
+
+mod common;
+use common::{fetch_example_robot_data as fetch, json, pathint};
+use parry3d::math::Pose;
+use pathint::controller::Controller;
+use pathint::episode::run_episode;
+use pathint::plant::{Plant, PlantState, RolloutBatch};
+use pathint::scenario::Scenario;
+use std::path::Path;
+
+const SCENARIO: &str = "scenarios/panda_push.toml";
+
+/// The table top's footprint (x and y ranges, m), as the scenario's obstacle has it.
+const TABLE: [[f64; 2]; 2] = [[0.30, 0.80], [-0.40, 0.40]];
+
+/// A copy of panda_push with `edit` applied to its text, its robot files named by absolute
+/// paths.
+fn panda_push(name: &str, edit: impl Fn(String) -> String) -> String {
+    fetch();
+    let robots = std::env::current_dir().unwrap().join("robots");
+    let text = edit(std::fs::read_to_string(SCENARIO).unwrap())
+        .replace("\"../robots/", &format!("\"{}/", robots.display()));
+    let path = Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("panda_push_{name}.toml"));
+    std::fs::write(&path, text).unwrap();
+    path.to_string_lossy().into_owned()
+}
+
+fn parse(path: &str) -> Scenario {
+    Scenario::load(Path::new(path)).expect("panda_push is valid")
+}
+
+/// The cube's planar coordinates in a state (its x, y and yaw follow the joints').
+fn cube(state: &PlantState) -> [f64; 2] {
+    let n = state.q.len();
+    [state.q[n - 3], state.q[n - 2]]
+}
+
+/// The arm swung about its base at 1 rad/s (its hand moving at about 0.5 m/s, mostly along
+/// +y) from the scenario's start, with the cube at `at`, and 20 steps of zero torque on the
+/// gravity compensation: the states, and the tool point's y after each step.
+fn swing(s: &Scenario, at: [f64; 2]) -> (Vec<PlantState>, Vec<f64>) {
+    let problem = s.arm_problem().unwrap();
+    let mut start = s.start_state(None);
+    let n = start.q.len();
+    start.q[n - 3] = at[0];
+    start.q[n - 2] = at[1];
+    start.v[0] = 1.0;
+    let mut batch = problem.plant.batch(1, problem.dt);
+    batch.restore(0, &start);
+    let zero = vec![0.0; problem.plant.channels().len()];
+    let mut out = vec![start.clone()];
+    let mut tool = Vec::new();
+    let mut frames = vec![Pose::IDENTITY; problem.plant.frame_count()];
+    let mut state = start;
+    for _ in 0..20 {
+        batch.apply(0, &zero);
+        batch.step();
+        batch.read(0, &mut state);
+        out.push(state.clone());
+        batch.frame_poses(0, &mut frames);
+        tool.push(frames[0].translation.y as f64);
+    }
+    (out, tool)
+}
+
+#[test]
+fn the_arm_feels_the_cube_it_pushes() {
+    let s = parse(&panda_push("feels", |t| t));
+    // In the hand's way (its start), and far beyond where 20 steps take the hand.
+    let (pushed, pushed_tool) = swing(&s, [0.5, -0.075]);
+    let (free, free_tool) = swing(&s, [0.5, 0.35]);
+    let moved = cube(pushed.last().unwrap())[1] - cube(&pushed[0])[1];
+    assert!(moved > 0.02, "the cube moved {moved} m along y");
+    // (Its start is read back from Rapier's f32 after the first step.)
+    let untouched = cube(free.last().unwrap())[1] - cube(&free[1])[1];
+    assert_eq!(untouched, 0.0, "the far cube moved");
+    // Until the hand meets the cube the two runs are one.
+    assert_eq!(pushed[1].q[..8], free[1].q[..8]);
+    // Then the cube pushes back: the hand falls behind its free swing. f32 rounding alone
+    // moves it by micrometres.
+    let (y_pushed, y_free) = (*pushed_tool.last().unwrap(), *free_tool.last().unwrap());
+    assert!(
+        y_pushed < y_free - 0.005,
+        "the tool point ends at y = {y_pushed} m pushing, {y_free} m free"
+    );
+}
+
+#[test]
+fn panda_push_episodes_are_the_same_at_one_and_two_threads() {
+    let path = panda_push("threads", |t| t.replace("duration = 3.0", "duration = 0.2"));
+    for sampler in ["adaptive", "nominal"] {
+        let run = |threads: &str| {
+            let out = pathint(&[
+                "run",
+                &path,
+                "--episodes",
+                "1",
+                "--sampler",
+                sampler,
+                "--threads",
+                threads,
+                "--json",
+            ]);
+            assert!(
+                out.status.success(),
+                "{}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+            let mut v = json(&out);
+            for e in v["episodes"].as_array_mut().unwrap() {
+                let e = e.as_object_mut().unwrap();
+                assert!(e.contains_key("object_error"));
+                e.retain(|k, _| !k.ends_with("_ms") && k != "deadline_misses");
+            }
+            v["episodes"].clone()
+        };
+        assert_eq!(run("1"), run("2"), "{sampler}");
+    }
+}
+
+/// `episodes` episodes of panda_push (3 s each): each one's final cube distance to its
+/// target, after checking that it survived and that the cube's centre never left the table
+/// top at any step.
+fn pushes(episodes: u64) -> Vec<f64> {
+    let s = parse(&panda_push(&format!("pushes{episodes}"), |t| t));
+    let mut controller = Controller::new(s.arm_problem().unwrap(), s.settings.clone()).unwrap();
+    let start = s.start_state(None);
+    (0..episodes)
+        .map(|e| {
+            let report = run_episode(&mut controller, &start, e, None).unwrap();
+            assert!(report.survived, "episode {e}: {:?}", report.death);
+            for (k, state) in report.states.iter().enumerate() {
+                let [x, y] = cube(state);
+                let on = |v: f64, [lo, hi]: [f64; 2]| v > lo && v < hi;
+                assert!(
+                    on(x, TABLE[0]) && on(y, TABLE[1]),
+                    "episode {e}, step {k}: the cube at ({x}, {y}) left the table"
+                );
+            }
+            report.object_error.expect("the cube has a target")
+        })
+        .collect()
+}
+
+/// The acceptance's count: at least 8 of 10 episodes end with the cube within 2 cm.
+#[test]
+#[ignore = "10 episodes of 3 s at about 150 ms a step: about 4 minutes on 2 cores"]
+fn panda_push_places_the_cube_within_2_cm_in_8_of_10() {
+    let errors = pushes(10);
+    let placed = errors.iter().filter(|&&e| e < 0.02).count();
+    assert!(placed >= 8, "final cube distances {errors:?}");
+}
+
+/// The claim above on its first 4 episodes: at most one misses 2 cm (of 10, at most two may).
+#[test]
+fn panda_push_places_the_cube_within_2_cm_in_3_of_4() {
+    let errors = pushes(4);
+    let placed = errors.iter().filter(|&&e| e < 0.02).count();
+    assert!(placed >= 3, "final cube distances {errors:?}");
+}
+
+#[test]
+fn arm_pushing_refuses_what_it_cannot_do() {
+    let cases: [(&str, &str, &str); 5] = [
+        (
+            "dynamics = \"rapier\"",
+            "dynamics = \"joint_space\"",
+            "an arm pushes objects in torque control, stepped by Rapier's multibody pipeline",
+        ),
+        (
+            "control = \"torque\"\ngravity_compensation = true",
+            "control = \"acceleration\"",
+            "an arm pushes objects in torque control",
+        ),
+        (
+            "link = \"panda_hand_tcp\", ",
+            "",
+            "an arm's `behind` cost needs `link`",
+        ),
+        (
+            "link = \"panda_hand_tcp\"",
+            "link = \"panda_paw\"",
+            "`panda_paw` is not a link of the robot",
+        ),
+        (
+            "start = [0.5, -0.075]",
+            "start = { ring = 0.1, center = [0.5, 0.0] }",
+            "an arm's objects start at [x, y] or [x, y, yaw]",
+        ),
+    ];
+    for (i, (from, to, needle)) in cases.iter().enumerate() {
+        let path = panda_push(&format!("bad{i}"), |t| {
+            assert!(
+                t.contains(from),
+                "case {i}: `{from}` is not in the scenario"
+            );
+            t.replacen(from, to, 1)
+        });
+        let out = pathint(&["run", &path, "--episodes", "1"]);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "case {i}: {stderr}");
+        assert!(
+            stderr.contains(needle),
+            "case {i}: expected `{needle}` in {stderr}"
+        );
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+}
