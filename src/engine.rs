@@ -126,6 +126,7 @@ pub fn run<P: Plant, D: Driver<P>>(
     let mut alive = vec![true; n];
     let mut waiting = vec![false; n];
     let mut input = vec![0.0; driver.problem().channels()];
+    world.begin();
     let start = |world: &mut P::Batch, s: usize, poses: &mut [Pose], driver: &mut D| {
         world.restore(s, starts[s].state);
         world.probe_poses(s, poses);

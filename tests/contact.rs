@@ -4,7 +4,7 @@
 //! replicas sharing a world never touch) and across thread counts.
 
 mod common;
-use common::{json, pathint};
+use common::{pushing_episodes, refuses_to_run};
 use pathint::plant::{Plant, PlantState, PointMass, RolloutBatch};
 use pathint::scenario::Scenario;
 use rand::{Rng, SeedableRng};
@@ -228,31 +228,7 @@ fn contact_episodes_are_the_same_at_one_and_two_threads() {
         .replace("duration = 15.0", "duration = 0.6");
     let path = write("cylinder_push_short.toml", &text);
     for sampler in ["adaptive", "nominal"] {
-        let run = |threads: &str| {
-            let out = pathint(&[
-                "run",
-                &path,
-                "--episodes",
-                "2",
-                "--sampler",
-                sampler,
-                "--threads",
-                threads,
-                "--json",
-            ]);
-            assert!(
-                out.status.success(),
-                "{}",
-                String::from_utf8_lossy(&out.stderr)
-            );
-            let mut v = json(&out);
-            for e in v["episodes"].as_array_mut().unwrap() {
-                let e = e.as_object_mut().unwrap();
-                assert!(e.contains_key("object_error") && e.contains_key("object_settle_time"));
-                e.retain(|k, _| !k.ends_with("_ms") && k != "deadline_misses");
-            }
-            v["episodes"].clone()
-        };
+        let run = |threads: &str| pushing_episodes(&path, 2, sampler, threads);
         assert_eq!(run("1"), run("2"), "{sampler}");
     }
 }
@@ -306,13 +282,6 @@ fn contact_scenarios_refuse_what_they_cannot_do() {
     for (i, (text, needle)) in cases.iter().enumerate() {
         assert_ne!(text, &base, "case {i} changed nothing");
         let path = write(&format!("bad_contact_{i}.toml"), text);
-        let out = pathint(&["run", &path, "--episodes", "1"]);
-        let stderr = String::from_utf8_lossy(&out.stderr);
-        assert_eq!(out.status.code(), Some(2), "case {i}: {stderr}");
-        assert!(
-            stderr.contains(needle),
-            "case {i}: expected `{needle}` in {stderr}"
-        );
-        assert!(!stderr.contains("panicked"), "{stderr}");
+        refuses_to_run(&path, &format!("case {i}"), needle);
     }
 }

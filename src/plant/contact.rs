@@ -68,21 +68,52 @@ pub fn contact_parameters(mut base: IntegrationParameters) -> IntegrationParamet
     base
 }
 
-/// Forgets every collision pair of `world`: a fresh broad phase and narrow phase, into which
-/// the next step inserts the colliders in handle order. Where a replica has several contacts
-/// at once (an arm's links on an object) the solver takes them in the order the pairs were
-/// found, which otherwise depends on the world's whole history (its bounding-volume tree and
-/// pair graph): a restored replica would then depend, at the f32 rounding level, on what its
-/// world simulated before, and results on the thread count.
-pub fn forget_pairs(world: &mut PhysicsWorld) {
-    world.broad_phase = BroadPhaseBvh::new();
-    world.narrow_phase = narrow_phase();
-    let handles: Vec<ColliderHandle> = world.colliders.iter().map(|(h, _)| h).collect();
-    for h in handles {
-        if let Some(c) = world.colliders.get_mut(h) {
-            // A change of groups re-inserts a collider into the broad phase.
-            c.set_collision_groups(c.collision_groups());
+/// The parts of a world as it was built, for worlds that go back to them at the start of
+/// every run ([`super::RolloutBatch::begin`]). Where a replica has several contacts at once
+/// (an arm's links on an object), Rapier's solver takes them, and the bodies, in orders that
+/// follow the world's history (its bounding-volume tree, pair graph and islands, the bodies'
+/// pending changes); a restore sets every body where a state says, but not those orders, so
+/// a rollout would depend at the f32 rounding level on what its world simulated before, and
+/// results on which thread got which world. A world rebuilt for every run gives the same
+/// results at any thread count; a copy of the parts does so for a fraction of the cost.
+#[derive(Clone)]
+pub struct Pristine {
+    islands: IslandManager,
+    broad_phase: BroadPhaseBvh,
+    narrow_phase: NarrowPhase,
+    bodies: RigidBodySet,
+    colliders: ColliderSet,
+    impulse_joints: ImpulseJointSet,
+    multibody_joints: MultibodyJointSet,
+}
+
+impl Pristine {
+    /// The parts of `world` as they are now.
+    pub fn of(world: &PhysicsWorld) -> Self {
+        Self {
+            islands: world.islands.clone(),
+            broad_phase: world.broad_phase.clone(),
+            narrow_phase: world.narrow_phase.clone(),
+            bodies: world.bodies.clone(),
+            colliders: world.colliders.clone(),
+            impulse_joints: world.impulse_joints.clone(),
+            multibody_joints: world.multibody_joints.clone(),
         }
+    }
+
+    /// Puts `world` back to these parts, with a new pipeline (whose buffers the last steps
+    /// filled).
+    pub fn reset(&self, world: &mut PhysicsWorld) {
+        let p = self.clone();
+        world.islands = p.islands;
+        world.broad_phase = p.broad_phase;
+        world.narrow_phase = p.narrow_phase;
+        world.bodies = p.bodies;
+        world.colliders = p.colliders;
+        world.impulse_joints = p.impulse_joints;
+        world.multibody_joints = p.multibody_joints;
+        world.physics_pipeline = PhysicsPipeline::new();
+        world.ccd_solver = CCDSolver::new();
     }
 }
 

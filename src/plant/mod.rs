@@ -268,6 +268,10 @@ pub struct Simulator<P> {
 pub trait RolloutBatch: Send {
     /// Number of replica slots.
     fn capacity(&self) -> usize;
+    /// A new run of rollouts starts (every slot is restored or retired before the next
+    /// step): a world whose restores cannot undo everything it simulated before forgets it
+    /// here.
+    fn begin(&mut self) {}
     /// Puts replica `slot` in `state` and makes it active.
     fn restore(&mut self, slot: usize, state: &PlantState);
     /// Sets the input of replica `slot` for the next step: control plus noise, per channel

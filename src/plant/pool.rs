@@ -98,6 +98,9 @@ impl<B: RolloutBatch> RolloutBatch for Pooled<B> {
     fn capacity(&self) -> usize {
         (**self).capacity()
     }
+    fn begin(&mut self) {
+        (**self).begin();
+    }
     fn restore(&mut self, slot: usize, state: &PlantState) {
         (**self).restore(slot, state);
     }

@@ -60,16 +60,21 @@ impl ArmControl {
 
     /// Its scenario name.
     pub fn name(self) -> &'static str {
-        Self::NAMED
-            .iter()
-            .find(|(_, c)| *c == self)
-            .map_or("", |(name, _)| name)
+        name_in(&Self::NAMED, self)
     }
 
     /// The actuated joints are kinematic: they follow a commanded velocity or acceleration.
     pub fn kinematic(self) -> bool {
         self != ArmControl::Torque
     }
+}
+
+/// The scenario name of `value` in a table of names and values.
+fn name_in<T: PartialEq>(table: &[(&'static str, T)], value: T) -> &'static str {
+    table
+        .iter()
+        .find(|(_, v)| *v == value)
+        .map_or("", |(name, _)| name)
 }
 
 /// What computes a torque-driven arm's motion.
@@ -97,10 +102,7 @@ impl ArmDynamics {
 
     /// Its scenario name.
     pub fn name(self) -> &'static str {
-        Self::NAMED
-            .iter()
-            .find(|(_, d)| *d == self)
-            .map_or("", |(name, _)| name)
+        name_in(&Self::NAMED, self)
     }
 }
 
@@ -989,9 +991,9 @@ pub struct ArmBatch {
     poses: Vec<Pose>,
     /// The objects the arm pushes, every replica's.
     objects: ObjectReplicas,
-    /// A replica was restored since the last step: the next one starts from fresh collision
-    /// pairs ([`contact::forget_pairs`]).
-    restored: bool,
+    /// With objects, the world as built, to which every run goes back
+    /// ([`contact::Pristine`]).
+    pristine: Option<Box<contact::Pristine>>,
 }
 
 /// How an arm batch advances its replicas.
@@ -1414,8 +1416,10 @@ impl ArmBatch {
             .first()
             .and_then(|r| r.multibody)
             .map_or(0, |m| world.multibody_joints[m].ndofs());
+        let pristine = (!objects.is_empty()).then(|| Box::new(contact::Pristine::of(&world)));
         Self {
             world,
+            pristine,
             replicas,
             axes,
             actuated: arm.actuated.clone(),
@@ -1434,7 +1438,6 @@ impl ArmBatch {
             velocities: vec![0.0; ndofs],
             poses: Vec::new(),
             objects,
-            restored: false,
         }
     }
 
@@ -1448,6 +1451,15 @@ impl ArmBatch {
 impl RolloutBatch for ArmBatch {
     fn capacity(&self) -> usize {
         self.replicas.len()
+    }
+
+    fn begin(&mut self) {
+        if let Some(p) = &self.pristine {
+            p.reset(&mut self.world);
+            for r in &mut self.replicas {
+                r.retired = false;
+            }
+        }
     }
 
     fn restore(&mut self, slot: usize, state: &PlantState) {
@@ -1465,7 +1477,6 @@ impl RolloutBatch for ArmBatch {
             &state.q[joints..],
             &state.v[joints..],
         );
-        self.restored = !self.objects.is_empty();
         let Some(multibody) = r.multibody else {
             return;
         };
@@ -1583,9 +1594,6 @@ impl RolloutBatch for ArmBatch {
             if self.objects.is_empty() {
                 self.world.step();
             } else {
-                if std::mem::take(&mut self.restored) {
-                    contact::forget_pairs(&mut self.world);
-                }
                 self.world.step_with_events(&ReplicaFilter, &());
                 self.objects.stepped(&self.world);
             }

@@ -57,6 +57,48 @@ pub fn json(out: &Output) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).expect("stdout is one JSON object")
 }
 
+/// `run SCENARIO --episodes N --sampler S --threads T --json`: its episodes, each with an
+/// object error, without their wall-clock timings (what 1 and 2 threads must agree on).
+pub fn pushing_episodes(
+    path: &str,
+    episodes: usize,
+    sampler: &str,
+    threads: &str,
+) -> serde_json::Value {
+    let n = episodes.to_string();
+    let out = pathint(&[
+        "run",
+        path,
+        "--episodes",
+        &n,
+        "--sampler",
+        sampler,
+        "--threads",
+        threads,
+        "--json",
+    ]);
+    let mut v = json(&out);
+    for e in v["episodes"].as_array_mut().unwrap() {
+        let e = e.as_object_mut().unwrap();
+        assert!(e.contains_key("object_error") && e.contains_key("object_settle_time"));
+        e.retain(|k, _| !k.ends_with("_ms") && k != "deadline_misses");
+    }
+    v["episodes"].clone()
+}
+
+/// `run SCENARIO --episodes 1` refuses the scenario: exit 2, `needle` in the message, no
+/// panic (`case` names it in a failure).
+pub fn refuses_to_run(path: &str, case: &str, needle: &str) {
+    let out = pathint(&["run", path, "--episodes", "1"]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{case}: {stderr}");
+    assert!(
+        stderr.contains(needle),
+        "{case}: expected `{needle}` in {stderr}"
+    );
+    assert!(!stderr.contains("panicked"), "{stderr}");
+}
+
 /// Standard normal CDF.
 pub fn phi_cdf(z: f64) -> f64 {
     0.5 * libm::erfc(-z / std::f64::consts::SQRT_2)
