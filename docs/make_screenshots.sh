@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The viewer screenshots of README.md and docs/recordings.md, made from the bundled scenarios:
 #
-#   docs/make_screenshots.sh   # writes docs/viewer_double_slit.png, viewer_arm_reach.png, viewer_cylinder_push.png
+#   docs/make_screenshots.sh   # writes docs/viewer_double_slit.png, viewer_arm_reach.png, viewer_cylinder_push.png,
+#                              # viewer_panda_push.png (after python3 robots/tools/fetch_example_robot_data.py)
 #
 # Records an episode of each with the release binary (at its last step: the recording's
 # blueprint follows the latest step), opens each recording in the Rerun
@@ -22,13 +23,14 @@ cargo build --release --quiet
 out=target/screenshots
 mkdir -p "$out"
 # The slit as the README's main job records it (the first of 20 episodes that gets through);
-# the arm's and the pushing task's first episodes.
+# the arm's and the pushing tasks' first episodes.
 declare -A extra=(
   [double_slit]="--episodes 20 --record-episode first-survivor"
   [arm_reach]=""
   [cylinder_push]=""
+  [panda_push]=""
 )
-for scenario in double_slit arm_reach cylinder_push; do
+for scenario in double_slit arm_reach cylinder_push panda_push; do
   # shellcheck disable=SC2086
   target/release/pathint run "scenarios/$scenario.toml" --quiet ${extra[$scenario]} --record "$out/$scenario.rrd" >/dev/null
   shot=$out/$scenario.png

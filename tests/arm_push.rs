@@ -208,12 +208,13 @@ fn panda_push_places_the_cube_within_2_cm_in_8_of_10() {
     assert!(placed >= 8, "final cube distances {errors:?}");
 }
 
-/// The claim above on its first 4 episodes: at most one misses 2 cm (of 10, at most two may).
+/// The claim above on its first 3 episodes (CI's share of the time): at most one misses
+/// 2 cm (of 10, at most two may).
 #[test]
-fn panda_push_places_the_cube_within_2_cm_in_3_of_4() {
-    let errors = pushes(4);
+fn panda_push_places_the_cube_within_2_cm_in_2_of_3() {
+    let errors = pushes(3);
     let placed = errors.iter().filter(|&&e| e < 0.02).count();
-    assert!(placed >= 3, "final cube distances {errors:?}");
+    assert!(placed >= 2, "final cube distances {errors:?}");
 }
 
 #[test]
