@@ -9,23 +9,30 @@ use crate::plant::{Plant, PlantState, RolloutBatch, Transition};
 use crate::rng::{Purpose, StreamKey};
 use crate::rollout::running_rate;
 use parry3d::math::Pose;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::time::Instant;
 
-/// What happened in one episode.
-#[derive(Clone, Debug, Serialize)]
+/// What happened in one episode. It is read back from a sharded run's partial results, with
+/// the per-step series its JSON leaves out carried beside it ([`EpisodeSeries`]).
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct EpisodeReport {
     /// The plant never touched a killing set.
     pub survived: bool,
     /// Total cost `control_cost + running_cost + terminal_cost`; `inf` if killed.
-    #[serde(serialize_with = "crate::report::finite_or_string")]
+    #[serde(
+        serialize_with = "crate::report::finite_or_string",
+        deserialize_with = "crate::report::number_or_name"
+    )]
     pub cost: f64,
     /// `sum 1/2 u^T R u dt` over the executed controls.
     pub control_cost: f64,
     /// `sum V dt` along the executed path (potentials and running costs).
     pub running_cost: f64,
     /// `phi` at the final state (`inf` if killed).
-    #[serde(serialize_with = "crate::report::finite_or_string")]
+    #[serde(
+        serialize_with = "crate::report::finite_or_string",
+        deserialize_with = "crate::report::number_or_name"
+    )]
     pub terminal_cost: f64,
     /// Control steps executed.
     pub steps: usize,
@@ -52,11 +59,17 @@ pub struct EpisodeReport {
     /// (counted among `unreliable_steps`).
     pub heavy_tailed_steps: usize,
     /// Median over control steps of the weights' tail shape ([`crate::pareto::pareto_k`]).
-    #[serde(serialize_with = "crate::report::finite_or_string")]
+    #[serde(
+        serialize_with = "crate::report::finite_or_string",
+        deserialize_with = "crate::report::number_or_name"
+    )]
     pub median_pareto_k: f64,
     /// Each control step's weight tail shape (`"inf"` where fewer than five rollouts
     /// survived).
-    #[serde(serialize_with = "crate::report::finite_or_string_vec")]
+    #[serde(
+        serialize_with = "crate::report::finite_or_string_vec",
+        deserialize_with = "crate::report::number_or_name_vec"
+    )]
     pub pareto_k: Vec<f64>,
     /// Mean number of draws of rollouts per control step (the adaptive sampler's iterations).
     pub mean_draws: f64,
@@ -77,16 +90,16 @@ pub struct EpisodeReport {
     pub diverged_rollouts: usize,
     /// Largest `|v_i| / limit_i` over the episode's states, for the coordinates with a speed
     /// limit (an arm's URDF `<limit velocity>`); absent when none has one.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub peak_speed_fraction: Option<f64>,
     /// Largest `|input_i| / limit_i` over the inputs the plant received (control plus noise),
     /// for the channels with an effort limit (a torque-driven arm's `<limit effort>`); absent
     /// when none has one.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub peak_effort_fraction: Option<f64>,
     /// Mean squared jerk of the coordinates along the executed path (`(Δ³q/dt³)²`, per step
     /// and coordinate; see [`crate::motion::mean_squared_jerk`]); absent below four states.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub mean_squared_jerk: Option<f64>,
     /// Effective sample size of each control step.
     #[serde(skip)]
@@ -104,42 +117,113 @@ pub struct EpisodeReport {
     #[serde(skip)]
     pub controls: Vec<Vec<f64>>,
     /// Where the episode started, when its start was drawn (a scenario's `ring` starts).
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub start: Option<Vec<f64>>,
     /// What killed the plant, if something did.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub death: Option<String>,
     /// With a reach cost: the distance from its frame to the target at the end, m.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub reach_error: Option<f64>,
     /// With a reach cost that sets an orientation: the angle from its frame's rotation to the
     /// target rotation at the end, rad.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub orientation_error: Option<f64>,
     /// With an `object` cost: the object's final planar distance to its target, m.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub object_error: Option<f64>,
     /// With an `object` cost: the first time the object was within
     /// [`OBJECT_SETTLED`] of its target, s (`null` if it never was).
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "crate::report::present_option"
+    )]
     pub object_settle_time: Option<Option<f64>>,
     /// Where the rollouts step a model of the true plant ([`Plant::simulator`]): how far the
     /// model's step parts from the simulator's.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub model_mismatch: Option<ModelMismatch>,
     /// Each step's deviation behind `model_mismatch`, m (empty without a simulator).
     #[serde(skip)]
     pub model_deviations: Vec<f64>,
 }
 
+/// An episode's report with the per-step series its JSON leaves out: everything a summary or
+/// a comparison of episodes reads, as a sharded run's partial result carries it.
+#[derive(Debug, Serialize, Deserialize)]
+pub struct EpisodeRecord {
+    /// The report, as `run --json` prints it.
+    pub report: EpisodeReport,
+    /// Its per-step series.
+    pub series: EpisodeSeries,
+}
+
+/// The per-step series of an [`EpisodeReport`] (its fields of the same names).
+#[derive(Debug, Default, Serialize, Deserialize)]
+pub struct EpisodeSeries {
+    #[serde(
+        serialize_with = "crate::report::finite_or_string_vec",
+        deserialize_with = "crate::report::number_or_name_vec"
+    )]
+    ess: Vec<f64>,
+    #[serde(
+        serialize_with = "crate::report::finite_or_string_vec",
+        deserialize_with = "crate::report::number_or_name_vec"
+    )]
+    ess_fraction: Vec<f64>,
+    #[serde(
+        serialize_with = "crate::report::finite_or_string_vec",
+        deserialize_with = "crate::report::number_or_name_vec"
+    )]
+    step_ms: Vec<f64>,
+    states: Vec<PlantState>,
+    #[serde(
+        serialize_with = "crate::report::finite_or_string_rows",
+        deserialize_with = "crate::report::number_or_name_rows"
+    )]
+    controls: Vec<Vec<f64>>,
+    #[serde(
+        serialize_with = "crate::report::finite_or_string_vec",
+        deserialize_with = "crate::report::number_or_name_vec"
+    )]
+    model_deviations: Vec<f64>,
+}
+
+impl From<EpisodeReport> for EpisodeRecord {
+    fn from(mut r: EpisodeReport) -> Self {
+        let series = EpisodeSeries {
+            ess: std::mem::take(&mut r.ess),
+            ess_fraction: std::mem::take(&mut r.ess_fraction),
+            step_ms: std::mem::take(&mut r.step_ms),
+            states: std::mem::take(&mut r.states),
+            controls: std::mem::take(&mut r.controls),
+            model_deviations: std::mem::take(&mut r.model_deviations),
+        };
+        Self { report: r, series }
+    }
+}
+
+impl From<EpisodeRecord> for EpisodeReport {
+    fn from(EpisodeRecord { mut report, series }: EpisodeRecord) -> Self {
+        report.ess = series.ess;
+        report.ess_fraction = series.ess_fraction;
+        report.step_ms = series.step_ms;
+        report.states = series.states;
+        report.controls = series.controls;
+        report.model_deviations = series.model_deviations;
+        report
+    }
+}
+
 /// How far the rollouts' model of the plant parts from the simulator the episode's true plant
 /// steps: from each true state, with the input the true plant received (control and noise),
 /// the distance between the traced point (an arm's tool) after the model's step and after the
 /// simulator's, over the episode's steps.
-#[derive(Clone, Copy, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct ModelMismatch {
     /// What the true plant steps (e.g. `"rapier"`: Rapier's multibody pipeline).
-    pub simulator: &'static str,
+    pub simulator: std::borrow::Cow<'static, str>,
     /// Median over the steps, m.
     pub median_m: f64,
     /// 99th percentile over the steps, m.
@@ -151,7 +235,10 @@ pub struct ModelMismatch {
 impl ModelMismatch {
     /// The statistics of per-step deviations (m; those that are not finite are left out),
     /// `None` without any.
-    pub fn of(simulator: &'static str, deviations: &[f64]) -> Option<Self> {
+    pub fn of(
+        simulator: impl Into<std::borrow::Cow<'static, str>>,
+        deviations: &[f64],
+    ) -> Option<Self> {
         let mut finite: Vec<f64> = deviations
             .iter()
             .copied()
@@ -159,7 +246,7 @@ impl ModelMismatch {
             .collect();
         finite.sort_by(f64::total_cmp);
         (!finite.is_empty()).then(|| Self {
-            simulator,
+            simulator: simulator.into(),
             median_m: median(&finite),
             p99_m: crate::timing::quantile(&finite, 0.99),
             max_m: finite[finite.len() - 1],

@@ -51,6 +51,7 @@ pub mod rng;
 pub mod rollout;
 pub mod sampler;
 pub mod scenario;
+pub mod shard;
 pub mod summary;
 pub mod sweep;
 pub mod timing;

@@ -6,7 +6,7 @@ use crate::controller::Controller;
 use crate::error::{Error, Result};
 use crate::exact::SlitProblem;
 use crate::scenario::Scenario;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// Half the spacing of the states used for the slope at `x = 0`.
@@ -53,19 +53,25 @@ fn step<'a>(node: &'a mut toml::Value, part: &str) -> Option<&'a mut toml::Value
 }
 
 /// One estimate of the sweep.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SweepRow {
     /// The swept parameter's value.
     pub value: f64,
     /// Position on the (first) actuated axis.
     pub x: f64,
     /// Cost-to-go (`inf` when every rollout died).
-    #[serde(serialize_with = "crate::report::finite_or_string")]
+    #[serde(
+        serialize_with = "crate::report::finite_or_string",
+        deserialize_with = "crate::report::number_or_name"
+    )]
     pub cost_to_go: f64,
     /// Control on the first actuated axis and its standard error.
     pub control: f64,
     /// Standard error of `control`.
-    #[serde(serialize_with = "crate::report::finite_or_string")]
+    #[serde(
+        serialize_with = "crate::report::finite_or_string",
+        deserialize_with = "crate::report::number_or_name"
+    )]
     pub control_std_error: f64,
     /// Effective sample size.
     pub ess: f64,
@@ -74,13 +80,17 @@ pub struct SweepRow {
 }
 
 /// The slope of the control at `x = 0` for one value.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct Slope {
     /// The swept parameter's value.
     pub value: f64,
     /// `(u(h) - u(-h)) / 2h` with `h = SLOPE_STEP`.
     pub slope: f64,
     /// Its standard error (the two estimates taken as independent).
+    #[serde(
+        serialize_with = "crate::report::finite_or_string",
+        deserialize_with = "crate::report::number_or_name"
+    )]
     pub std_error: f64,
     /// `nu T` for this value, when the scenario has a wall (`T`: time to it).
     pub nu_t: Option<f64>,
@@ -106,84 +116,129 @@ pub struct Sweep {
     pub sign_change_nu_t: Option<f64>,
 }
 
+/// The estimates of one value of the swept parameter: a sweep's unit of work (a sharded
+/// sweep's item).
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SweepPoint {
+    /// One row per state.
+    pub rows: Vec<SweepRow>,
+    /// The slope at `x = 0`.
+    pub slope: Slope,
+}
+
+/// What a sweep estimates at each value: the scenario's source and file (for its relative
+/// paths), the dotted key, the states on the first actuated axis at `time`, and the sample
+/// count and seed overriding the scenario's.
+#[derive(Clone, Debug)]
+pub struct SweepSpec<'a> {
+    /// The scenario's TOML.
+    pub source: &'a str,
+    /// Its file.
+    pub file: &'a Path,
+    /// The dotted key swept.
+    pub param: &'a str,
+    /// Positions on the first actuated axis.
+    pub states: &'a [f64],
+    /// Time of the states (s).
+    pub time: f64,
+    /// Rollouts per estimate, if not the scenario's.
+    pub samples: Option<usize>,
+    /// Seed, if not the scenario's.
+    pub seed: Option<u64>,
+}
+
 /// Runs the sweep. The states lie on the first actuated axis; the other axes sit where the
 /// drift carries the start by `time`. `progress(done, total)` is called after each value.
-#[allow(clippy::too_many_arguments)]
 pub fn sweep(
-    source: &str,
-    file: &Path,
-    param: &str,
+    spec: &SweepSpec,
     values: &[f64],
-    states: &[f64],
-    time: f64,
-    samples: Option<usize>,
-    seed: Option<u64>,
     progress: &mut dyn FnMut(usize, usize),
 ) -> Result<Sweep> {
-    let mut rows = Vec::new();
-    let mut slopes = Vec::new();
+    let mut points = Vec::with_capacity(values.len());
     for (i, &value) in values.iter().enumerate() {
-        let scenario = Scenario::parse(&set_param(source, param, value)?, file)?;
-        let (plant, start) = scenario.point_mass()?;
-        let axis = plant.actuated()[0];
-        let mut settings = scenario.settings.clone();
-        if let Some(n) = samples {
-            settings.samples = n;
+        points.push(sweep_point(spec, value)?);
+        progress(i + 1, values.len());
+    }
+    Ok(assemble(spec.param, spec.time, points))
+}
+
+/// The estimates at one value (each value's estimates use the same streams whatever other
+/// values are swept, so a sweep can be split by value exactly).
+pub fn sweep_point(spec: &SweepSpec, value: f64) -> Result<SweepPoint> {
+    let scenario = Scenario::parse(&set_param(spec.source, spec.param, value)?, spec.file)?;
+    let time = spec.time;
+    let (plant, start) = scenario.point_mass()?;
+    let axis = plant.actuated()[0];
+    let mut settings = scenario.settings.clone();
+    if let Some(n) = spec.samples {
+        settings.samples = n;
+    }
+    if let Some(s) = spec.seed {
+        settings.seed = s;
+    }
+    let controller = Controller::new(scenario.point_mass_problem()?, settings)?;
+    let drift = plant.drift();
+    let at = |x: f64| {
+        let mut p = [0.0; 3];
+        for (k, v) in p.iter_mut().enumerate() {
+            *v = if k == axis {
+                x
+            } else {
+                start[k] + drift[k] * time
+            };
         }
-        if let Some(s) = seed {
-            settings.seed = s;
-        }
-        let controller = Controller::new(scenario.point_mass_problem()?, settings)?;
-        let drift = plant.drift();
-        let at = |x: f64| {
-            let mut p = [0.0; 3];
-            for (k, v) in p.iter_mut().enumerate() {
-                *v = if k == axis {
-                    x
-                } else {
-                    start[k] + drift[k] * time
-                };
-            }
-            plant.state_at(p)
-        };
-        let estimate = |x: f64| controller.estimate(&at(x), time).map(|o| o.estimate);
-        for &x in states {
-            let e = estimate(x)?;
-            rows.push(SweepRow {
-                value,
-                x,
-                cost_to_go: e.cost_to_go,
-                control: e.control[0],
-                control_std_error: e.control_std_error[0],
-                ess: e.ess,
-                alive_fraction: e.alive_fraction,
-            });
-        }
-        let (up, down) = (estimate(SLOPE_STEP)?, estimate(-SLOPE_STEP)?);
-        let slope = (up.control[0] - down.control[0]) / (2.0 * SLOPE_STEP);
-        let std_error =
-            up.control_std_error[0].hypot(down.control_std_error[0]) / (2.0 * SLOPE_STEP);
-        let slit = SlitProblem::of(&scenario);
-        let to_wall = slit.as_ref().and_then(|s| {
-            let (at_wall, _) = s.wall.as_ref()?;
-            let t = (at_wall - (start[s.forward] + drift[s.forward] * time)) / s.speed;
-            (t > 0.0).then_some((t, s))
+        plant.state_at(p)
+    };
+    let estimate = |x: f64| controller.estimate(&at(x), time).map(|o| o.estimate);
+    let mut rows = Vec::with_capacity(spec.states.len());
+    for &x in spec.states {
+        let e = estimate(x)?;
+        rows.push(SweepRow {
+            value,
+            x,
+            cost_to_go: e.cost_to_go,
+            control: e.control[0],
+            control_std_error: e.control_std_error[0],
+            ess: e.ess,
+            alive_fraction: e.alive_fraction,
         });
-        let nu_t = to_wall.map(|(t, s)| s.nu * t);
-        // The law's own difference quotient over the same states, so that the comparison
-        // carries no finite-difference error.
-        let h = SLOPE_STEP;
-        let theory = to_wall
-            .filter(|(_, s)| s.weight == 0.0)
-            .map(|(t, s)| ((h / (s.nu * t)).tanh() / h - 1.0) / t);
-        slopes.push(Slope {
+    }
+    let (up, down) = (estimate(SLOPE_STEP)?, estimate(-SLOPE_STEP)?);
+    let slope = (up.control[0] - down.control[0]) / (2.0 * SLOPE_STEP);
+    let std_error = up.control_std_error[0].hypot(down.control_std_error[0]) / (2.0 * SLOPE_STEP);
+    let slit = SlitProblem::of(&scenario);
+    let to_wall = slit.as_ref().and_then(|s| {
+        let (at_wall, _) = s.wall.as_ref()?;
+        let t = (at_wall - (start[s.forward] + drift[s.forward] * time)) / s.speed;
+        (t > 0.0).then_some((t, s))
+    });
+    let nu_t = to_wall.map(|(t, s)| s.nu * t);
+    // The law's own difference quotient over the same states, so that the comparison
+    // carries no finite-difference error.
+    let h = SLOPE_STEP;
+    let theory = to_wall
+        .filter(|(_, s)| s.weight == 0.0)
+        .map(|(t, s)| ((h / (s.nu * t)).tanh() / h - 1.0) / t);
+    Ok(SweepPoint {
+        rows,
+        slope: Slope {
             value,
             slope,
             std_error,
             nu_t,
             theory,
-        });
-        progress(i + 1, values.len());
+        },
+    })
+}
+
+/// The sweep of its points, in the order of the values: the rows, the slopes and where the
+/// slope changes sign.
+pub fn assemble(param: &str, time: f64, points: Vec<SweepPoint>) -> Sweep {
+    let mut rows = Vec::new();
+    let mut slopes = Vec::with_capacity(points.len());
+    for p in points {
+        rows.extend(p.rows);
+        slopes.push(p.slope);
     }
     let crossing = slopes
         .windows(2)
@@ -194,12 +249,12 @@ pub fn sweep(
     };
     let sign_change = crossing.map(|w| interpolate(w[0].value, w[1].value, w));
     let sign_change_nu_t = crossing.and_then(|w| Some(interpolate(w[0].nu_t?, w[1].nu_t?, w)));
-    Ok(Sweep {
+    Sweep {
         param: param.to_string(),
         time,
         rows,
         slopes,
         sign_change,
         sign_change_nu_t,
-    })
+    }
 }

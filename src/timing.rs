@@ -2,10 +2,10 @@
 //! step times carries its 90th and 99th percentiles, its maximum and the steps that missed
 //! the deadline.
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Wall times of a set of control steps (ms), summarised.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct StepTimes {
     /// Median control step.
     pub median_step_ms: f64,

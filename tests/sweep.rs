@@ -1,6 +1,6 @@
 //! Parameter sweeps and the delayed-choice symmetry breaking at nu T = 1.
 
-use pathint::sweep::{set_param, sweep};
+use pathint::sweep::{SweepSpec, set_param, sweep};
 use std::path::Path;
 
 fn delayed_choice() -> (String, std::path::PathBuf) {
@@ -15,18 +15,16 @@ fn delayed_choice() -> (String, std::path::PathBuf) {
 fn slope_changes_sign_between_0_8_and_1_25() {
     let (source, path) = delayed_choice();
     let values = [0.5, 0.8, 1.0, 1.25, 2.0];
-    let s = sweep(
-        &source,
-        &path,
-        "noise.nu",
-        &values,
-        &[],
-        1.0,
-        Some(200_000),
-        Some(1),
-        &mut |_, _| {},
-    )
-    .unwrap();
+    let spec = SweepSpec {
+        source: &source,
+        file: &path,
+        param: "noise.nu",
+        states: &[],
+        time: 1.0,
+        samples: Some(200_000),
+        seed: Some(1),
+    };
+    let s = sweep(&spec, &values, &mut |_, _| {}).unwrap();
     let at = s.sign_change_nu_t.expect("a sign change");
     println!(
         "sign change at nu T = {at:.4}; slopes {:?}",

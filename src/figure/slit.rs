@@ -7,26 +7,38 @@ use crate::error::{Error, Result};
 use crate::exact::SlitProblem;
 use crate::sampler::SamplerKind;
 use crate::scenario::Scenario;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// One row of the table: one start position.
-#[derive(Clone, Debug, Serialize)]
+#[derive(Clone, Debug, Serialize, Deserialize)]
 pub struct SlitRow {
     /// Lateral start position (the actuated axis).
     pub x: f64,
     /// The closed form, if the scenario has one.
     pub exact: Option<f64>,
     /// The Laplace approximation `-lambda log sum exp(-S/lambda)` (`inf`: no mode found).
-    #[serde(serialize_with = "crate::report::finite_or_string")]
+    #[serde(
+        serialize_with = "crate::report::finite_or_string",
+        deserialize_with = "crate::report::number_or_name"
+    )]
     pub laplace: f64,
     /// Laplace-guided Monte Carlo estimate of J and its standard error.
-    #[serde(serialize_with = "crate::report::finite_or_string")]
+    #[serde(
+        serialize_with = "crate::report::finite_or_string",
+        deserialize_with = "crate::report::number_or_name"
+    )]
     pub laplace_mc: f64,
     /// Standard error of `laplace_mc`.
-    #[serde(serialize_with = "crate::report::finite_or_string")]
+    #[serde(
+        serialize_with = "crate::report::finite_or_string",
+        deserialize_with = "crate::report::number_or_name"
+    )]
     pub laplace_mc_std_error: f64,
     /// Naive (uncontrolled-diffusion) Monte Carlo estimate (`inf` when every rollout died).
-    #[serde(serialize_with = "crate::report::finite_or_string")]
+    #[serde(
+        serialize_with = "crate::report::finite_or_string",
+        deserialize_with = "crate::report::number_or_name"
+    )]
     pub naive_mc: f64,
     /// Fraction of the naive rollouts that survived.
     pub naive_alive_fraction: f64,
@@ -78,8 +90,8 @@ pub fn table(
     Ok(rows)
 }
 
-/// The figure of a table.
-pub fn panel(scenario: &Scenario, samples: usize, rows: &[SlitRow]) -> Panel {
+/// The figure of a scenario's table.
+pub fn panel(scenario_name: &str, samples: usize, rows: &[SlitRow]) -> Panel {
     let line = |name: &str, points: Vec<(f64, f64)>, mark, color| Series {
         name: name.into(),
         points,
@@ -132,7 +144,7 @@ pub fn panel(scenario: &Scenario, samples: usize, rows: &[SlitRow]) -> Panel {
     ));
     Panel {
         y_range,
-        title: format!("{}: J(x, 0)", scenario.name),
+        title: format!("{scenario_name}: J(x, 0)"),
         x_label: "x (start position on the actuated axis)".into(),
         y_label: "J = -lambda log psi".into(),
         series,

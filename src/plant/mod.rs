@@ -32,11 +32,19 @@ use parry3d::shape::SharedShape;
 
 /// Generalised positions `q` and velocities `v` (SI units). For a point mass `q` is the
 /// position and `v` the velocity of the body in the world frame.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PlantState {
     /// Generalised positions.
+    #[serde(
+        serialize_with = "crate::report::finite_or_string_vec",
+        deserialize_with = "crate::report::number_or_name_vec"
+    )]
     pub q: Vec<f64>,
     /// Generalised velocities.
+    #[serde(
+        serialize_with = "crate::report::finite_or_string_vec",
+        deserialize_with = "crate::report::number_or_name_vec"
+    )]
     pub v: Vec<f64>,
 }
 

@@ -290,13 +290,13 @@ pub fn summarize(episodes: &[EpisodeReport], deadline_ms: f64) -> RunSummary {
         }),
         model_mismatch: episodes
             .iter()
-            .find_map(|e| e.model_mismatch)
+            .find_map(|e| e.model_mismatch.as_ref())
             .and_then(|m| {
                 let all: Vec<f64> = episodes
                     .iter()
                     .flat_map(|e| e.model_deviations.iter().copied())
                     .collect();
-                crate::episode::ModelMismatch::of(m.simulator, &all)
+                crate::episode::ModelMismatch::of(m.simulator.clone(), &all)
             }),
     }
 }

@@ -138,6 +138,57 @@ pub(crate) struct SweepArgs {
     /// Also write the rows: CSV, or JSON if the name ends in .json.
     #[arg(long)]
     pub(crate) table: Option<PathBuf>,
+    #[command(flatten)]
+    pub(crate) shard: ShardArgs,
+}
+
+/// Splitting a study over machines: `--shard K/N --out FILE.jsonl`.
+#[derive(Args)]
+pub(crate) struct ShardArgs {
+    /// Run only shard K of N of the command's work items (episodes, sweep values), K from 0
+    /// to N-1 (Slurm: $SLURM_ARRAY_TASK_ID of --array=0-(N-1)), with the whole study's seeds
+    /// and streams, and write them to --out instead of reporting; `pathint merge` makes the
+    /// whole study's output of the N files.
+    #[arg(long, value_name = "K/N", value_parser = parse_shard, requires = "out")]
+    pub(crate) shard: Option<Shard>,
+    /// With --shard: the shard's partial result, JSON lines (the name ends in .jsonl).
+    #[arg(long, value_name = "FILE.jsonl", requires = "shard")]
+    pub(crate) out: Option<PathBuf>,
+}
+
+impl ShardArgs {
+    /// The shard and its file, when sharded.
+    pub(crate) fn get(&self) -> Option<(Shard, &PathBuf)> {
+        self.shard.zip(self.out.as_ref())
+    }
+}
+
+pub(crate) fn parse_shard(s: &str) -> std::result::Result<Shard, String> {
+    Shard::parse(s).map_err(|e| {
+        e.to_string()
+            .trim_start_matches(&format!("--shard {s}: "))
+            .to_string()
+    })
+}
+
+#[derive(Args)]
+pub(crate) struct MergeArgs {
+    /// The partial results of every shard (the .jsonl files of `--shard K/N --out FILE`).
+    #[arg(required = true, value_name = "FILES")]
+    pub(crate) files: Vec<PathBuf>,
+    /// Only list the shards: complete, incomplete (failed or still running), missing or
+    /// given twice; exits with 2 unless every shard is complete.
+    #[arg(long)]
+    pub(crate) status: bool,
+    /// Print one JSON object on stdout instead of the readable report (`run`, `sweep`).
+    #[arg(long)]
+    pub(crate) json: bool,
+    /// For a `figure slit` study: the picture, a .svg or .png file.
+    #[arg(long)]
+    pub(crate) out: Option<PathBuf>,
+    /// For a `sweep` or `figure slit` study: also write the rows, CSV or JSON (.json).
+    #[arg(long)]
+    pub(crate) table: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -208,9 +259,14 @@ pub(crate) struct SymmetryArgs {
 pub(crate) struct SlitArgs {
     /// Scenario file (TOML).
     pub(crate) scenario: PathBuf,
-    /// The picture: a .svg or .png file.
+    /// The picture: a .svg or .png file; with --shard, the shard's partial result (.jsonl),
+    /// and `pathint merge --out` draws the picture.
     #[arg(long)]
     pub(crate) out: PathBuf,
+    /// Estimate only shard K of N of the grid points (K from 0 to N-1), with the whole
+    /// grid's seeds, and write them to --out (see `run --shard`).
+    #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+    pub(crate) shard: Option<Shard>,
     /// Also write the numbers: CSV, or JSON if the name ends in .json.
     #[arg(long)]
     pub(crate) table: Option<PathBuf>,
@@ -306,6 +362,8 @@ pub(crate) struct RunArgs {
     pub(crate) realtime: bool,
     #[command(flatten)]
     pub(crate) record: RecordArgs,
+    #[command(flatten)]
+    pub(crate) shard: ShardArgs,
 }
 
 /// A controller run on the same plant noise as the path-integral one (`run --compare`).
@@ -315,6 +373,16 @@ pub(crate) enum Baseline {
     Deterministic,
     /// The closed form's optimal control, for a slit scenario that has one.
     Exact,
+}
+
+impl Baseline {
+    /// Its name on the command line.
+    pub(crate) fn name(self) -> &'static str {
+        match self {
+            Baseline::Deterministic => "deterministic",
+            Baseline::Exact => "exact",
+        }
+    }
 }
 
 /// Rerun recording of one episode (the path-integral controller's).

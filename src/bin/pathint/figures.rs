@@ -1,6 +1,7 @@
 //! `sweep` and `figure`: grids of estimates, tables and the paper's figures.
 
 use super::*;
+use crate::study::{SlitStudy, SweepStudy, finish_slit, finish_sweep, partial_writer, wrote_shard};
 
 /// One line `NAME (UNIT, end of each episode): v0 v1 ..` when some episode has the value
 /// (`-` where one has not).
@@ -18,47 +19,56 @@ fn grid(from: f64, to: f64, points: usize, samples: usize) -> Result<Vec<f64>> {
 
 pub(crate) fn figure_slit(args: &SlitArgs) -> Result<()> {
     let xs = grid(args.from, args.to, args.points, args.samples)?;
-    pathint::figure::plot::check_path(&args.out)?;
+    if args.shard.is_none() {
+        pathint::figure::plot::check_path(&args.out)?;
+    }
     let scenario = load_with_seed(&args.scenario, args.seed)?;
-    let line = progress(format!("start position 1/{}", xs.len()));
-    let rows = pathint::figure::slit::table(&scenario, args.samples, &xs, &mut |done, total| {
-        line.set(format!("start position {}/{total}", (done + 1).min(total)))
-    })?;
+    let study = SlitStudy {
+        scenario: scenario.name.clone(),
+        xs: xs.clone(),
+        samples: args.samples,
+        seed: scenario.settings.seed,
+    };
+    let shard = args.shard.unwrap_or(Shard::WHOLE);
+    let share = shard.share(xs.len());
+    let mut writer = args
+        .shard
+        .map(|s| {
+            partial_writer(
+                "figure slit",
+                &args.scenario,
+                &study,
+                s,
+                &args.out,
+                xs.len(),
+            )
+        })
+        .transpose()?;
+    let line = progress(format!("start position 1/{}", share.len()));
+    let rows = pathint::figure::slit::table(
+        &scenario,
+        args.samples,
+        &xs[share.clone()],
+        &mut |done, total| line.set(format!("start position {}/{total}", (done + 1).min(total))),
+    )?;
     drop(line);
-    let panel = pathint::figure::slit::panel(&scenario, args.samples, &rows);
-    pathint::figure::plot::draw(&args.out, &[panel], 1)?;
-    if let Some(table) = &args.table {
-        pathint::figure::write_table(table, &rows)?;
+    match writer.as_mut() {
+        Some(w) => {
+            for (i, row) in share.clone().zip(&rows) {
+                w.item(i, row)?;
+            }
+            writer.expect("sharded").finish()?;
+            wrote_shard(shard, &args.out, "start positions", share);
+            Ok(())
+        }
+        None => finish_slit(
+            &scenario.name,
+            args.samples,
+            &rows,
+            &args.out,
+            args.table.as_deref(),
+        ),
     }
-    let errors: Vec<f64> = rows
-        .iter()
-        .filter_map(|r| r.exact.map(|e| (r.laplace_mc - e).abs()))
-        .collect();
-    println!("wrote {}", args.out.display());
-    if !errors.is_empty() {
-        let max = errors.iter().cloned().fold(0.0, f64::max);
-        let shift: Vec<f64> = rows
-            .iter()
-            .filter_map(|r| r.exact.map(|e| r.laplace - e))
-            .collect();
-        let (lo, hi) = shift
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), s| {
-                (a.min(*s), b.max(*s))
-            });
-        let dead = rows.iter().filter(|r| !r.naive_mc.is_finite()).count();
-        println!(
-            "max |J_laplace_mc - J_exact| = {max:.4} over {} points (N = {})",
-            errors.len(),
-            args.samples
-        );
-        println!("J_laplace - J_exact from {lo:.4} to {hi:.4}");
-        println!(
-            "naive MC: every rollout died at {dead} of {} points",
-            rows.len()
-        );
-    }
-    Ok(())
 }
 
 pub(crate) fn sweep(args: &SweepArgs) -> Result<()> {
@@ -72,68 +82,57 @@ pub(crate) fn sweep(args: &SweepArgs) -> Result<()> {
         path: args.scenario.clone(),
         source,
     })?;
-    let line = progress(format!("{} value 1/{}", args.param, args.values.len()));
-    let report = pathint::sweep::sweep(
-        &source,
-        &args.scenario,
-        &args.param,
-        &args.values,
-        &args.states,
-        args.time,
-        args.samples,
-        args.seed,
-        &mut |done, total| {
+    let spec = pathint::sweep::SweepSpec {
+        source: &source,
+        file: &args.scenario,
+        param: &args.param,
+        states: &args.states,
+        time: args.time,
+        samples: args.samples,
+        seed: args.seed,
+    };
+    let Some((shard, out)) = args.shard.get() else {
+        let line = progress(format!("{} value 1/{}", args.param, args.values.len()));
+        let report = pathint::sweep::sweep(&spec, &args.values, &mut |done, total| {
             line.set(format!(
                 "{} value {}/{total}",
                 args.param,
                 (done + 1).min(total)
             ))
-        },
+        })?;
+        drop(line);
+        return finish_sweep(&report, args.json, args.table.as_deref());
+    };
+    if args.table.is_some() || args.json {
+        return Err(Error::Input(
+            "--table and --json are for the whole sweep: give them to `pathint merge`".into(),
+        ));
+    }
+    let study = SweepStudy {
+        param: args.param.clone(),
+        values: args.values.clone(),
+        states: args.states.clone(),
+        time: args.time,
+        samples: args.samples,
+        seed: args.seed,
+    };
+    let mut writer = partial_writer(
+        "sweep",
+        &args.scenario,
+        &study,
+        shard,
+        out,
+        args.values.len(),
     )?;
+    let share = shard.share(args.values.len());
+    let line = progress(format!("{} value 1/{}", args.param, share.len()));
+    for (done, i) in share.clone().enumerate() {
+        writer.item(i, &pathint::sweep::sweep_point(&spec, args.values[i])?)?;
+        line.set(format!("{} value {}/{}", args.param, done + 2, share.len()));
+    }
     drop(line);
-    if let Some(table) = &args.table {
-        pathint::figure::write_table(table, &report.rows)?;
-    }
-    if args.json {
-        print_json(&report);
-        return Ok(());
-    }
-    println!(
-        "{:>10} {:>8} {:>10} {:>10} {:>10} {:>9} {:>7}",
-        args.param, "x", "J", "u", "u se", "ess", "alive"
-    );
-    for r in &report.rows {
-        println!(
-            "{:>10} {:>8} {:>10.4} {:>10.4} {:>10.4} {:>9.1} {:>7.4}",
-            r.value, r.x, r.cost_to_go, r.control, r.control_std_error, r.ess, r.alive_fraction
-        );
-    }
-    println!(
-        "slope du/dx at x = 0 (from x = +-{}):",
-        pathint::sweep::SLOPE_STEP
-    );
-    for s in &report.slopes {
-        let nu_t = s
-            .nu_t
-            .map(|v| format!("  nu T = {v:.3}"))
-            .unwrap_or_default();
-        let theory = s
-            .theory
-            .map(|v| format!("  theory {v:.4}"))
-            .unwrap_or_default();
-        println!(
-            "  {} = {}: {:.4} +- {:.4}{nu_t}{theory}",
-            args.param, s.value, s.slope, s.std_error
-        );
-    }
-    match (report.sign_change, report.sign_change_nu_t) {
-        (Some(v), Some(nt)) => println!(
-            "the slope changes sign at {} = {v:.4} (nu T = {nt:.4}; theory: nu T = 1)",
-            args.param
-        ),
-        (Some(v), None) => println!("the slope changes sign at {} = {v:.4}", args.param),
-        _ => println!("the slope does not change sign over these values"),
-    }
+    writer.finish()?;
+    wrote_shard(shard, out, "values", share);
     Ok(())
 }
 

@@ -10,6 +10,7 @@ use pathint::problem::Problem;
 use pathint::progress::Progress;
 use pathint::sampler::{ExactSlit, SamplerKind};
 use pathint::scenario::{ProblemTask, Scenario};
+use pathint::shard::Shard;
 use pathint::summary::{
     BaselineReport, EstimateReport, ModesReport, RunReport, compare, summarize,
 };
@@ -20,11 +21,13 @@ mod args;
 mod figures;
 mod inspect;
 mod run;
+mod study;
 
 use args::*;
 use figures::{figure_delayed_choice, figure_slit, figure_symmetry, sweep};
 use inspect::inspect;
 use run::{estimate, run};
+use study::merge;
 
 /// Path-integral stochastic optimal control (Kappen 2005) of Rapier-simulated plants.
 #[derive(Parser)]
@@ -61,6 +64,10 @@ enum Command {
     /// Draw one of the paper's figures from a scenario.
     #[command(subcommand)]
     Figure(FigureCommand),
+    /// Make a sharded study's output (`run`, `sweep` or `figure slit` with `--shard K/N
+    /// --out FILE`) of its shards' partial results, exactly as the unsharded command would
+    /// (wall-clock timings aside), after checking they are every shard of one study.
+    Merge(MergeArgs),
     /// List a URDF's links and joints, its mass, and the world pose of one link at given joint
     /// values, as read back from the Rapier multibody.
     Inspect(InspectArgs),
@@ -91,6 +98,7 @@ fn dispatch(cli: Cli) -> Result<()> {
             with_threads(a.threads, || figure_symmetry(&a))
         }
         Command::Inspect(a) => inspect(&a),
+        Command::Merge(a) => merge(&a),
     }
 }
 

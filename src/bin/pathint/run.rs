@@ -1,6 +1,7 @@
 //! `estimate` and `run`: one estimate, and closed-loop episodes with their baselines and recording.
 
 use super::*;
+use crate::study::{RunItem, RunStudy, partial_writer, print_run, wrote_shard};
 
 pub(crate) fn estimate(args: &EstimateArgs) -> Result<()> {
     scenario(&args.common)?.with_problem(args)
@@ -73,56 +74,74 @@ pub(crate) fn run(args: &RunArgs) -> Result<()> {
             scenario.name
         )));
     }
-    let episodes = run_episodes(&scenario, &start, args.episodes, None, recording.as_ref())?;
-    let (deterministic, exact) = match baseline {
-        Some(Baseline::Deterministic) => (
-            Some(run_episodes(
-                &scenario,
-                &start,
-                args.episodes,
-                baseline,
-                None,
-            )?),
-            None,
-        ),
-        Some(_) => (
-            None,
-            Some(run_episodes(
-                &scenario,
-                &start,
-                args.episodes,
-                baseline,
-                None,
-            )?),
-        ),
-        None => (None, None),
-    };
-    let total_steps = (scenario.duration / scenario.dt).round() as usize;
-    let deadline_ms = scenario.settings.deadline_ms(scenario.dt);
-    let comparison = deterministic
-        .as_ref()
-        .map(|d| compare(&episodes, d, total_steps, scenario.dt));
-    let out = RunReport {
-        scenario: &scenario.name,
-        sampler: scenario.settings.sampler.name(),
+    let sharded = args.shard.get();
+    if sharded.is_some() && args.realtime {
+        return Err(Error::Input(
+            "--shard with --realtime: a real-time run's episodes depend on the wall clock, so \
+             its shards would not merge into one study exactly"
+                .into(),
+        ));
+    }
+    if sharded.is_some() && recording.is_some() {
+        return Err(Error::Input(
+            "--shard with a recording: record the episode in a run of its own (an episode's \
+             noise is its own, so `run --episodes N --record-episode K` shows the sharded \
+             study's episode K)"
+                .into(),
+        ));
+    }
+    let study = RunStudy {
+        scenario: scenario.name.clone(),
+        sampler: scenario.settings.sampler.name().to_string(),
         samples: scenario.settings.samples,
         seed: scenario.settings.seed,
-        start: &start.q,
-        episodes: &episodes,
-        summary: summarize(&episodes, deadline_ms),
-        deterministic: deterministic
-            .as_deref()
-            .map(|d| BaselineReport::new(d, deadline_ms)),
-        exact: exact
-            .as_deref()
-            .map(|d| BaselineReport::new(d, deadline_ms)),
-        comparison,
+        start: start.q.clone(),
+        episodes: args.episodes,
+        compare: baseline.map(|b| b.name().to_string()),
+        package_paths: args.common.package_paths.clone(),
+        total_steps: (scenario.duration / scenario.dt).round() as usize,
+        dt: scenario.dt,
+        deadline_ms: scenario.settings.deadline_ms(scenario.dt),
     };
-    if args.common.json {
-        print_json(&out);
+    let shard = sharded.map_or(Shard::WHOLE, |(s, _)| s);
+    let share = shard.share(args.episodes);
+    let writer = sharded
+        .map(|(s, out)| partial_writer("run", &args.common.scenario, &study, s, out, args.episodes))
+        .transpose()?;
+    let episodes = run_episodes(
+        &scenario,
+        &start,
+        share.clone(),
+        args.episodes,
+        None,
+        recording.as_ref(),
+    )?;
+    let baselines = baseline
+        .map(|b| {
+            run_episodes(
+                &scenario,
+                &start,
+                share.clone(),
+                args.episodes,
+                Some(b),
+                None,
+            )
+        })
+        .transpose()?;
+    let (Some(mut writer), Some((shard, out))) = (writer, sharded) else {
+        print_run(&study, &episodes, baselines.as_deref(), args.common.json);
         return Ok(());
+    };
+    let mut baselines = baselines.map(|b| b.into_iter());
+    for (i, episode) in share.clone().zip(episodes) {
+        let item = RunItem {
+            episode: episode.into(),
+            baseline: baselines.as_mut().and_then(|b| b.next()).map(Into::into),
+        };
+        writer.item(i, &item)?;
     }
-    print!("{out}");
+    writer.finish()?;
+    wrote_shard(shard, out, "episodes", share);
     Ok(())
 }
 
@@ -200,21 +219,25 @@ fn recorder<P: Plant>(
 fn run_episodes(
     scenario: &Scenario,
     start: &PlantState,
+    indices: std::ops::Range<usize>,
     count: usize,
     baseline: Option<Baseline>,
     recording: Option<&Recording>,
 ) -> Result<Vec<EpisodeReport>> {
     scenario.with_problem(Episodes {
         start,
+        indices,
         count,
         baseline,
         recording,
     })
 }
 
-/// `count` closed-loop episodes from `start` (with a baseline controller, and recorded).
+/// Episodes `indices` of `count` closed-loop episodes from `start` (with a baseline
+/// controller, and recorded). Each episode's streams are its index's, whichever others run.
 struct Episodes<'a> {
     start: &'a PlantState,
+    indices: std::ops::Range<usize>,
     count: usize,
     baseline: Option<Baseline>,
     recording: Option<&'a Recording>,
@@ -228,6 +251,7 @@ impl ProblemTask for Episodes<'_> {
             scenario,
             problem,
             self.start,
+            self.indices,
             self.count,
             self.baseline,
             self.recording,
@@ -235,10 +259,12 @@ impl ProblemTask for Episodes<'_> {
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn episodes_with<P: Plant>(
     scenario: &Scenario,
     problem: Problem<P>,
     start: &PlantState,
+    indices: std::ops::Range<usize>,
     count: usize,
     baseline: Option<Baseline>,
     recording: Option<&Recording>,
@@ -263,10 +289,10 @@ fn episodes_with<P: Plant>(
         None => "episode",
     };
     let steps = controller.problem().total_steps();
-    let line = progress(format!("{label} 1/{count}"));
-    let mut episodes = Vec::with_capacity(count);
+    let line = progress(format!("{label} {}/{count}", indices.start + 1));
+    let mut episodes = Vec::with_capacity(indices.len());
     let seed = controller.settings().seed;
-    for e in 0..count {
+    for e in indices {
         let start = &scenario.episode_start(start, seed, e as u64)?;
         #[cfg(feature = "rerun")]
         let mut recorder = match recording {

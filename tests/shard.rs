@@ -1,0 +1,426 @@
+//! Sharded studies: `--shard K/N --out FILE` runs a fixed share of a study's items with the
+//! whole study's streams, and `pathint merge` makes the unsharded output of the partials,
+//! every value equal but wall-clock timings; mismatched, missing, duplicate and incomplete
+//! shards are refused with exit 2 and a message naming them.
+
+mod common;
+
+use common::{json, pathint};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+/// A fresh folder for one test's files.
+fn folder(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("pathint-shard-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn ok(out: &std::process::Output) -> String {
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Runs `args` as shards 0..n, each with `--shard K/n --out DIR/NAME-K.jsonl` (or, for a
+/// figure, with `--out` as the partial), and returns the files.
+fn shards(args: &[&str], n: usize, dir: &Path, name: &str, figure: bool) -> Vec<String> {
+    (0..n)
+        .map(|k| {
+            let file = dir.join(format!("{name}-{n}-{k}.jsonl"));
+            let file = file.to_str().unwrap().to_string();
+            let mut a: Vec<String> = args.iter().map(|s| s.to_string()).collect();
+            a.extend(["--shard".into(), format!("{k}/{n}")]);
+            if !figure {
+                a.extend(["--out".into(), file.clone()]);
+            } else {
+                let out = a.iter().position(|s| s == "--out").unwrap();
+                a[out + 1] = file.clone();
+            }
+            let said = ok(&pathint(&a));
+            assert!(said.contains(&format!("shard {k}/{n}")), "{said}");
+            file
+        })
+        .collect()
+}
+
+/// The wall-clock fields of a report: everything else must agree exactly.
+const WALL_CLOCK: [&str; 6] = [
+    "median_step_ms",
+    "p90_step_ms",
+    "p99_step_ms",
+    "max_step_ms",
+    "deadline_misses",
+    "warmup_ms",
+];
+
+/// `v` without its wall-clock fields, and how many it had.
+fn timeless(v: &Value, dropped: &mut usize) -> Value {
+    match v {
+        Value::Object(m) => {
+            let mut kept = serde_json::Map::new();
+            for (k, v) in m {
+                if WALL_CLOCK.contains(&k.as_str()) {
+                    *dropped += 1;
+                } else {
+                    kept.insert(k.clone(), timeless(v, dropped));
+                }
+            }
+            Value::Object(kept)
+        }
+        Value::Array(a) => Value::Array(a.iter().map(|v| timeless(v, dropped)).collect()),
+        other => other.clone(),
+    }
+}
+
+/// The first path at which two JSON values differ.
+fn first_difference(a: &Value, b: &Value, at: &str) -> Option<String> {
+    match (a, b) {
+        (Value::Object(x), Value::Object(y)) => {
+            for k in x.keys().chain(y.keys()) {
+                match (x.get(k), y.get(k)) {
+                    (Some(p), Some(q)) => {
+                        if let Some(d) = first_difference(p, q, &format!("{at}.{k}")) {
+                            return Some(d);
+                        }
+                    }
+                    _ => return Some(format!("{at}.{k} is in one only")),
+                }
+            }
+            None
+        }
+        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => x
+            .iter()
+            .zip(y)
+            .enumerate()
+            .find_map(|(i, (p, q))| first_difference(p, q, &format!("{at}[{i}]"))),
+        _ => (a != b).then(|| format!("{at}: {a} against {b}")),
+    }
+}
+
+fn assert_same_but_timings(whole: &Value, merged: &Value, what: &str) {
+    let (mut n, mut m) = (0, 0);
+    let (a, b) = (timeless(whole, &mut n), timeless(merged, &mut m));
+    assert_eq!(n, m, "{what}: the same timing fields");
+    if let Some(d) = first_difference(&a, &b, what) {
+        panic!("the merged output differs from the unsharded one at {d}");
+    }
+}
+
+fn merge(files: &[String], extra: &[&str]) -> std::process::Output {
+    let mut a: Vec<&str> = vec!["--quiet", "merge"];
+    a.extend(files.iter().map(|s| s.as_str()));
+    a.extend(extra);
+    pathint(&a)
+}
+
+/// Arm episodes (pooled replica worlds reused between episodes) and slit episodes with the
+/// closed form's control as baseline: 1, 3 and 4 shards (4 shards of 6 episodes: shares of
+/// one and two) merge into the unsharded run.
+#[test]
+fn run_shards_merge_into_the_unsharded_run() {
+    let dir = folder("run");
+    let studies: [&[&str]; 2] = [
+        &[
+            "--quiet",
+            "run",
+            "scenarios/arm_reach.toml",
+            "--episodes",
+            "6",
+            "--samples",
+            "16",
+        ],
+        &[
+            "--quiet",
+            "run",
+            "scenarios/delayed_choice.toml",
+            "--episodes",
+            "6",
+            "--samples",
+            "50",
+            "--compare",
+            "exact",
+        ],
+    ];
+    for (s, args) in studies.iter().enumerate() {
+        let mut whole_args = args.to_vec();
+        whole_args.push("--json");
+        let whole = json(&pathint(&whole_args));
+        for n in [1, 3, 4] {
+            let files = shards(args, n, &dir, &format!("run{s}"), false);
+            let merged = json(&merge(&files, &["--json"]));
+            assert_same_but_timings(&whole, &merged, args[2]);
+            // The readable report of the same study.
+            let text = ok(&merge(&files, &[]));
+            assert!(text.contains("episode"), "{text}");
+        }
+    }
+}
+
+/// Sweep values split 1, 3 and 4 ways (5 values) give the same rows, slopes and sign change,
+/// and the same table.
+#[test]
+fn sweep_shards_merge_into_the_unsharded_sweep() {
+    let dir = folder("sweep");
+    let args = [
+        "--quiet",
+        "sweep",
+        "scenarios/delayed_choice.toml",
+        "--param",
+        "noise.nu",
+        "--values",
+        "0.5,0.8,1,1.25,2",
+        "--states",
+        "-0.5,0,0.5",
+        "--time",
+        "1",
+        "--samples",
+        "2000",
+    ];
+    let table = dir.join("whole.csv");
+    let mut whole_args = args.to_vec();
+    whole_args.extend(["--json", "--table", table.to_str().unwrap()]);
+    let whole = json(&pathint(&whole_args));
+    assert!(whole["sign_change"].is_number(), "{whole}");
+    let text = ok(&pathint(&args));
+    for n in [1, 3, 4] {
+        let files = shards(&args, n, &dir, "sweep", false);
+        let merged_table = dir.join(format!("merged-{n}.csv"));
+        let merged = json(&merge(
+            &files,
+            &["--json", "--table", merged_table.to_str().unwrap()],
+        ));
+        assert_eq!(whole, merged, "{n} shards");
+        assert_eq!(
+            std::fs::read_to_string(&table).unwrap(),
+            std::fs::read_to_string(&merged_table).unwrap()
+        );
+        assert_eq!(text, ok(&merge(&files, &[])), "the readable report");
+    }
+}
+
+/// Fig. 2's grid split 1, 3 and 4 ways: the same table, the same lines, the same picture.
+#[test]
+fn figure_slit_shards_merge_into_the_unsharded_figure() {
+    let dir = folder("slit");
+    let picture = dir.join("whole.svg");
+    let table = dir.join("whole.json");
+    let args = [
+        "--quiet",
+        "figure",
+        "slit",
+        "scenarios/double_slit.toml",
+        "--out",
+        "PICTURE",
+        "--points",
+        "9",
+        "--samples",
+        "100",
+    ];
+    let mut whole_args = args.to_vec();
+    whole_args[5] = picture.to_str().unwrap();
+    whole_args.extend(["--table", table.to_str().unwrap()]);
+    let text = ok(&pathint(&whole_args));
+    let rows: Value = serde_json::from_str(&std::fs::read_to_string(&table).unwrap()).unwrap();
+    assert_eq!(rows.as_array().unwrap().len(), 9);
+    for n in [1, 3, 4] {
+        let files = shards(&args, n, &dir, "slit", true);
+        let (p, t) = (
+            dir.join(format!("m{n}.svg")),
+            dir.join(format!("m{n}.json")),
+        );
+        let merged_text = ok(&merge(
+            &files,
+            &["--out", p.to_str().unwrap(), "--table", t.to_str().unwrap()],
+        ));
+        let merged_rows: Value =
+            serde_json::from_str(&std::fs::read_to_string(&t).unwrap()).unwrap();
+        assert_eq!(rows, merged_rows, "{n} shards");
+        assert_eq!(
+            text.replace(picture.to_str().unwrap(), "PICTURE"),
+            merged_text.replace(p.to_str().unwrap(), "PICTURE")
+        );
+        assert_eq!(
+            std::fs::read(&picture).unwrap(),
+            std::fs::read(&p).unwrap(),
+            "the same picture"
+        );
+    }
+}
+
+/// What `merge` refuses, with exit 2 and a message naming the shard or file and what is
+/// wrong; `merge --status` lists the shards' states.
+#[test]
+fn mismatched_missing_duplicate_and_incomplete_shards_are_refused() {
+    let dir = folder("refuse");
+    let args = |seed: &'static str| {
+        vec![
+            "--quiet",
+            "sweep",
+            "scenarios/delayed_choice.toml",
+            "--param",
+            "noise.nu",
+            "--values",
+            "0.5,1,2",
+            "--states",
+            "0",
+            "--samples",
+            "200",
+            "--seed",
+            seed,
+        ]
+    };
+    let files = shards(&args("1"), 3, &dir, "a", false);
+    let other_seed = shards(&args("2"), 3, &dir, "b", false);
+    // The same scenario with one number changed.
+    let edited = dir.join("edited.toml");
+    let source = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/delayed_choice.toml"),
+    )
+    .unwrap();
+    std::fs::write(&edited, source.replacen("seed = 1", "seed = 1 # edited", 1)).unwrap();
+    let mut edited_args = args("1");
+    edited_args[2] = edited.to_str().unwrap();
+    let other_scenario = shards(&edited_args, 3, &dir, "c", false);
+    // Another version and an interrupted shard, written by hand.
+    let retag = |from: &str, to: &str, edit: &dyn Fn(String) -> String| {
+        std::fs::write(to, edit(std::fs::read_to_string(from).unwrap())).unwrap();
+        to.to_string()
+    };
+    let other_version = retag(
+        &files[1],
+        dir.join("version.jsonl").to_str().unwrap(),
+        &|t| t.replacen(env!("CARGO_PKG_VERSION"), "0.0.0-other", 1),
+    );
+    let cut = retag(&files[1], dir.join("cut.jsonl").to_str().unwrap(), &|t| {
+        let end = t.trim_end().rfind('\n').unwrap();
+        t[..end + 1].to_string()
+    });
+    let not_partial = dir.join("scenario.jsonl");
+    std::fs::write(&not_partial, "name = \"x\"\n").unwrap();
+
+    let cases: Vec<(Vec<String>, &str, Vec<&str>)> = vec![
+        (
+            vec![files[0].clone(), files[2].clone()],
+            "missing",
+            vec!["missing shard 1/3"],
+        ),
+        (
+            vec![
+                files[0].clone(),
+                files[1].clone(),
+                files[1].clone(),
+                files[2].clone(),
+            ],
+            "duplicate",
+            vec!["shard 1/3 twice", &files[1]],
+        ),
+        (
+            vec![files[0].clone(), other_seed[1].clone(), files[2].clone()],
+            "another seed",
+            vec![&other_seed[1], "`seed` is 2 there, 1 in the other"],
+        ),
+        (
+            vec![
+                files[0].clone(),
+                other_scenario[1].clone(),
+                files[2].clone(),
+            ],
+            "another scenario",
+            vec![&other_scenario[1], "another scenario", "fnv1a64:"],
+        ),
+        (
+            vec![files[0].clone(), other_version.clone(), files[2].clone()],
+            "another version",
+            vec![&other_version, "pathint 0.0.0-other"],
+        ),
+        (
+            vec![files[0].clone(), cut.clone(), files[2].clone()],
+            "an incomplete shard",
+            vec![
+                "shard 1/3",
+                &cut,
+                "incomplete",
+                "failed or is still running",
+            ],
+        ),
+        (
+            vec![not_partial.to_str().unwrap().to_string()],
+            "not a partial",
+            vec!["is not a pathint partial result"],
+        ),
+    ];
+    for (given, case, needles) in &cases {
+        let out = merge(given, &["--json"]);
+        let said = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{case}: {said}");
+        assert!(!said.contains("panicked"), "{case}: {said}");
+        for needle in needles {
+            assert!(
+                said.contains(needle),
+                "{case}: expected {needle:?} in {said}"
+            );
+        }
+    }
+    // Options of another kind of study.
+    let out = merge(&files, &["--out", "x.svg"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("not for a `sweep` study"));
+
+    // --status: every state, exit 2 until all are complete.
+    let out = merge(&[files[0].clone(), cut.clone()], &["--status"]);
+    let listed = String::from_utf8_lossy(&out.stdout);
+    assert_eq!(out.status.code(), Some(2), "{listed}");
+    let line = |k: usize| {
+        listed
+            .lines()
+            .find(|l| l.contains(&format!("{k}/3")))
+            .unwrap_or_default()
+            .to_string()
+    };
+    assert!(
+        line(0).contains("complete") && line(0).contains("1 of 1"),
+        "{listed}"
+    );
+    assert!(
+        line(1).contains("incomplete") && line(1).contains("1 of 1"),
+        "{listed}"
+    );
+    assert!(line(2).contains("missing"), "{listed}");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("2 of 3 shards not complete: 1/3, 2/3"));
+    let out = merge(&files, &["--status"]);
+    assert_eq!(out.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("all 3 shards complete"));
+
+    // Bad --shard values name the rule.
+    for (bad, needle) in [
+        ("3/3", "below N = 3"),
+        ("1/0", "at least 1"),
+        ("a/b", "K/N"),
+    ] {
+        let mut a = args("1");
+        a.extend(["--shard", bad, "--out", "/tmp/never.jsonl"]);
+        let out = pathint(&a);
+        assert_eq!(out.status.code(), Some(2), "{bad}");
+        assert!(
+            String::from_utf8_lossy(&out.stderr).contains(needle),
+            "{bad}"
+        );
+    }
+    // A run shard refuses what cannot merge exactly.
+    let out = pathint(&[
+        "run",
+        "scenarios/delayed_choice.toml",
+        "--realtime",
+        "--shard",
+        "0/2",
+        "--out",
+        "/tmp/never.jsonl",
+    ]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("wall clock"));
+}
