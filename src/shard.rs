@@ -479,12 +479,20 @@ pub struct ShardStatus {
     pub files: Vec<PathBuf>,
 }
 
-/// Where a sharded study stands: each shard's state, in order. Files that do not read as
-/// partials, or are of another study than the first, are an error naming them.
+/// Where a sharded study stands: each shard's state, in order. Files that do not exist are
+/// left out (their shards show as missing, unless another file holds them); files that do
+/// not read as partials, or are of another study than the first, are an error naming them.
 pub fn status(paths: &[PathBuf]) -> Result<Vec<ShardStatus>> {
-    let partials = paths.iter().map(|p| read(p)).collect::<Result<Vec<_>>>()?;
+    let partials = paths
+        .iter()
+        .filter(|p| p.exists())
+        .map(|p| read(p))
+        .collect::<Result<Vec<_>>>()?;
     let Some(first) = partials.first() else {
-        return Err(Error::input("no partial results given"));
+        return Err(Error::input(format!(
+            "none of the {} file(s) given exists: no shard has started",
+            paths.len()
+        )));
     };
     let reference = &first.header;
     for p in &partials {

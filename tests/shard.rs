@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::{json, pathint};
+use common::{assert_same_but_timings, json, pathint};
 use serde_json::Value;
 use std::path::{Path, PathBuf};
 
@@ -46,69 +46,6 @@ fn shards(args: &[&str], n: usize, dir: &Path, name: &str, figure: bool) -> Vec<
             file
         })
         .collect()
-}
-
-/// The wall-clock fields of a report: everything else must agree exactly.
-const WALL_CLOCK: [&str; 6] = [
-    "median_step_ms",
-    "p90_step_ms",
-    "p99_step_ms",
-    "max_step_ms",
-    "deadline_misses",
-    "warmup_ms",
-];
-
-/// `v` without its wall-clock fields, and how many it had.
-fn timeless(v: &Value, dropped: &mut usize) -> Value {
-    match v {
-        Value::Object(m) => {
-            let mut kept = serde_json::Map::new();
-            for (k, v) in m {
-                if WALL_CLOCK.contains(&k.as_str()) {
-                    *dropped += 1;
-                } else {
-                    kept.insert(k.clone(), timeless(v, dropped));
-                }
-            }
-            Value::Object(kept)
-        }
-        Value::Array(a) => Value::Array(a.iter().map(|v| timeless(v, dropped)).collect()),
-        other => other.clone(),
-    }
-}
-
-/// The first path at which two JSON values differ.
-fn first_difference(a: &Value, b: &Value, at: &str) -> Option<String> {
-    match (a, b) {
-        (Value::Object(x), Value::Object(y)) => {
-            for k in x.keys().chain(y.keys()) {
-                match (x.get(k), y.get(k)) {
-                    (Some(p), Some(q)) => {
-                        if let Some(d) = first_difference(p, q, &format!("{at}.{k}")) {
-                            return Some(d);
-                        }
-                    }
-                    _ => return Some(format!("{at}.{k} is in one only")),
-                }
-            }
-            None
-        }
-        (Value::Array(x), Value::Array(y)) if x.len() == y.len() => x
-            .iter()
-            .zip(y)
-            .enumerate()
-            .find_map(|(i, (p, q))| first_difference(p, q, &format!("{at}[{i}]"))),
-        _ => (a != b).then(|| format!("{at}: {a} against {b}")),
-    }
-}
-
-fn assert_same_but_timings(whole: &Value, merged: &Value, what: &str) {
-    let (mut n, mut m) = (0, 0);
-    let (a, b) = (timeless(whole, &mut n), timeless(merged, &mut m));
-    assert_eq!(n, m, "{what}: the same timing fields");
-    if let Some(d) = first_difference(&a, &b, what) {
-        panic!("the merged output differs from the unsharded one at {d}");
-    }
 }
 
 fn merge(files: &[String], extra: &[&str]) -> std::process::Output {

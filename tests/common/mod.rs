@@ -259,3 +259,68 @@ pub fn runner(cases: u32) -> proptest::test_runner::TestRunner {
     };
     TestRunner::new_with_rng(config, TestRng::deterministic_rng(RngAlgorithm::ChaCha))
 }
+
+/// The wall-clock fields of a report: everything else must agree exactly.
+pub const WALL_CLOCK: [&str; 6] = [
+    "median_step_ms",
+    "p90_step_ms",
+    "p99_step_ms",
+    "max_step_ms",
+    "deadline_misses",
+    "warmup_ms",
+];
+
+/// `v` without its wall-clock fields, and how many it had.
+fn timeless(v: &serde_json::Value, dropped: &mut usize) -> serde_json::Value {
+    match v {
+        serde_json::Value::Object(m) => {
+            let mut kept = serde_json::Map::new();
+            for (k, v) in m {
+                if WALL_CLOCK.contains(&k.as_str()) {
+                    *dropped += 1;
+                } else {
+                    kept.insert(k.clone(), timeless(v, dropped));
+                }
+            }
+            serde_json::Value::Object(kept)
+        }
+        serde_json::Value::Array(a) => {
+            serde_json::Value::Array(a.iter().map(|v| timeless(v, dropped)).collect())
+        }
+        other => other.clone(),
+    }
+}
+
+/// The first path at which two JSON values differ.
+fn first_difference(a: &serde_json::Value, b: &serde_json::Value, at: &str) -> Option<String> {
+    match (a, b) {
+        (serde_json::Value::Object(x), serde_json::Value::Object(y)) => {
+            for k in x.keys().chain(y.keys()) {
+                match (x.get(k), y.get(k)) {
+                    (Some(p), Some(q)) => {
+                        if let Some(d) = first_difference(p, q, &format!("{at}.{k}")) {
+                            return Some(d);
+                        }
+                    }
+                    _ => return Some(format!("{at}.{k} is in one only")),
+                }
+            }
+            None
+        }
+        (serde_json::Value::Array(x), serde_json::Value::Array(y)) if x.len() == y.len() => x
+            .iter()
+            .zip(y)
+            .enumerate()
+            .find_map(|(i, (p, q))| first_difference(p, q, &format!("{at}[{i}]"))),
+        _ => (a != b).then(|| format!("{at}: {a} against {b}")),
+    }
+}
+
+pub fn assert_same_but_timings(whole: &serde_json::Value, merged: &serde_json::Value, what: &str) {
+    let (mut n, mut m) = (0, 0);
+    let (a, b) = (timeless(whole, &mut n), timeless(merged, &mut m));
+    assert_eq!(n, m, "{what}: the same timing fields");
+    if let Some(d) = first_difference(&a, &b, what) {
+        panic!("the merged output differs from the unsharded one at {d}");
+    }
+}

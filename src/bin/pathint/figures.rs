@@ -21,6 +21,10 @@ pub(crate) fn figure_slit(args: &SlitArgs) -> Result<()> {
     let xs = grid(args.from, args.to, args.points, args.samples)?;
     if args.shard.is_none() {
         pathint::figure::plot::check_path(&args.out)?;
+    } else if args.table.is_some() {
+        return Err(Error::Input(
+            "--table is for the whole figure: give it to `pathint merge`".into(),
+        ));
     }
     let scenario = load_with_seed(&args.scenario, args.seed)?;
     let study = SlitStudy {

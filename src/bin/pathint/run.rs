@@ -82,6 +82,11 @@ pub(crate) fn run(args: &RunArgs) -> Result<()> {
                 .into(),
         ));
     }
+    if sharded.is_some() && args.common.json {
+        return Err(Error::Input(
+            "--json is for the whole study: give it to `pathint merge`".into(),
+        ));
+    }
     if sharded.is_some() && recording.is_some() {
         return Err(Error::Input(
             "--shard with a recording: record the episode in a run of its own (an episode's \

@@ -149,6 +149,15 @@ pub(crate) fn merge(args: &MergeArgs) -> Result<()> {
                 episodes.push(EpisodeReport::from(item.episode));
                 baseline.extend(item.baseline.map(EpisodeReport::from));
             }
+            if settings.compare.is_some() && baseline.len() != episodes.len() {
+                return Err(Error::Input(format!(
+                    "the study compares with `{}`, but {} of its {} episodes have no baseline \
+                     episode",
+                    settings.compare.as_deref().unwrap_or_default(),
+                    episodes.len() - baseline.len(),
+                    episodes.len()
+                )));
+            }
             let baseline = settings.compare.is_some().then_some(baseline.as_slice());
             print_run(&settings, &episodes, baseline, args.json);
             Ok(())
