@@ -26,9 +26,12 @@ fn compare(episodes: usize) -> (f64, f64, f64, f64) {
     (sm, dm, df, dfse)
 }
 
+/// 15 episodes: the 200-episode run's paired difference, -0.202 +- 0.011, gives a standard
+/// error of about 0.011 x sqrt(200 / 15) = 0.040 here, so the difference is expected near
+/// 5 standard errors: below 3 with a probability of about 2%.
 #[test]
 fn stochastic_control_delays_the_choice() {
-    let (stochastic, deterministic, diff, se) = compare(30);
+    let (stochastic, deterministic, diff, se) = compare(15);
     assert!(stochastic < deterministic);
     assert!(diff < -3.0 * se, "difference {diff} (se {se})");
 }

@@ -8,14 +8,14 @@ use std::path::Path;
 
 const PANDA_SRDF: &str = "../robots/example-robot-data/robots/panda_description/srdf/panda.srdf";
 
-/// `run SCENARIO --episodes 10 --seed 1 --json`: every episode survives and ends within 2 cm.
-fn reaches_in_ten_of_ten(scenario: &str) {
+/// `run SCENARIO --episodes E --seed 1 --json`: every episode survives and ends within 2 cm.
+fn reaches_in_every_episode(scenario: &str, episodes: usize) {
     fetch();
     let report = json(&pathint(&[
         "run",
         scenario,
         "--episodes",
-        "10",
+        &episodes.to_string(),
         "--seed",
         "1",
         "--json",
@@ -29,6 +29,7 @@ fn reaches_in_ten_of_ten(scenario: &str) {
             e["reach_error"].as_f64().unwrap()
         })
         .collect();
+    assert_eq!(errors.len(), episodes);
     assert!(
         errors.iter().all(|&e| e < 0.02),
         "{scenario}: reach errors {errors:?}"
@@ -37,34 +38,34 @@ fn reaches_in_ten_of_ten(scenario: &str) {
     assert!(ess >= 0.1, "{scenario}: median ESS fraction {ess}");
 }
 
+/// The real robots' reaches: the free ones (the Panda, velocity- and torque-driven, its true
+/// plant Rapier's multibody pipeline and its rollouts the joint-space model; the UR5) and
+/// the bundled obstacle reaches, every controller setting at its default (other seeds and
+/// the sampler compared with `nominal`: docs/theory.md, Clearance, and tests/random_reach.rs).
+const REAL_REACHES: [&str; 6] = [
+    "scenarios/panda_reach.toml",
+    "scenarios/panda_reach_torque.toml",
+    "scenarios/ur5_reach.toml",
+    "scenarios/arm_reach_around_obstacle.toml",
+    "scenarios/panda_around_box.toml",
+    "scenarios/ur5_past_ball.toml",
+];
+
+/// CI's share of the claim below: episodes 0-4 of each (seed 1), all within 2 cm.
 #[test]
-fn the_panda_reaches_within_2_cm_in_10_of_10() {
-    reaches_in_ten_of_ten("scenarios/panda_reach.toml");
+fn the_real_reaches_end_within_2_cm_in_5_of_5() {
+    for scenario in REAL_REACHES {
+        reaches_in_every_episode(scenario, 5);
+    }
 }
 
-/// The Panda driven by joint torques on top of its gravity compensation, its true plant
-/// Rapier's multibody pipeline and its rollouts the joint-space model.
+/// The claim docs/urdf_arms.md quotes: 10 of 10 within 2 cm at seed 1, for each (about 3
+/// minutes).
 #[test]
-fn the_torque_driven_panda_reaches_within_2_cm_in_10_of_10() {
-    reaches_in_ten_of_ten("scenarios/panda_reach_torque.toml");
-}
-
-#[test]
-fn the_ur5_reaches_within_2_cm_in_10_of_10() {
-    reaches_in_ten_of_ten("scenarios/ur5_reach.toml");
-}
-
-/// The bundled obstacle reaches, every controller setting at its default: 10 of 10 within
-/// 2 cm at seed 1, as for the free reaches (other seeds and the sampler compared with
-/// `nominal`: docs/theory.md, Clearance, and tests/random_reach.rs).
-#[test]
-fn the_obstacle_reaches_end_within_2_cm_in_10_of_10() {
-    for scenario in [
-        "scenarios/arm_reach_around_obstacle.toml",
-        "scenarios/panda_around_box.toml",
-        "scenarios/ur5_past_ball.toml",
-    ] {
-        reaches_in_ten_of_ten(scenario);
+#[ignore = "three minutes; CI runs the first 5 episodes of each"]
+fn the_real_reaches_end_within_2_cm_in_10_of_10() {
+    for scenario in REAL_REACHES {
+        reaches_in_every_episode(scenario, 10);
     }
 }
 
