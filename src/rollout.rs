@@ -471,14 +471,24 @@ fn step_log_ratio<P: Plant>(
 /// Running cost rate `V` at a replica's state: state costs (those on task frames read the
 /// frames' poses from its world) plus the potentials its probes overlap.
 pub(crate) fn running_rate<P: Plant>(problem: &Problem<P>, at: &At<P::Batch>) -> f64 {
-    let costs = &problem.costs;
-    let mut frames = Vec::new();
-    if costs.running_reads_frames() {
-        frames.resize(problem.plant.frame_count(), Pose::IDENTITY);
-        at.world.frame_poses(at.slot, &mut frames);
+    // Each rollout step of an arm that pushes reads its frames: one buffer per thread rather
+    // than an allocation per step.
+    thread_local! {
+        static FRAMES: std::cell::RefCell<Vec<Pose>> = const { std::cell::RefCell::new(Vec::new()) };
     }
+    let costs = &problem.costs;
     let state = at.state;
-    let mut rate = costs.running_rate(state, &frames) + problem.plant.penalty_rate(state);
+    let running = if costs.running_reads_frames() {
+        FRAMES.with_borrow_mut(|frames| {
+            frames.clear();
+            frames.resize(problem.plant.frame_count(), Pose::IDENTITY);
+            at.world.frame_poses(at.slot, frames);
+            costs.running_rate(state, frames)
+        })
+    } else {
+        costs.running_rate(state, &[])
+    };
+    let mut rate = running + problem.plant.penalty_rate(state);
     if !costs.hazards.potentials.is_empty() {
         for ((shape, bounds), pose) in problem.probes().iter().zip(at.poses) {
             rate += costs.hazards.potential_rate(&**shape, bounds, pose);

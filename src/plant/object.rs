@@ -252,6 +252,15 @@ impl Object {
     }
 }
 
+/// Appends objects at rest at `poses` (planar `[x, y, yaw]` each) to a plant's own state:
+/// how every plant that pushes objects lays out its full state.
+pub fn append_at_rest(state: &mut super::PlantState, poses: &[[f64; 3]]) {
+    for pose in poses {
+        state.q.extend(pose);
+        state.v.extend([0.0; 3]);
+    }
+}
+
 /// Checks a plant's objects: each one's numbers, and names that are distinct, non-empty,
 /// without a dot and not one of the plant's own coordinates (`taken`).
 pub fn check_objects(objects: &[Object], taken: &[String]) -> Result<()> {

@@ -168,13 +168,12 @@ impl PointMass {
 
     /// The state at `position` with the objects at rest at planar poses `[x, y, yaw]`.
     pub fn state_with(&self, position: [f64; 3], objects: &[[f64; 3]]) -> PlantState {
-        let mut q = position.to_vec();
-        let mut v = self.drift.to_vec();
-        for pose in objects {
-            q.extend(pose);
-            v.extend([0.0; 3]);
-        }
-        PlantState { q, v }
+        let mut state = PlantState {
+            q: position.to_vec(),
+            v: self.drift.to_vec(),
+        };
+        super::object::append_at_rest(&mut state, objects);
+        state
     }
 }
 

@@ -493,10 +493,7 @@ impl UrdfArm {
     /// `[x, y, yaw]`.
     pub fn state_with(&self, joints: &PlantState, objects: &[[f64; 3]]) -> PlantState {
         let mut state = joints.clone();
-        for pose in objects {
-            state.q.extend(pose);
-            state.v.extend([0.0; 3]);
-        }
+        super::object::append_at_rest(&mut state, objects);
         state
     }
 
