@@ -76,14 +76,7 @@ fn same_seed_gives_identical_output_for_any_thread_count() {
     let strip = |o: &Output| {
         let mut v = json(o);
         for e in v["episodes"].as_array_mut().unwrap() {
-            for wall_clock in [
-                "median_step_ms",
-                "p90_step_ms",
-                "p99_step_ms",
-                "max_step_ms",
-                "deadline_misses",
-                "warmup_ms",
-            ] {
+            for wall_clock in common::WALL_CLOCK {
                 e.as_object_mut().unwrap().remove(wall_clock);
             }
         }

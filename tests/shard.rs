@@ -103,21 +103,8 @@ fn run_shards_merge_into_the_unsharded_run() {
 #[test]
 fn sweep_shards_merge_into_the_unsharded_sweep() {
     let dir = folder("sweep");
-    let args = [
-        "--quiet",
-        "sweep",
-        "scenarios/delayed_choice.toml",
-        "--param",
-        "noise.nu",
-        "--values",
-        "0.5,0.8,1,1.25,2",
-        "--states",
-        "-0.5,0,0.5",
-        "--time",
-        "1",
-        "--samples",
-        "2000",
-    ];
+    let mut args = vec!["--quiet"];
+    args.extend(common::SMALL_SWEEP);
     let table = dir.join("whole.csv");
     let mut whole_args = args.to_vec();
     whole_args.extend(["--json", "--table", table.to_str().unwrap()]);
@@ -195,21 +182,10 @@ fn figure_slit_shards_merge_into_the_unsharded_figure() {
 fn mismatched_missing_duplicate_and_incomplete_shards_are_refused() {
     let dir = folder("refuse");
     let args = |seed: &'static str| {
-        vec![
-            "--quiet",
-            "sweep",
-            "scenarios/delayed_choice.toml",
-            "--param",
-            "noise.nu",
-            "--values",
-            "0.5,1,2",
-            "--states",
-            "0",
-            "--samples",
-            "200",
-            "--seed",
-            seed,
-        ]
+        let mut a = vec!["--quiet"];
+        a.extend(common::SMALL_SWEEP);
+        a.extend(["--seed", seed]);
+        a
     };
     let files = shards(&args("1"), 3, &dir, "a", false);
     let other_seed = shards(&args("2"), 3, &dir, "b", false);
@@ -324,7 +300,7 @@ fn mismatched_missing_duplicate_and_incomplete_shards_are_refused() {
         "{listed}"
     );
     assert!(
-        line(1).contains("incomplete") && line(1).contains("1 of 1"),
+        line(1).contains("incomplete") && line(1).contains("2 of 2"),
         "{listed}"
     );
     assert!(line(2).contains("missing"), "{listed}");

@@ -204,20 +204,7 @@ fn slurm_job_arrays_merge_into_the_unsharded_studies() {
         "--samples",
         "100",
     ];
-    let sweep: &[&str] = &[
-        "sweep",
-        "scenarios/delayed_choice.toml",
-        "--param",
-        "noise.nu",
-        "--values",
-        "0.5,0.8,1,1.25,2",
-        "--states",
-        "-0.5,0,0.5",
-        "--time",
-        "1",
-        "--samples",
-        "2000",
-    ];
+    let sweep: &[&str] = &common::SMALL_SWEEP;
     let (run_out, sweep_out) = (dir.join("run"), dir.join("sweep"));
     let run_jobs = submit_study(&cluster, &run_out, 4, run);
     let sweep_jobs = submit_study(&cluster, &sweep_out, 4, sweep);

@@ -260,6 +260,23 @@ pub fn runner(cases: u32) -> proptest::test_runner::TestRunner {
     TestRunner::new_with_rng(config, TestRng::deterministic_rng(RngAlgorithm::ChaCha))
 }
 
+/// A small delayed-choice sweep (5 values of nu, 3 states, 2000 rollouts each; under a
+/// second): the sharded-study tests' sweep.
+pub const SMALL_SWEEP: [&str; 12] = [
+    "sweep",
+    "scenarios/delayed_choice.toml",
+    "--param",
+    "noise.nu",
+    "--values",
+    "0.5,0.8,1,1.25,2",
+    "--states",
+    "-0.5,0,0.5",
+    "--time",
+    "1",
+    "--samples",
+    "2000",
+];
+
 /// The wall-clock fields of a report: everything else must agree exactly.
 pub const WALL_CLOCK: [&str; 6] = [
     "median_step_ms",
