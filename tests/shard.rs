@@ -176,6 +176,45 @@ fn figure_slit_shards_merge_into_the_unsharded_figure() {
     }
 }
 
+/// The symmetry figure split by time to the wall, 1, 3 and 4 ways (3 times: one shard of 4
+/// has none): the same picture and lines.
+#[test]
+fn figure_symmetry_shards_merge_into_the_unsharded_figure() {
+    let dir = folder("symmetry");
+    let picture = dir.join("whole.svg");
+    let args = [
+        "--quiet",
+        "figure",
+        "symmetry",
+        "scenarios/delayed_choice.toml",
+        "--out",
+        "PICTURE",
+        "--times",
+        "2,1,0.5",
+        "--points",
+        "9",
+        "--samples",
+        "2000",
+    ];
+    let mut whole_args = args.to_vec();
+    whole_args[5] = picture.to_str().unwrap();
+    let text = ok(&pathint(&whole_args));
+    for n in [1, 3, 4] {
+        let files = shards(&args, n, &dir, "symmetry", true);
+        let p = dir.join(format!("m{n}.svg"));
+        let merged_text = ok(&merge(&files, &["--out", p.to_str().unwrap()]));
+        assert_eq!(
+            text.replace(picture.to_str().unwrap(), "PICTURE"),
+            merged_text.replace(p.to_str().unwrap(), "PICTURE")
+        );
+        assert_eq!(
+            std::fs::read(&picture).unwrap(),
+            std::fs::read(&p).unwrap(),
+            "{n} shards: the same picture"
+        );
+    }
+}
+
 /// What `merge` refuses, with exit 2 and a message naming the shard or file and what is
 /// wrong; `merge --status` lists the shards' states.
 #[test]

@@ -4,9 +4,9 @@
 #   sbatch --array=0-(N-1) examples/slurm/study.sbatch N OUTDIR COMMAND ARGS...
 #
 # runs `pathint COMMAND ARGS... --shard K/N --out OUTDIR/shard-K.jsonl` as array task K
-# (COMMAND: run, sweep or figure slit; a figure's --out is this one). N is given, not read
-# from the array, so that one failed shard can be run again alone: `sbatch --array=K ...`
-# with the same N. Set PATHINT to the binary if `pathint` is not on the jobs' PATH.
+# (COMMAND: run, sweep, figure slit or figure symmetry; a figure's --out is this one). N is
+# given, not read from the array, so that one failed shard can be run again alone:
+# `sbatch --array=K ...` with the same N. Set PATHINT to the binary if `pathint` is not on the jobs' PATH.
 #SBATCH --job-name=pathint-shard
 #SBATCH --cpus-per-task=1
 #SBATCH --output=pathint-shard-%A_%a.log

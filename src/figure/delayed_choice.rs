@@ -9,6 +9,7 @@ use crate::episode::{EpisodeReport, run_episode};
 use crate::error::{Error, Result};
 use crate::exact::SlitProblem;
 use crate::scenario::Scenario;
+use serde::{Deserialize, Serialize};
 
 /// Runs `episodes` episodes of both controllers on the same noise; returns
 /// `(stochastic, deterministic)` reports.
@@ -109,14 +110,31 @@ pub fn trajectory_panels(
     ]
 }
 
-/// `J(x, T) - J(0, T)` for several times to the wall `T`: closed form (lines) and naive
-/// Monte Carlo with `samples` rollouts (dots).
-pub fn symmetry_panel(
+/// One time to the wall's curves of the symmetry figure, over the figure's x grid: a sharded
+/// figure's item.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+pub struct SymmetryCurve {
+    /// `nu T`.
+    pub nu_t: f64,
+    /// The closed form's `J(x, T) - J(0, T)` at each x.
+    pub closed_form: Vec<f64>,
+    /// Monte Carlo's, `N` rollouts per estimate (`inf` where every rollout died).
+    #[serde(
+        serialize_with = "crate::report::finite_or_string_vec",
+        deserialize_with = "crate::report::number_or_name_vec"
+    )]
+    pub monte_carlo: Vec<f64>,
+}
+
+/// The curves of `J(x, T) - J(0, T)` for each time to the wall `T` (each checked before any
+/// sampling): the closed form and Monte Carlo with `samples` rollouts. Each `T`'s estimates
+/// use the same streams whatever other times are drawn, so the figure can be split by `T`.
+pub fn symmetry_curves(
     scenario: &Scenario,
     times_to_wall: &[f64],
     xs: &[f64],
     samples: usize,
-) -> Result<Panel> {
+) -> Result<Vec<SymmetryCurve>> {
     let slit = SlitProblem::of(scenario).ok_or_else(|| {
         Error::Input("figure symmetry needs a slit scenario (one actuated axis, constant forward speed, one wall)".into())
     })?;
@@ -137,24 +155,13 @@ pub fn symmetry_panel(
             .map_err(|e| Error::Input(format!("T = {big_t}: {e}")))?;
         Ok((forward, time))
     };
-    // Every T is checked before any sampling.
     for &big_t in times_to_wall {
         place(big_t)?;
     }
-    let mut series = Vec::new();
-    for (i, &big_t) in times_to_wall.iter().enumerate() {
+    let mut curves = Vec::with_capacity(times_to_wall.len());
+    for &big_t in times_to_wall {
         let (forward, time) = place(big_t)?;
-        let color = PALETTE[1 + i % (PALETTE.len() - 1)];
         let exact0 = slit.cost_to_go(0.0, forward, time);
-        series.push(Series {
-            name: format!("nu T = {:.2}: closed form", slit.nu * big_t),
-            points: xs
-                .iter()
-                .map(|&x| (x, slit.cost_to_go(x, forward, time) - exact0))
-                .collect(),
-            mark: Mark::Line,
-            color,
-        });
         let at_x = |x: f64| -> Result<f64> {
             let mut p = start;
             p[slit.axis] = x;
@@ -165,22 +172,57 @@ pub fn symmetry_panel(
                 .cost_to_go)
         };
         let mc0 = at_x(0.0)?;
-        let mut points = Vec::with_capacity(xs.len());
-        for &x in xs {
-            points.push((x, at_x(x)? - mc0));
-        }
+        curves.push(SymmetryCurve {
+            nu_t: slit.nu * big_t,
+            closed_form: xs
+                .iter()
+                .map(|&x| slit.cost_to_go(x, forward, time) - exact0)
+                .collect(),
+            monte_carlo: xs
+                .iter()
+                .map(|&x| Ok(at_x(x)? - mc0))
+                .collect::<Result<_>>()?,
+        });
+    }
+    Ok(curves)
+}
+
+/// The symmetry figure of its curves, in the order of the times.
+pub fn symmetry_panel(
+    scenario_name: &str,
+    xs: &[f64],
+    samples: usize,
+    curves: &[SymmetryCurve],
+) -> Panel {
+    let mut series = Vec::new();
+    for (i, c) in curves.iter().enumerate() {
+        let color = PALETTE[1 + i % (PALETTE.len() - 1)];
         series.push(Series {
-            name: format!("nu T = {:.2}: Monte Carlo, N = {samples}", slit.nu * big_t),
-            points,
+            name: format!("nu T = {:.2}: closed form", c.nu_t),
+            points: xs
+                .iter()
+                .copied()
+                .zip(c.closed_form.iter().copied())
+                .collect(),
+            mark: Mark::Line,
+            color,
+        });
+        series.push(Series {
+            name: format!("nu T = {:.2}: Monte Carlo, N = {samples}", c.nu_t),
+            points: xs
+                .iter()
+                .copied()
+                .zip(c.monte_carlo.iter().copied())
+                .collect(),
             mark: Mark::Dots,
             color,
         });
     }
-    Ok(Panel {
-        title: format!("{}: J(x, T) - J(0, T)", scenario.name),
+    Panel {
+        title: format!("{scenario_name}: J(x, T) - J(0, T)"),
         x_label: "x".into(),
         y_label: "J - J(0)".into(),
         series,
         y_range: None,
-    })
+    }
 }

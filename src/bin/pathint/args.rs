@@ -183,7 +183,7 @@ pub(crate) struct MergeArgs {
     /// Print one JSON object on stdout instead of the readable report (`run`, `sweep`).
     #[arg(long)]
     pub(crate) json: bool,
-    /// For a `figure slit` study: the picture, a .svg or .png file.
+    /// For a figure's study: the picture, a .svg or .png file.
     #[arg(long)]
     pub(crate) out: Option<PathBuf>,
     /// For a `sweep` or `figure slit` study: also write the rows, CSV or JSON (.json).
@@ -229,9 +229,14 @@ pub(crate) struct DelayedChoiceArgs {
 pub(crate) struct SymmetryArgs {
     /// Scenario file (TOML).
     pub(crate) scenario: PathBuf,
-    /// The picture: a .svg or .png file.
+    /// The picture: a .svg or .png file; with --shard, the shard's partial result (.jsonl),
+    /// and `pathint merge --out` draws the picture.
     #[arg(long)]
     pub(crate) out: PathBuf,
+    /// Estimate only shard K of N of the times (K from 0 to N-1), with the whole figure's
+    /// seeds, and write them to --out (see `run --shard`).
+    #[arg(long, value_name = "K/N", value_parser = parse_shard)]
+    pub(crate) shard: Option<Shard>,
     /// Times to the wall T (s), comma-separated.
     #[arg(long, value_delimiter = ',', default_value = "2,1.5,1,0.7,0.5")]
     pub(crate) times: Vec<f64>,

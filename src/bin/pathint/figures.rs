@@ -1,7 +1,10 @@
 //! `sweep` and `figure`: grids of estimates, tables and the paper's figures.
 
 use super::*;
-use crate::study::{SlitStudy, SweepStudy, finish_slit, finish_sweep, partial_writer, wrote_shard};
+use crate::study::{
+    SlitStudy, SweepStudy, SymmetryStudy, finish_slit, finish_sweep, finish_symmetry,
+    partial_writer, wrote_shard,
+};
 
 /// One line `NAME (UNIT, end of each episode): v0 v1 ..` when some episode has the value
 /// (`-` where one has not).
@@ -169,18 +172,52 @@ pub(crate) fn figure_delayed_choice(args: &DelayedChoiceArgs) -> Result<()> {
 
 pub(crate) fn figure_symmetry(args: &SymmetryArgs) -> Result<()> {
     let xs = grid(args.from, args.to, args.points, args.samples)?;
-    pathint::figure::plot::check_path(&args.out)?;
+    if args.shard.is_none() {
+        pathint::figure::plot::check_path(&args.out)?;
+    }
     let scenario = load_with_seed(&args.scenario, args.seed)?;
+    let study = SymmetryStudy {
+        scenario: scenario.name.clone(),
+        times: args.times.clone(),
+        xs: xs.clone(),
+        samples: args.samples,
+        seed: scenario.settings.seed,
+    };
+    let shard = args.shard.unwrap_or(Shard::WHOLE);
+    let share = shard.share(args.times.len());
+    let writer = args
+        .shard
+        .map(|s| {
+            partial_writer(
+                "figure symmetry",
+                &args.scenario,
+                &study,
+                s,
+                &args.out,
+                args.times.len(),
+            )
+        })
+        .transpose()?;
     let line = progress(format!(
         "{} times x {} states x {} rollouts",
-        args.times.len(),
+        share.len(),
         xs.len(),
         args.samples
     ));
-    let panel =
-        pathint::figure::delayed_choice::symmetry_panel(&scenario, &args.times, &xs, args.samples)?;
+    let curves = pathint::figure::delayed_choice::symmetry_curves(
+        &scenario,
+        &args.times[share.clone()],
+        &xs,
+        args.samples,
+    )?;
     drop(line);
-    pathint::figure::plot::draw(&args.out, &[panel], 1)?;
-    println!("wrote {}", args.out.display());
+    let Some(mut writer) = writer else {
+        return finish_symmetry(&study, &curves, &args.out);
+    };
+    for (i, curve) in share.clone().zip(&curves) {
+        writer.item(i, curve)?;
+    }
+    writer.finish()?;
+    wrote_shard(shard, &args.out, "times", share);
     Ok(())
 }

@@ -64,7 +64,7 @@ enum Command {
     /// Draw one of the paper's figures from a scenario.
     #[command(subcommand)]
     Figure(FigureCommand),
-    /// Make a sharded study's output (`run`, `sweep` or `figure slit` with `--shard K/N
+    /// Make a sharded study's output (`run`, `sweep`, `figure slit` or `figure symmetry` with `--shard K/N
     /// --out FILE`) of its shards' partial results, exactly as the unsharded command would
     /// (wall-clock timings aside), after checking they are every shard of one study.
     Merge(MergeArgs),

@@ -3,6 +3,7 @@
 
 use super::*;
 use pathint::episode::EpisodeRecord;
+use pathint::figure::delayed_choice::SymmetryCurve;
 use pathint::figure::slit::SlitRow;
 use pathint::shard::{Header, PartialWriter};
 use pathint::sweep::{Sweep, SweepPoint};
@@ -123,6 +124,33 @@ pub(crate) struct SlitStudy {
     pub(crate) seed: u64,
 }
 
+/// A `figure symmetry` study.
+#[derive(Serialize, Deserialize)]
+pub(crate) struct SymmetryStudy {
+    pub(crate) scenario: String,
+    pub(crate) times: Vec<f64>,
+    pub(crate) xs: Vec<f64>,
+    pub(crate) samples: usize,
+    pub(crate) seed: u64,
+}
+
+/// Draws the symmetry figure of its curves.
+pub(crate) fn finish_symmetry(
+    study: &SymmetryStudy,
+    curves: &[SymmetryCurve],
+    out: &Path,
+) -> Result<()> {
+    let panel = pathint::figure::delayed_choice::symmetry_panel(
+        &study.scenario,
+        &study.xs,
+        study.samples,
+        curves,
+    );
+    pathint::figure::plot::draw(out, &[panel], 1)?;
+    println!("wrote {}", out.display());
+    Ok(())
+}
+
 pub(crate) fn merge(args: &MergeArgs) -> Result<()> {
     if args.status {
         return status(&args.files);
@@ -185,8 +213,20 @@ pub(crate) fn merge(args: &MergeArgs) -> Result<()> {
                 args.table.as_deref(),
             )
         }
+        "figure symmetry" => {
+            refuse("--json", args.json)?;
+            refuse("--table", args.table.is_some())?;
+            let out = args.out.as_ref().ok_or_else(|| {
+                Error::Input("a `figure symmetry` study needs --out PICTURE (.svg or .png)".into())
+            })?;
+            pathint::figure::plot::check_path(out)?;
+            let settings: SymmetryStudy = study.settings()?;
+            let curves: Vec<SymmetryCurve> = study.items()?;
+            finish_symmetry(&settings, &curves, out)
+        }
         other => Err(Error::Input(format!(
-            "partial results of `{other}`: this pathint merges `run`, `sweep` and `figure slit`"
+            "partial results of `{other}`: this pathint merges `run`, `sweep`, `figure slit` \
+             and `figure symmetry`"
         ))),
     }
 }
