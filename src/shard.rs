@@ -308,10 +308,9 @@ impl Study {
 /// complete; the items come back in the study's order. Any mismatch is an input error that
 /// names the file and what differs.
 pub fn gather(paths: &[PathBuf]) -> Result<Study> {
-    let partials = paths.iter().map(|p| read(p)).collect::<Result<Vec<_>>>()?;
+    let mut partials = paths.iter().map(|p| read(p)).collect::<Result<Vec<_>>>()?;
     let slots = one_study(&partials)?;
-    let reference = &partials[0].header;
-    let n = reference.shard.count;
+    let (n, total) = (partials[0].header.shard.count, partials[0].header.items);
     let missing: Vec<String> = (0..n)
         .filter(|&k| slots[k].is_none())
         .map(|k| format!("{k}/{n}"))
@@ -325,9 +324,9 @@ pub fn gather(paths: &[PathBuf]) -> Result<Study> {
             if missing.len() > 1 { "them" } else { "it" },
         )));
     }
-    let mut items: Vec<Option<serde_json::Value>> = vec![None; reference.items];
+    let mut items: Vec<Option<serde_json::Value>> = vec![None; total];
     for k in 0..n {
-        let p = &partials[slots[k].expect("checked above")];
+        let p = &mut partials[slots[k].expect("checked above")];
         let share = p.header.shard.share(p.header.items);
         if !p.complete {
             return Err(Error::input(format!(
@@ -339,13 +338,14 @@ pub fn gather(paths: &[PathBuf]) -> Result<Study> {
                 share.len()
             )));
         }
-        for (i, value) in &p.items {
-            if !share.contains(i) || items[*i].is_some() {
+        // The items move into the study: a study's partials can be large.
+        for (i, value) in std::mem::take(&mut p.items) {
+            if !share.contains(&i) || items[i].is_some() {
                 return Err(Error::input(format!(
                     "shard {} ({}) holds item {i}, which is {} (its share is items {} to {})",
                     p.header.shard,
                     p.path.display(),
-                    if share.contains(i) {
+                    if share.contains(&i) {
                         "there twice"
                     } else {
                         "not its own"
@@ -354,7 +354,7 @@ pub fn gather(paths: &[PathBuf]) -> Result<Study> {
                     share.end.saturating_sub(1)
                 )));
             }
-            items[*i] = Some(value.clone());
+            items[i] = Some(value);
         }
         if let Some(i) = share.clone().find(|&i| items[i].is_none()) {
             return Err(Error::input(format!(

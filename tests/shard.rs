@@ -127,6 +127,21 @@ fn sweep_shards_merge_into_the_unsharded_sweep() {
     }
 }
 
+/// A figure command's lines and picture against the merge's (each naming its own picture).
+fn assert_same_figure(whole: (&str, &Path), merged: (&str, &Path), shards: usize) {
+    let lines = |(text, picture): (&str, &Path)| text.replace(picture.to_str().unwrap(), "PICTURE");
+    assert_eq!(
+        lines(whole),
+        lines(merged),
+        "{shards} shards: the same lines"
+    );
+    assert_eq!(
+        std::fs::read(whole.1).unwrap(),
+        std::fs::read(merged.1).unwrap(),
+        "{shards} shards: the same picture"
+    );
+}
+
 /// Fig. 2's grid split 1, 3 and 4 ways: the same table, the same lines, the same picture.
 #[test]
 fn figure_slit_shards_merge_into_the_unsharded_figure() {
@@ -164,15 +179,7 @@ fn figure_slit_shards_merge_into_the_unsharded_figure() {
         let merged_rows: Value =
             serde_json::from_str(&std::fs::read_to_string(&t).unwrap()).unwrap();
         assert_eq!(rows, merged_rows, "{n} shards");
-        assert_eq!(
-            text.replace(picture.to_str().unwrap(), "PICTURE"),
-            merged_text.replace(p.to_str().unwrap(), "PICTURE")
-        );
-        assert_eq!(
-            std::fs::read(&picture).unwrap(),
-            std::fs::read(&p).unwrap(),
-            "the same picture"
-        );
+        assert_same_figure((&text, &picture), (&merged_text, &p), n);
     }
 }
 
@@ -203,15 +210,7 @@ fn figure_symmetry_shards_merge_into_the_unsharded_figure() {
         let files = shards(&args, n, &dir, "symmetry", true);
         let p = dir.join(format!("m{n}.svg"));
         let merged_text = ok(&merge(&files, &["--out", p.to_str().unwrap()]));
-        assert_eq!(
-            text.replace(picture.to_str().unwrap(), "PICTURE"),
-            merged_text.replace(p.to_str().unwrap(), "PICTURE")
-        );
-        assert_eq!(
-            std::fs::read(&picture).unwrap(),
-            std::fs::read(&p).unwrap(),
-            "{n} shards: the same picture"
-        );
+        assert_same_figure((&text, &picture), (&merged_text, &p), n);
     }
 }
 
