@@ -14,6 +14,7 @@ use crate::plant::{Plant, PlantState, RolloutBatch};
 use crate::problem::Problem;
 use nalgebra::{DMatrix, DVector};
 use rayon::prelude::*;
+use std::sync::Arc;
 
 /// `u = u_k - K_k (x - x_k)` along a path, with `x = (q, v)`.
 #[derive(Clone, Debug)]
@@ -289,20 +290,29 @@ pub struct LinearLaw {
     /// expansion (the plant's `nu/dt` shrunk where the costs ahead are sharp); `nu/dt` as
     /// `dt -> 0`.
     pub covariance: Vec<DMatrix<f64>>,
+    /// The plant's models along the path the law was expanded around.
+    pub models: Arc<Models>,
 }
 
+/// The plant's linear models `(A_k, B_k)` along a path, one per step.
+pub type Models = Vec<(DMatrix<f64>, DMatrix<f64>)>;
+
 /// The iLQR backward pass around a path (`states`: `steps + 1` states; `controls`:
-/// `steps x m`): finite-difference models of the plant, the smooth costs (control, running,
-/// end and reach costs) expanded to second order at the path.
+/// `steps x m`): finite-difference models of the plant (or `models`, ones already made along
+/// a nearby path), the smooth costs (control, running, end and reach costs) expanded to second
+/// order at the path.
 pub fn linear_law<P: Plant>(
     problem: &Problem<P>,
     states: &[PlantState],
     controls: &[f64],
     barrier: Option<f64>,
+    models: Option<Arc<Models>>,
 ) -> LinearLaw {
     let steps = states.len() - 1;
     let n = states[0].q.len() + states[0].v.len();
-    let models = linearise(problem, states, controls);
+    let models = models
+        .filter(|m| m.len() == steps && m.first().is_none_or(|(a, _)| a.nrows() == n))
+        .unwrap_or_else(|| Arc::new(linearise(problem, states, controls)));
     let costs = &problem.costs;
     // The proposal barrier at every state of the path (in parallel, one world per worker:
     // two probe pose queries per coordinate and state).
@@ -345,6 +355,7 @@ pub fn linear_law<P: Plant>(
         },
         feedforward,
         covariance,
+        models,
     }
 }
 
@@ -444,5 +455,5 @@ pub fn linear_feedback<P: Plant>(
     controls: &[f64],
     barrier: Option<f64>,
 ) -> Feedback {
-    linear_law(problem, states, controls, barrier).feedback
+    linear_law(problem, states, controls, barrier, None).feedback
 }

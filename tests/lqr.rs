@@ -27,7 +27,7 @@ fn reach_costs_give_an_arm_feedback_that_holds_the_tool() {
     let steps = 50;
     let m = 7;
     let path = vec![start.clone(); steps + 1];
-    let law = linear_law(&problem, &path, &vec![0.0; steps * m], None);
+    let law = linear_law(&problem, &path, &vec![0.0; steps * m], None, None);
     let n = start.q.len() + start.v.len();
     let last = &law.feedback.gains[(steps - 1) * m * n..];
     let norm = last.iter().map(|g| g * g).sum::<f64>().sqrt();
@@ -119,7 +119,7 @@ fn the_proposal_barrier_steps_a_path_away_from_a_killing_set() {
     let path = vec![start.clone(); steps + 1];
     let held = vec![0.0; steps * m];
     let end_clearance = |barrier: Option<f64>| {
-        let law = linear_law(&problem, &path, &held, barrier);
+        let law = linear_law(&problem, &path, &held, barrier, None);
         let moved = pathint::laplace::noise_free_path(&problem, &start, steps, &law.feedforward);
         assert_eq!(moved.len(), steps + 1, "the stepped path survives");
         clearance(&problem, &moved[steps])
@@ -130,4 +130,36 @@ fn the_proposal_barrier_steps_a_path_away_from_a_killing_set() {
     );
     assert!((plain - before).abs() < 1e-3, "{plain} vs {before}");
     assert!(barred > before + 1e-3, "{barred} vs {before}");
+}
+
+/// The expansion around a path with the plant's models given (the adaptive sampler's carry
+/// reuses its step's) is the expansion that makes them: the same gains, feedforward and
+/// covariances, bit for bit; models of another horizon are not used (the law is the fresh one).
+#[test]
+fn given_models_expand_as_the_ones_made() {
+    let scenario = bundled("arm_reach.toml");
+    let problem = scenario.arm_problem().unwrap();
+    let start = scenario.start_state(None);
+    let (steps, m) = (20, 7);
+    let path = vec![start.clone(); steps + 1];
+    let drift = vec![0.0; steps * m];
+    let made = linear_law(&problem, &path, &drift, None, None);
+    let given = linear_law(&problem, &path, &drift, None, Some(made.models.clone()));
+    let same = |a: &pathint::lqr::LinearLaw, b: &pathint::lqr::LinearLaw| {
+        a.feedback.gains == b.feedback.gains
+            && a.feedforward == b.feedforward
+            && a.covariance == b.covariance
+    };
+    assert!(same(&made, &given), "given models changed the law");
+    assert!(std::sync::Arc::ptr_eq(&made.models, &given.models));
+    let short = linear_law(
+        &problem,
+        &path[..steps],
+        &drift[..(steps - 1) * m],
+        None,
+        None,
+    );
+    let refused = linear_law(&problem, &path, &drift, None, Some(short.models.clone()));
+    assert_eq!(refused.models.len(), steps);
+    assert!(same(&made, &refused), "models of another horizon were used");
 }

@@ -40,6 +40,8 @@ use crate::plant::{Plant, PlantState};
 use crate::rng::StreamKey;
 use crate::rollout::Rollout;
 use nalgebra::{DMatrix, DVector};
+use std::sync::Arc;
+use std::sync::Mutex;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 /// How hard the adaptive sampler works in one control step.
@@ -91,6 +93,9 @@ struct Policy {
     shaping: Option<NoiseShaping>,
     /// Its share of the rollouts in a mixture of laws.
     share: f64,
+    /// The plant's models along the path its gains were expanded around (`None`: not
+    /// expanded, or shifted off that path).
+    models: Option<Arc<lqr::Models>>,
 }
 
 impl Policy {
@@ -104,6 +109,7 @@ impl Policy {
             noise_scale,
             shaping: None,
             share: 1.0,
+            models: None,
         }
     }
 
@@ -130,6 +136,9 @@ impl Policy {
         self.reference
             .drain(..(steps * n).min(self.reference.len()));
         self.shaping = self.shaping.map(|s| s.shifted(steps));
+        if steps > 0 {
+            self.models = None;
+        }
         self
     }
 
@@ -214,6 +223,7 @@ fn fit_mixture<P: Plant>(
     fit_ess: f64,
     refine: bool,
     drawn_from: Option<&Proposal>,
+    models: &[Option<Arc<lqr::Models>>],
 ) -> Option<Vec<Policy>> {
     let parts = rollouts
         .iter()
@@ -221,8 +231,9 @@ fn fit_mixture<P: Plant>(
         .max()
         .map_or(0, |j| j + 1);
     let prior = |j: usize| drawn_from.and_then(|p| p.components().get(j));
+    let model = |j: usize| models.get(j).cloned().flatten();
     if parts <= 1 {
-        return fit(ctx, rollouts, fit_ess, refine, prior(0)).map(|law| vec![law]);
+        return fit(ctx, rollouts, fit_ess, refine, prior(0), model(0)).map(|law| vec![law]);
     }
     let weights = crate::estimator::normalized_weights(rollouts)?;
     let mut laws: Vec<Policy> = Vec::new();
@@ -246,6 +257,7 @@ fn fit_mixture<P: Plant>(
                 (fit_ess * drawn).max(1.0),
                 refine && reliable,
                 prior(j),
+                model(j),
             )
         {
             law.share = share.max(MIN_SHARE);
@@ -268,6 +280,9 @@ pub struct Adaptive {
     planned: Option<Planned<Vec<Policy>>>,
     /// Under a wall clock: the step needed a mode search it had no time for.
     wants_search: AtomicBool,
+    /// The plant's models along the paths of the laws the last estimate was drawn from, for
+    /// its carry.
+    step_models: Mutex<Vec<Option<Arc<lqr::Models>>>>,
 }
 
 /// Half-width (steps) of the kernel that pools the fit over neighbouring steps: a sixteenth
@@ -315,12 +330,15 @@ fn tempered(log_w: &[f64], floor: f64) -> Vec<f64> {
 /// costs again (no Newton step then): a step with a deadline carries its law that way, in a
 /// tenth of the time (the expansion's finite-difference models and two Riccati passes took
 /// 10 of an arm's 12 ms).
+/// `models`: the plant's models along a nearby path, which the expansion uses instead of
+/// making its own (the carry's, from the step's fit: see [`Adaptive::carry`]).
 fn fit<P: Plant>(
     ctx: &StepContext<P>,
     rollouts: &[Rollout],
     fit_ess: f64,
     refine: bool,
     prior: Option<&Component>,
+    models: Option<Arc<lqr::Models>>,
 ) -> Option<Policy> {
     let (problem, state, steps) = (ctx.problem, ctx.state, ctx.steps);
     let m = problem.channels();
@@ -385,10 +403,10 @@ fn fit<P: Plant>(
             .filter(|f| f.gains.len() == steps * m * n)
             .map(|f| (f.gains.clone(), c.shaping.clone()))
     });
-    let (mut gains, shaping, blocked) = match kept {
-        Some((gains, shaping)) => (gains, shaping, false),
+    let (mut gains, shaping, blocked, models) = match kept {
+        Some((gains, shaping)) => (gains, shaping, false, None),
         None => {
-            let law = lqr::linear_law(problem, &path, &drift, barrier(ctx));
+            let law = lqr::linear_law(problem, &path, &drift, barrier(ctx), models);
             let (step, blocked) = newton_step(
                 ctx,
                 &drift,
@@ -401,7 +419,7 @@ fn fit<P: Plant>(
             }
             let shaping =
                 NoiseShaping::from_covariances(problem.noise.nu(), problem.dt, &law.covariance);
-            (law.feedback.gains, shaping, blocked)
+            (law.feedback.gains, shaping, blocked, Some(law.models))
         }
     };
     // A Newton step that a killing set blocks entirely: the Laplace search's barrier stage
@@ -513,6 +531,7 @@ fn fit<P: Plant>(
         noise_scale: 1.0,
         shaping,
         share: 1.0,
+        models,
     })
 }
 
@@ -708,6 +727,7 @@ impl<P: Plant> Sampler<P> for Adaptive {
         self.carried.clear();
         self.good = false;
         self.carried_ess = 0.0;
+        self.step_models.get_mut().expect("not poisoned").clear();
         // A search of the last episode is of no use to the next (its thread finishes alone).
         self.planned = None;
         self.wants_search.store(false, Ordering::Relaxed);
@@ -843,6 +863,8 @@ impl<P: Plant> Sampler<P> for Adaptive {
             };
             combination.keep(&rollouts, coefficient, lineage);
             if last {
+                *self.step_models.lock().expect("not poisoned") =
+                    laws.iter().map(|l| l.models.clone()).collect();
                 let (pooled, own) = combination.pooled(lineage);
                 let last_draw_ess = estimate.ess;
                 let estimate = pooled.map_or(estimate, |all| weigh(&all));
@@ -879,14 +901,14 @@ impl<P: Plant> Sampler<P> for Adaptive {
                 let reliable = estimate.ess >= crate::estimator::RELIABLE_ESS;
                 let start = pool.len();
                 pool.extend(rollouts.iter().cloned());
-                let fitted = fit_mixture(ctx, &pool, target, true, None);
+                let fitted = fit_mixture(ctx, &pool, target, true, None, &[]);
                 if !reliable {
                     pool.truncate(start);
                 }
                 fitted
             } else {
                 pool.clear();
-                fit_mixture(ctx, &rollouts, target, true, None)
+                fit_mixture(ctx, &rollouts, target, true, None, &[])
             };
             if !killed_out {
                 ctx.meter.time(Work::Fit, fitting);
@@ -1040,7 +1062,19 @@ impl Adaptive {
         // Under a deadline the carry keeps the gains and noise of the law the estimate was
         // drawn from (the draws the time allows are worth more than a new expansion).
         let drawn_from = ctx.budget.limited().then_some(&outcome.proposal);
-        let fitted = fit_mixture(ctx, &outcome.rollouts, Self::target(ctx), false, drawn_from);
+        // The plant's models along the paths of the laws the estimate was drawn from: the carry
+        // re-expands the costs around the estimate's weighted mean paths, which the step's fit
+        // predicted, but keeps the dynamics' models (a finite difference of every coordinate at
+        // every step, the fit's costliest part).
+        let models = std::mem::take(self.step_models.get_mut().expect("not poisoned"));
+        let fitted = fit_mixture(
+            ctx,
+            &outcome.rollouts,
+            Self::target(ctx),
+            false,
+            drawn_from,
+            &models,
+        );
         // The last draw's own effective sample size (its rollouts come last): whether the
         // carried law, drawn once, is expected to reach the target.
         let last = &outcome.rollouts[outcome

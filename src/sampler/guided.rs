@@ -100,7 +100,7 @@ impl Proposal {
             .iter()
             .zip(shares)
             .map(|(mode, share)| {
-                let law = lqr::linear_law(problem, &mode.states, &mode.controls, None);
+                let law = lqr::linear_law(problem, &mode.states, &mode.controls, None, None);
                 Component {
                     drift: mode.controls.clone(),
                     share,
