@@ -175,24 +175,49 @@ fn panda_push_episodes_are_the_same_at_one_and_two_threads() {
     }
 }
 
-/// `episodes` episodes of panda_push (3 s each): each one's final cube distance to its
-/// target, after checking that it survived and that the cube's centre never left the table
-/// top at any step.
-fn pushes(episodes: u64) -> Vec<f64> {
-    let s = parse(&panda_push(&format!("pushes{episodes}"), |t| t));
-    let mut controller = Controller::new(s.arm_problem().unwrap(), s.settings.clone()).unwrap();
+/// panda_push with its cube free: it stands on the table (the obstacle) under gravity, and
+/// can tip, or fall off.
+fn free_cube(text: String) -> String {
+    let free = text.replace(
+        "height = 0.125\nstart",
+        "height = 0.125\nmotion = \"free\"\nstart",
+    );
+    assert_ne!(free, text);
+    free
+}
+
+/// The height of the cube's centre at rest on the table, m.
+const ON_TABLE: f64 = 0.125;
+
+/// `episodes` episodes of panda_push (3 s each) after `edit`: each one's final cube distance
+/// to its target, after checking that it survived and that the cube's centre never left the
+/// table top at any step (a free cube's height never more than 1 cm off its height at rest
+/// there: it was not knocked off, tipped or lifted).
+fn pushes(name: &str, episodes: u64, edit: impl Fn(String) -> String) -> Vec<f64> {
+    let s = parse(&panda_push(&format!("pushes{episodes}{name}"), edit));
+    let problem = s.arm_problem().unwrap();
+    let index = |c: &str| problem.plant.coordinate_index(&format!("cube.{c}"));
+    let (x, y, z) = (index("x").unwrap(), index("y").unwrap(), index("z"));
+    let mut controller = Controller::new(problem, s.settings.clone()).unwrap();
     let start = s.start_state(None);
     (0..episodes)
         .map(|e| {
             let report = run_episode(&mut controller, &start, e, None).unwrap();
             assert!(report.survived, "episode {e}: {:?}", report.death);
             for (k, state) in report.states.iter().enumerate() {
-                let [x, y] = cube(state);
+                let (x, y) = (state.q[x], state.q[y]);
                 let on = |v: f64, [lo, hi]: [f64; 2]| v > lo && v < hi;
                 assert!(
                     on(x, TABLE[0]) && on(y, TABLE[1]),
                     "episode {e}, step {k}: the cube at ({x}, {y}) left the table"
                 );
+                if let Some(z) = z {
+                    let z = state.q[z];
+                    assert!(
+                        (z - ON_TABLE).abs() < 0.01,
+                        "episode {e}, step {k}: the cube's centre at height {z}"
+                    );
+                }
             }
             report.object_error.expect("the cube has a target")
         })
@@ -203,7 +228,7 @@ fn pushes(episodes: u64) -> Vec<f64> {
 #[test]
 #[ignore = "10 episodes of 3 s at about 220 ms a step: about 6 minutes on 2 cores"]
 fn panda_push_places_the_cube_within_2_cm_in_8_of_10() {
-    let errors = pushes(10);
+    let errors = pushes("", 10, |t| t);
     let placed = errors.iter().filter(|&&e| e < 0.02).count();
     assert!(placed >= 8, "final cube distances {errors:?}");
 }
@@ -212,7 +237,25 @@ fn panda_push_places_the_cube_within_2_cm_in_8_of_10() {
 /// 2 cm (of 10, at most two may).
 #[test]
 fn panda_push_places_the_cube_within_2_cm_in_2_of_3() {
-    let errors = pushes(3);
+    let errors = pushes("", 3, |t| t);
+    let placed = errors.iter().filter(|&&e| e < 0.02).count();
+    assert!(placed >= 2, "final cube distances {errors:?}");
+}
+
+/// The cube free on the table (it can tip and fall): at least 8 of 10 episodes end with it
+/// within 2 cm, and it stays on the table, level and down, throughout.
+#[test]
+#[ignore = "10 episodes of 3 s: about 6 minutes on 2 cores"]
+fn a_free_cube_is_placed_within_2_cm_in_8_of_10_and_stays_on_the_table() {
+    let errors = pushes("free", 10, free_cube);
+    let placed = errors.iter().filter(|&&e| e < 0.02).count();
+    assert!(placed >= 8, "final cube distances {errors:?}");
+}
+
+/// The claim above on its first 3 episodes: at most one misses 2 cm.
+#[test]
+fn a_free_cube_is_placed_within_2_cm_in_2_of_3_and_stays_on_the_table() {
+    let errors = pushes("free", 3, free_cube);
     let placed = errors.iter().filter(|&&e| e < 0.02).count();
     assert!(placed >= 2, "final cube distances {errors:?}");
 }

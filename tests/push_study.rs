@@ -23,8 +23,10 @@ struct Task {
 /// origin), the object on one of 1.5-2.5 m; force noise `nu` 0.1-1 N^2 s with `lambda = 6e-4`
 /// (cylinder_push's); the costs are cylinder_push's: the pusher drawn behind the object (at the
 /// object's radius from its centre) and the object to the goal, each of weight 0.5; 32
-/// rollouts over 1 s, at most two draws a step, `duration` seconds of 0.02 s steps.
-fn draw(rng: &mut ChaCha8Rng, duration: f64) -> Task {
+/// rollouts over 1 s, at most two draws a step, `duration` seconds of 0.02 s steps. `free`:
+/// the object is free (it can tip and roll) and stands on a floor a millimetre below the
+/// pusher's base (which the floor, an obstacle, would kill).
+fn draw(rng: &mut ChaCha8Rng, duration: f64, free: bool) -> Task {
     let pusher_radius = rng.random_range(0.15..0.3);
     let pusher_mass = rng.random_range(0.5..2.0);
     let pusher_damping = rng.random_range(2.0..6.0);
@@ -45,13 +47,22 @@ fn draw(rng: &mut ChaCha8Rng, duration: f64) -> Task {
     let ring = rng.random_range(1.5..2.5);
     let nu = rng.random_range(0.1..1.0);
     let r = 6e-4 / nu;
+    let (motion, floor) = if free {
+        (
+            "motion = \"free\"\nheight = -0.001\n",
+            "[[obstacle]]\nshape = \"box\"\ncenter = [0.0, 0.0, -0.601]\n\
+             half_extents = [10.0, 10.0, 0.5]\n",
+        )
+    } else {
+        ("", "")
+    };
     let text = format!(
         "name = \"drawn_push\"\n\
          [plant]\ntype = \"point_mass\"\nradius = {pusher_radius}\nhalf_height = 0.1\n\
          mass = {pusher_mass}\ncontrol = \"force\"\nactuated = [\"x\", \"y\"]\n\
          damping = {pusher_damping}\nfriction = {friction}\nstart = {{ ring = {pusher_ring} }}\n\
          [[object]]\nname = \"cart\"\n{solid}mass = {mass}\nfriction = {friction}\n\
-         damping = {damping}\nstart = {{ ring = {ring} }}\n\
+         damping = {damping}\n{motion}start = {{ ring = {ring} }}\n{floor}\
          [noise]\nnu = {nu}\nR = {r}\n\
          [task]\nduration = {duration}\ndt = 0.02\nrunning_cost = [\n\
          {{ type = \"behind\", object = \"cart\", target = [0.0, 0.0], offset = {size}, weight = 0.5 }},\n\
@@ -59,9 +70,10 @@ fn draw(rng: &mut ChaCha8Rng, duration: f64) -> Task {
          [controller]\nsamples = 32\nhorizon = 1.0\niterations = 2\nseed = 1\n"
     );
     let summary = format!(
-        "pusher r {pusher_radius:.2} m {pusher_mass:.2} d {pusher_damping:.1}; {} {size:.2} \
+        "pusher r {pusher_radius:.2} m {pusher_mass:.2} d {pusher_damping:.1}; {}{} {size:.2} \
          m {mass:.2} d {damping:.1}; friction {friction:.2}; rings {pusher_ring:.2}/{ring:.2}; \
          nu {nu:.2}",
+        if free { "free " } else { "" },
         if boxed { "box" } else { "cylinder" }
     );
     Task { text, summary }
@@ -74,9 +86,17 @@ struct Outcome {
     settle: f64,
 }
 
-fn run(task: &Task, index: usize, sampler: &str, episodes: usize, duration: f64) -> Vec<Outcome> {
+/// `task` (the `index`th of the study of `seed`) run with `sampler`.
+fn run(
+    task: &Task,
+    (seed, index): (u64, usize),
+    sampler: &str,
+    episodes: usize,
+    duration: f64,
+) -> Vec<Outcome> {
+    // Studies run side by side in one test process: each task's file is its own.
     let path = std::env::temp_dir().join(format!(
-        "pathint_push_study_{}_{index}_{sampler}.toml",
+        "pathint_push_study_{}_{seed}_{index}_{sampler}.toml",
         std::process::id()
     ));
     std::fs::write(&path, &task.text).unwrap();
@@ -108,14 +128,14 @@ fn run(task: &Task, index: usize, sampler: &str, episodes: usize, duration: f64)
 /// final distance counts as at most 0.3 m in the paired difference: beyond that a push has
 /// failed (the counts of placed objects compare those), and one runaway would otherwise
 /// decide the mean.
-fn study(seed: u64, tasks: usize, episodes: usize, duration: f64) {
+fn study(seed: u64, tasks: usize, episodes: usize, duration: f64, free: bool) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let (mut settle, mut error) = (Vec::new(), Vec::new());
     let (mut placed_default, mut placed_nominal) = (0, 0);
     for index in 0..tasks {
-        let task = draw(&mut rng, duration);
-        let ours = run(&task, index, "adaptive", episodes, duration);
-        let nominal = run(&task, index, "nominal", episodes, duration);
+        let task = draw(&mut rng, duration, free);
+        let ours = run(&task, (seed, index), "adaptive", episodes, duration);
+        let nominal = run(&task, (seed, index), "nominal", episodes, duration);
         let placed = |o: &[Outcome]| o.iter().filter(|o| o.error <= 0.3).count();
         placed_default += placed(&ours);
         placed_nominal += placed(&nominal);
@@ -153,7 +173,22 @@ fn study(seed: u64, tasks: usize, episodes: usize, duration: f64) {
 /// The CI variant: 4 drawn tasks, 3 episodes of 10 s each.
 #[test]
 fn on_drawn_pushing_tasks_the_default_is_not_worse_than_nominal() {
-    study(2812, 4, 3, 10.0);
+    study(2812, 4, 3, 10.0, false);
+}
+
+/// The same with the objects free on a floor (they can tip and roll): 2 drawn tasks, 3
+/// episodes of 10 s each.
+#[test]
+fn on_drawn_free_pushing_tasks_the_default_is_not_worse_than_nominal() {
+    study(2814, 2, 3, 10.0, true);
+}
+
+/// The study with free objects: 10 drawn tasks, 5 episodes of 15 s each:
+/// `cargo test --release --test push_study -- --ignored --nocapture`.
+#[test]
+#[ignore]
+fn on_more_drawn_free_pushing_tasks_the_default_is_not_worse_than_nominal() {
+    study(2815, 10, 5, 15.0, true);
 }
 
 /// The study: 10 drawn tasks, 5 episodes of 15 s each (about 10 minutes on 2 cores):
@@ -161,5 +196,5 @@ fn on_drawn_pushing_tasks_the_default_is_not_worse_than_nominal() {
 #[test]
 #[ignore]
 fn on_more_drawn_pushing_tasks_the_default_is_not_worse_than_nominal() {
-    study(2813, 10, 5, 15.0);
+    study(2813, 10, 5, 15.0, false);
 }

@@ -45,14 +45,15 @@ pub(super) fn arm_groups(replica: usize, link: bool) -> InteractionGroups {
 }
 
 /// Keeps the replicas of one world apart: a contact is solved only between colliders of the
-/// same replica (their `user_data`).
+/// same replica (their `user_data`), and between a support and a free object
+/// ([`super::object::Supports`]).
 pub struct ReplicaFilter;
 
 impl PhysicsHooks for ReplicaFilter {
     fn filter_contact_pair(&self, context: &PairFilterContext) -> Option<SolverFlags> {
-        let replica = |h: ColliderHandle| context.colliders.get(h).map(|c| c.user_data);
-        (replica(context.collider1) == replica(context.collider2))
-            .then_some(SolverFlags::COMPUTE_RIGID_IMPULSES)
+        let tag = |h: ColliderHandle| context.colliders.get(h).map(|c| c.user_data);
+        let (a, b) = (tag(context.collider1)?, tag(context.collider2)?);
+        super::object::may_touch(a, b).then_some(SolverFlags::COMPUTE_RIGID_IMPULSES)
     }
 }
 
@@ -65,6 +66,16 @@ pub fn contact_parameters(mut base: IntegrationParameters) -> IntegrationParamet
     base.num_solver_iterations = defaults.num_solver_iterations;
     base.warmstart_coefficient = 0.0;
     base.contact_recycling = false;
+    base
+}
+
+/// Integration settings of a world where free objects rest on supports under gravity: four
+/// projected Gauss-Seidel passes per substep instead of one. A step starts its contact
+/// impulses from zero (see [`contact_parameters`]), and one pass leaves a resting body's
+/// friction unconverged: a box at rest on a table crept at 4 mm/s and stayed tilted by half a
+/// degree, and a cylinder with it; with four each comes to rest, level (tests/free_objects.rs).
+pub fn resting_parameters(mut base: IntegrationParameters) -> IntegrationParameters {
+    base.num_internal_pgs_iterations = 4;
     base
 }
 

@@ -19,7 +19,7 @@ mod spatial;
 pub mod urdf_arm;
 
 pub use hull::HullSimplification;
-pub use object::{Material, Object, Solid};
+pub use object::{Material, Motion, Object, Solid, Supports};
 pub use point_mass::{ControlMode, PointMass};
 pub use urdf_arm::{
     ArmControl, ArmDynamics, ArmOptions, DEFAULT_HULL_VERTICES, LimitHandling, UrdfArm,

@@ -1,7 +1,7 @@
 //! A point mass (a small ball) in Rapier, driven on chosen axes.
 
 use super::contact::{self, ReplicaFilter};
-use super::object::{Material, Object, ObjectReplicas, Solid};
+use super::object::{Material, Motion, Object, ObjectReplicas, Solid, Supports};
 use super::{Plant, PlantState, RolloutBatch};
 use crate::error::{Error, Result};
 use rapier3d::prelude::*;
@@ -39,6 +39,7 @@ pub struct PointMass {
     material: Material,
     damping: f64,
     objects: Vec<Object>,
+    supports: Supports,
     /// Worlds returned by earlier calls (see [`super::pool`]).
     worlds: super::pool::WorldPool<PointMassBatch>,
 }
@@ -87,6 +88,7 @@ impl PointMass {
             },
             damping: 0.0,
             objects: Vec::new(),
+            supports: Supports::default(),
             worlds: Default::default(),
         })
     }
@@ -132,6 +134,13 @@ impl PointMass {
         Ok(self)
     }
 
+    /// The static shapes its free objects rest on ([`Supports`]).
+    pub fn with_supports(mut self, supports: Supports) -> Self {
+        self.supports = supports;
+        self.worlds = Default::default();
+        self
+    }
+
     /// The body's solid.
     pub fn solid(&self) -> Solid {
         self.solid
@@ -172,7 +181,7 @@ impl PointMass {
             q: position.to_vec(),
             v: self.drift.to_vec(),
         };
-        super::object::append_at_rest(&mut state, objects);
+        super::object::append_at_rest(&mut state, &self.objects, objects);
         state
     }
 }
@@ -250,11 +259,12 @@ impl Plant for PointMass {
     }
 
     fn check_state(&self, state: &PlantState) -> Result<()> {
-        let n = 3 + 3 * self.objects.len();
+        let own: usize = self.objects.iter().map(Object::coordinate_count).sum();
+        let n = 3 + own;
         if state.q.len() != n || state.v.len() != n {
             return Err(Error::input(format!(
                 "this point-mass state has {n} positions and {n} velocities (3 of its own, 3 \
-                 per object), got {} and {}",
+                 per planar object and 6 per free one), got {} and {}",
                 state.q.len(),
                 state.v.len()
             )));
@@ -333,6 +343,10 @@ impl PointMassBatch {
             world.integration_parameters =
                 contact::contact_parameters(world.integration_parameters);
             world.narrow_phase = contact::narrow_phase();
+            if plant.objects.iter().any(Object::is_free) {
+                world.integration_parameters =
+                    contact::resting_parameters(world.integration_parameters);
+            }
         }
         let m = plant.mass as Real;
         let r = plant.solid.plan_radius() as Real;
@@ -345,7 +359,10 @@ impl PointMassBatch {
             if plant.has_contact() {
                 // Its mass is the body's own: the collider only touches.
                 let groups = contact::replica_groups(slot);
-                let mut collider = plant.solid.collider(1.0, plant.material, slot, groups);
+                let mut collider =
+                    plant
+                        .solid
+                        .collider(1.0, plant.material, slot, groups, Motion::Planar);
                 collider.set_density(0.0);
                 world.insert_collider(collider, Some(body));
             }
@@ -356,6 +373,9 @@ impl PointMassBatch {
                 slot,
                 contact::replica_groups(slot),
             );
+        }
+        if plant.has_contact() {
+            plant.supports.insert(&mut world);
         }
         let d = plant.drift;
         Self {

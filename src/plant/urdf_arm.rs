@@ -22,7 +22,7 @@ use super::chain::{Chain, Coordinate, Crossing, StepMotion};
 use super::contact::{self, ReplicaFilter};
 use super::hull::HullSimplification;
 use super::joint_space::Tree;
-use super::object::{Material, Object, ObjectReplicas};
+use super::object::{Material, Object, ObjectReplicas, Supports};
 use super::self_contact::ProbeVolume;
 use crate::error::{Error, Result};
 use crate::plant::{Plant, PlantState, RolloutBatch, Transition};
@@ -236,6 +236,8 @@ pub struct UrdfArm {
     frames: Vec<usize>,
     /// Free bodies the arm pushes ([`UrdfArm::with_objects`]).
     objects: Vec<Object>,
+    /// What its free objects rest on ([`UrdfArm::with_supports`]).
+    supports: Supports,
     /// Worlds returned by earlier calls (see [`super::pool`]).
     worlds: super::pool::WorldPool<ArmBatch>,
 }
@@ -454,14 +456,22 @@ impl UrdfArm {
             simplified_hulls,
             frames,
             objects: Vec::new(),
+            supports: Supports::default(),
             worlds: Default::default(),
         })
+    }
+
+    /// The static shapes its free objects rest on ([`Supports`]).
+    pub fn with_supports(mut self, supports: Supports) -> Self {
+        self.supports = supports;
+        self.worlds = Default::default();
+        self
     }
 
     /// Free bodies the arm pushes, simulated with it in every replica and in the true plant:
     /// its links' collision hulls touch them in Rapier's multibody pipeline, so that the arm
     /// feels each contact as the objects do. Their coordinates follow the joints' in the
-    /// state, three per object (see [`super::object`]). Only a torque-driven arm stepped by
+    /// state, three or six per object (see [`super::object`]). Only a torque-driven arm stepped by
     /// Rapier's pipeline (`dynamics` and `simulator` both [`ArmDynamics::Rapier`]) can push:
     /// the kinematic and joint-space steps move the links where their coordinates say, and
     /// nothing there would push back.
@@ -493,7 +503,7 @@ impl UrdfArm {
     /// `[x, y, yaw]`.
     pub fn state_with(&self, joints: &PlantState, objects: &[[f64; 3]]) -> PlantState {
         let mut state = joints.clone();
-        super::object::append_at_rest(&mut state, objects);
+        super::object::append_at_rest(&mut state, &self.objects, objects);
         state
     }
 
@@ -804,11 +814,12 @@ impl Plant for UrdfArm {
     }
 
     fn check_state(&self, state: &PlantState) -> Result<()> {
-        let n = self.dofs.len() + 3 * self.objects.len();
+        let own: usize = self.objects.iter().map(Object::coordinate_count).sum();
+        let n = self.dofs.len() + own;
         if state.q.len() != n || state.v.len() != n {
             return Err(Error::input(format!(
-                "a state of {} has {n} positions and {n} velocities ({} joints, 3 per \
-                 object), got {} and {}",
+                "a state of {} has {n} positions and {n} velocities ({} joints, 3 per planar \
+                 object and 6 per free one), got {} and {}",
                 self.model.name,
                 self.dofs.len(),
                 state.q.len(),
@@ -1222,6 +1233,10 @@ impl ArmBatch {
                 contact::contact_parameters(world.integration_parameters);
             world.integration_parameters.num_solver_iterations = substeps;
             world.narrow_phase = contact::narrow_phase();
+            if arm.objects.iter().any(Object::is_free) {
+                world.integration_parameters =
+                    contact::resting_parameters(world.integration_parameters);
+            }
         }
         let mut objects = ObjectReplicas::none();
         let mut axes = Vec::new();
@@ -1364,6 +1379,9 @@ impl ArmBatch {
                 mimics,
                 retired: false,
             });
+        }
+        if !arm.objects.is_empty() {
+            arm.supports.insert(&mut world);
         }
         // A body's mass is computed from its mass properties at the first pipeline step: read
         // it now, for the compensation forces.

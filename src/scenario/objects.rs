@@ -5,7 +5,7 @@ use super::start::{Place, Ring};
 use super::validate::{Context, toml_number};
 use crate::cost::{BehindCost, ObjectGoal, Pusher, QuadraticCost, RunningCost};
 use crate::error::Result;
-use crate::plant::{Material, Object, Plant, PointMass, Solid};
+use crate::plant::{Material, Motion, Object, Plant, PointMass, Solid};
 use toml::Spanned;
 
 impl Context<'_> {
@@ -122,6 +122,17 @@ impl Context<'_> {
                 Some(h) if h.get_ref().is_finite() => *h.get_ref(),
                 Some(h) => return Err(self.err(h.span(), &key("height"), "must be finite")),
                 None => 0.0,
+            },
+            motion: match o.motion.as_ref().map(|m| (m.get_ref().as_str(), m.span())) {
+                None | Some(("planar", _)) => Motion::Planar,
+                Some(("free", _)) => Motion::Free,
+                Some((other, span)) => {
+                    return Err(self.err(
+                        span,
+                        &key("motion"),
+                        format!("unknown motion \"{other}\": expected \"planar\" or \"free\""),
+                    ));
+                }
             },
         };
         object

@@ -107,6 +107,7 @@ pub struct RawObject {
     pub damping: Option<Spanned<f64>>,
     pub angular_damping: Option<Spanned<f64>>,
     pub height: Option<Spanned<f64>>,
+    pub motion: Option<Spanned<String>>,
     pub start: Option<Spanned<toml::Value>>,
 }
 

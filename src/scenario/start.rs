@@ -3,7 +3,7 @@
 //! random angles about the goal.
 
 use crate::error::{Error, Result};
-use crate::plant::PlantState;
+use crate::plant::{Object, PlantState};
 use crate::rng::{Purpose, StreamKey};
 use rand::Rng;
 
@@ -72,11 +72,13 @@ const ATTEMPTS: usize = 1000;
 impl StartDraw {
     /// Episode `episode`'s start under root seed `seed`: `base` with the random parts drawn
     /// from the episode's own stream (angles uniform on each ring), drawn again while two
-    /// bodies' footprints (discs of `radii`: the point mass's, then each object's) overlap.
+    /// bodies' footprints (discs about their planar positions: the point mass's of radius
+    /// `radius`, then each of `objects`') overlap.
     pub fn draw(
         &self,
         base: &PlantState,
-        radii: &[f64],
+        radius: f64,
+        objects: &[Object],
         seed: u64,
         episode: u64,
     ) -> Result<PlantState> {
@@ -92,6 +94,13 @@ impl StartDraw {
         }
         .rng();
         let tau = std::f64::consts::TAU;
+        // Each body's footprint radius and where its coordinates start in `q`.
+        let mut bodies = vec![(radius, 0)];
+        let mut at = 3;
+        for o in objects {
+            bodies.push((o.solid.plan_radius(), at));
+            at += o.coordinate_count();
+        }
         for _ in 0..ATTEMPTS {
             let mut state = base.clone();
             if let Some(ring) = &self.pusher {
@@ -101,10 +110,12 @@ impl StartDraw {
             for (j, ring) in self.objects.iter().enumerate() {
                 if let Some(ring) = ring {
                     let p = ring.point(rng.random::<f64>() * tau);
-                    state.q[3 + 3 * j..6 + 3 * j].copy_from_slice(&p);
+                    let (q, _) = objects[j].at_rest(p);
+                    let at = bodies[j + 1].1;
+                    state.q[at..at + q.len()].copy_from_slice(&q);
                 }
             }
-            if separated(&state, radii) {
+            if separated(&state, &bodies) {
                 return Ok(state);
             }
         }
@@ -115,16 +126,14 @@ impl StartDraw {
     }
 }
 
-/// No two bodies' footprints (discs of `radii` about their planar positions) overlap.
-fn separated(state: &PlantState, radii: &[f64]) -> bool {
-    let at = |i: usize| {
-        let k = if i == 0 { 0 } else { 3 * i };
-        [state.q[k], state.q[k + 1]]
-    };
-    (0..radii.len()).all(|i| {
+/// No two bodies' footprints (discs of their radii about their planar positions, whose
+/// coordinates start at their offsets in `q`) overlap.
+fn separated(state: &PlantState, bodies: &[(f64, usize)]) -> bool {
+    let at = |i: usize| [state.q[bodies[i].1], state.q[bodies[i].1 + 1]];
+    (0..bodies.len()).all(|i| {
         (0..i).all(|j| {
             let (a, b) = (at(i), at(j));
-            (a[0] - b[0]).hypot(a[1] - b[1]) > radii[i] + radii[j]
+            (a[0] - b[0]).hypot(a[1] - b[1]) > bodies[i].0 + bodies[j].0
         })
     })
 }

@@ -40,6 +40,42 @@ pub enum PlantSpec {
     },
 }
 
+impl PlantSpec {
+    /// The plant with `obstacles` as the supports of its free objects (a plant without any
+    /// keeps worlds without them).
+    fn with_supports(self, obstacles: &[Region]) -> Self {
+        let free = |objects: &[crate::plant::Object]| {
+            objects
+                .iter()
+                .any(|o| o.motion == crate::plant::Motion::Free)
+        };
+        let supports = || {
+            crate::plant::Supports::new(
+                obstacles
+                    .iter()
+                    .map(|r| (r.shared_shape().clone(), *r.pose()))
+                    .collect(),
+            )
+        };
+        match self {
+            PlantSpec::PointMass {
+                plant,
+                start,
+                objects,
+            } if free(plant.objects()) => PlantSpec::PointMass {
+                plant: plant.with_supports(supports()),
+                start,
+                objects,
+            },
+            PlantSpec::Urdf { arm, start } if free(arm.objects()) => PlantSpec::Urdf {
+                arm: Box::new(arm.with_supports(supports())),
+                start,
+            },
+            other => other,
+        }
+    }
+}
+
 /// A validated scenario.
 #[derive(Clone)]
 pub struct Scenario {
@@ -159,10 +195,9 @@ impl Scenario {
         let PlantSpec::PointMass { plant, .. } = &self.plant else {
             return Ok(base.clone());
         };
-        let mut radii = vec![plant.solid().plan_radius()];
-        radii.extend(plant.objects().iter().map(|o| o.solid.plan_radius()));
+        let radius = plant.solid().plan_radius();
         self.start_draw
-            .draw(base, &radii, seed, episode)
+            .draw(base, radius, plant.objects(), seed, episode)
             .map_err(|e| Error::input(format!("{}: {e}", self.path.display())))
     }
 
@@ -422,6 +457,22 @@ impl Context<'_> {
                 .is_some_and(|c| *c.get_ref() > 0.0)
         });
         let (killing, obstacles): (Vec<Region>, Vec<Region>) = killing.into_iter().unzip();
+        // Free objects rest on the obstacles as they are drawn (not grown by a clearance).
+        if let Some(o) = raw.object.iter().find(|o| {
+            o.get_ref()
+                .motion
+                .as_ref()
+                .is_some_and(|m| m.get_ref() == "free")
+        }) && obstacles.is_empty()
+        {
+            return Err(self.err(
+                o.span(),
+                "object.motion",
+                "a free object falls under gravity onto the [[obstacle]]s (its table or floor); \
+                 this scenario has none: add one, or make the object planar",
+            ));
+        }
+        let plant = plant.with_supports(&obstacles);
         let contact = cleared.then_some(obstacles);
         let potentials = raw
             .potential
