@@ -18,10 +18,35 @@ const TOP: f64 = 0.1;
 const TABLE: &str = "[[obstacle]]\nshape = \"box\"\ncenter = [0.0, 0.0, 0.05]\n\
                      half_extents = [0.5, 0.5, 0.05]\n";
 
-/// A random upright solid's TOML keys and the height of its centre above what it rests on.
+/// An OBJ file of a box of half extents `half` centred on its frame's origin, its six faces
+/// as twelve triangles.
+fn box_mesh(name: &str, half: [f64; 3]) -> String {
+    let mut text = String::new();
+    // Vertex i (1-based in OBJ: i + 1) has x from bit 0, y from bit 1, z from bit 2.
+    for i in 0..8 {
+        let sign = |bit: usize| if i & (1 << bit) != 0 { 1.0 } else { -1.0 };
+        let [x, y, z] = [0, 1, 2].map(|a| sign(a) * half[a]);
+        text += &format!("v {x} {y} {z}\n");
+    }
+    let faces = [
+        [1, 3, 4, 2],
+        [5, 6, 8, 7],
+        [1, 2, 6, 5],
+        [3, 7, 8, 4],
+        [1, 5, 7, 3],
+        [2, 4, 8, 6],
+    ];
+    for [a, b, c, d] in faces {
+        text += &format!("f {a} {b} {c}\nf {a} {c} {d}\n");
+    }
+    write(name, &text)
+}
+
+/// A random upright solid's TOML keys and the height of its centre above what it rests on: a
+/// cylinder, a box, a ball, or a box's mesh (an OBJ file, scaled).
 fn solid(rng: &mut ChaCha8Rng) -> (String, f64) {
     let r: f64 = rng.random_range(0.03..0.1);
-    match rng.random_range(0..3) {
+    match rng.random_range(0..4) {
         0 => (
             format!(
                 "shape = \"cylinder\"\nradius = {r}\nhalf_height = {}\n",
@@ -37,7 +62,18 @@ fn solid(rng: &mut ChaCha8Rng) -> (String, f64) {
             ),
             0.6 * r,
         ),
-        _ => (format!("shape = \"ball\"\nradius = {r}\n"), r),
+        2 => (format!("shape = \"ball\"\nradius = {r}\n"), r),
+        _ => {
+            let scale: f64 = rng.random_range(0.5..2.0);
+            let half = [r, 0.8 * r, 0.6 * r].map(|h| h / scale);
+            let file = box_mesh(&format!("box_{}.obj", rng.random::<u32>()), half);
+            (
+                format!(
+                    "shape = \"mesh\"\nmesh = \"{file}\"\nscale = [{scale}, {scale}, {scale}]\n"
+                ),
+                0.6 * r,
+            )
+        }
     }
 }
 
@@ -94,8 +130,10 @@ const Z: usize = 5;
 #[test]
 fn a_free_body_dropped_on_a_table_comes_to_rest_on_its_top() {
     let mut rng = ChaCha8Rng::seed_from_u64(2812);
-    for case in 0..12 {
+    let mut meshes = 0;
+    for case in 0..16 {
         let (keys, half) = solid(&mut rng);
+        meshes += keys.contains("mesh") as usize;
         let drop: f64 = rng.random_range(0.02..0.3);
         let at = [rng.random_range(-0.3..0.3), rng.random_range(-0.3..0.3)];
         let s = scene(
@@ -140,6 +178,7 @@ fn a_free_body_dropped_on_a_table_comes_to_rest_on_its_top() {
             );
         }
     }
+    assert!(meshes > 0, "no mesh was drawn");
 }
 
 /// Slid off the table's edge at 1-2 m/s, a free body leaves the top and falls (its centre
@@ -241,6 +280,13 @@ fn free_cylinder_push() -> String {
 #[test]
 fn free_objects_refuse_what_they_cannot_do() {
     let base = std::fs::read_to_string("scenarios/cylinder_push.toml").unwrap();
+    // The cart's solid (the pusher's keys differ) and the text of a flat mesh.
+    const CART_SOLID: &str = "shape = \"cylinder\"\nradius = 0.25\nhalf_height = 0.1\n";
+    const CART: &str = "shape = \"cylinder\"\nradius = 0.25\nhalf_height = 0.1\nmass";
+    let flat = write(
+        "flat.obj",
+        "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n",
+    );
     let cases = [
         (
             base.replace(
@@ -255,6 +301,22 @@ fn free_objects_refuse_what_they_cannot_do() {
                 "damping = 4.0\nmotion = \"flying\"\nstart = { ring = 2.0 }",
             ),
             "unknown motion \"flying\"",
+        ),
+        (
+            base.replace(CART, "shape = \"mesh\"\nmass"),
+            "`object.mesh`: is required for a mesh",
+        ),
+        (
+            base.replace(CART, "shape = \"mesh\"\nmesh = \"nowhere.stl\"\nmass"),
+            "nowhere.stl is not a readable mesh: no such file",
+        ),
+        (
+            base.replace(CART, &format!("shape = \"mesh\"\nmesh = \"{flat}\"\nmass")),
+            "convex hull has no volume",
+        ),
+        (
+            base.replace(CART, &format!("{CART_SOLID}scale = [2.0, 2.0, 2.0]\nmass")),
+            "`object.scale`: belongs to a shape = \"mesh\" object",
         ),
     ];
     for (i, (text, needle)) in cases.iter().enumerate() {

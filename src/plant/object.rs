@@ -18,7 +18,7 @@ use crate::error::{Error, Result};
 use rapier3d::prelude::*;
 
 /// The solid shape of an object (or of a pusher), upright: a cylinder's axis is vertical.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Debug)]
 pub enum Solid {
     /// An upright cylinder.
     Cylinder {
@@ -37,6 +37,38 @@ pub enum Solid {
         /// Radius, m.
         radius: f64,
     },
+    /// The convex hull of a mesh's vertices, in the mesh file's frame (scaled): the body's
+    /// pose is that frame's.
+    Hull {
+        /// The hull, a parry convex polyhedron.
+        shape: SharedShape,
+        /// The largest horizontal distance of its vertices from the frame's origin, m.
+        plan_radius: f64,
+    },
+}
+
+impl PartialEq for Solid {
+    fn eq(&self, other: &Self) -> bool {
+        // A hull is the one loaded: the same shape, not an equal one.
+        match (self, other) {
+            (
+                Solid::Cylinder {
+                    radius: a,
+                    half_height: b,
+                },
+                Solid::Cylinder {
+                    radius: c,
+                    half_height: d,
+                },
+            ) => a == c && b == d,
+            (Solid::Cuboid { half: a }, Solid::Cuboid { half: b }) => a == b,
+            (Solid::Ball { radius: a }, Solid::Ball { radius: b }) => a == b,
+            (Solid::Hull { shape: a, .. }, Solid::Hull { shape: b, .. }) => {
+                std::sync::Arc::ptr_eq(&a.0, &b.0)
+            }
+            _ => false,
+        }
+    }
 }
 
 impl Solid {
@@ -49,6 +81,7 @@ impl Solid {
             } => vec![radius, half_height],
             Solid::Cuboid { half } => half.to_vec(),
             Solid::Ball { radius } => vec![radius],
+            Solid::Hull { plan_radius, .. } => vec![plan_radius],
         };
         if dims.iter().all(|d| d.is_finite() && *d > 0.0) {
             Ok(())
@@ -71,7 +104,32 @@ impl Solid {
                 SharedShape::cuboid(half[0] as f32, half[1] as f32, half[2] as f32)
             }
             Solid::Ball { radius } => SharedShape::ball(radius as f32),
+            Solid::Hull { ref shape, .. } => shape.clone(),
         }
+    }
+
+    /// The convex hull of a mesh's `vertices` (m, in its file's frame), or why there is none
+    /// (fewer than four vertices off one plane).
+    pub fn hull(vertices: &[[f32; 3]]) -> std::result::Result<Solid, String> {
+        let points: Vec<Vector> = vertices.iter().map(|v| Vector::from_array(*v)).collect();
+        let flat = "its vertices are flat: their convex hull has no volume";
+        let poly = parry3d::shape::ConvexPolyhedron::from_convex_hull(&points).ok_or(flat)?;
+        // (parry makes a hull of points on one plane too: its volume, at unit density its
+        // mass, says that it is flat.)
+        let extent = poly.local_aabb().half_extents().max_element();
+        let volume = poly.mass_properties(1.0).mass();
+        if volume.is_nan() || volume <= 1e-9 * extent.powi(3) {
+            return Err(flat.into());
+        }
+        let plan_radius = poly
+            .points()
+            .iter()
+            .map(|p| (p.x as f64).hypot(p.y as f64))
+            .fold(0.0, f64::max);
+        Ok(Solid::Hull {
+            shape: SharedShape::new(poly),
+            plan_radius,
+        })
     }
 
     /// The rotation from the shape's frame to the upright solid's (a cylinder's y axis to z).
@@ -87,6 +145,7 @@ impl Solid {
         match *self {
             Solid::Cylinder { radius, .. } | Solid::Ball { radius } => radius,
             Solid::Cuboid { half } => half[0].hypot(half[1]),
+            Solid::Hull { plan_radius, .. } => plan_radius,
         }
     }
 

@@ -142,8 +142,8 @@ impl PointMass {
     }
 
     /// The body's solid.
-    pub fn solid(&self) -> Solid {
-        self.solid
+    pub fn solid(&self) -> &Solid {
+        &self.solid
     }
 
     /// Whether anything in its worlds touches (it has objects).

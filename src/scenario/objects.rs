@@ -91,16 +91,32 @@ impl Context<'_> {
                 let h = self.vec3(h, &key("half_extents"))?;
                 Solid::Cuboid { half: h }
             }
+            "mesh" => self.mesh_solid(raw)?,
             other => {
                 return Err(self.err(
                     o.shape.span(),
                     &key("shape"),
                     format!(
-                        "unknown shape \"{other}\": expected \"cylinder\", \"box\" or \"ball\""
+                        "unknown shape \"{other}\": expected \"cylinder\", \"box\", \"ball\" \
+                         or \"mesh\""
                     ),
                 ));
             }
         };
+        let misplaced = [
+            ("mesh", o.mesh.is_some(), "mesh"),
+            ("scale", o.scale.is_some(), "mesh"),
+        ];
+        if let Some((k, _, shape)) = misplaced
+            .iter()
+            .find(|(_, present, shape)| *present && o.shape.get_ref() != shape)
+        {
+            return Err(self.err(
+                raw.span(),
+                &key(k),
+                format!("belongs to a shape = \"{shape}\" object"),
+            ));
+        }
         let or = |v: &Option<Spanned<f64>>, k: &str, default: f64| -> Result<f64> {
             v.as_ref()
                 .map_or(Ok(default), |v| self.non_negative(v, &key(k)))
@@ -143,6 +159,48 @@ impl Context<'_> {
             None => Place::At([0.0; 3]),
         };
         Ok((object, place))
+    }
+
+    /// A `shape = "mesh"` object's solid: the convex hull of the vertices of `mesh` (an STL,
+    /// OBJ or DAE file, relative to the scenario), scaled by `scale` (default 1 on each axis).
+    fn mesh_solid(&self, raw: &Spanned<RawObject>) -> Result<Solid> {
+        let o = raw.get_ref();
+        let Some(file) = &o.mesh else {
+            return Err(self.err(
+                raw.span(),
+                "object.mesh",
+                "is required for a mesh: the file (STL, OBJ or DAE) whose convex hull the \
+                 object is",
+            ));
+        };
+        let scale = match &o.scale {
+            Some(v) => {
+                let s = self.vec3(v, "object.scale")?;
+                if s.iter().any(|x| *x <= 0.0) {
+                    return Err(self.err(v.span(), "object.scale", "must be > 0 on each axis"));
+                }
+                s
+            }
+            None => [1.0; 3],
+        };
+        let base = self.path.parent().unwrap_or(std::path::Path::new("."));
+        let path = base.join(file.get_ref());
+        let bad = |why: String| {
+            self.err(
+                file.span(),
+                "object.mesh",
+                format!("{} is not a readable mesh: {why}", path.display()),
+            )
+        };
+        if !path.is_file() {
+            return Err(bad("no such file".into()));
+        }
+        let triangles = crate::urdf::mesh::read(&path, scale).map_err(bad)?;
+        let vertices: Vec<[f32; 3]> = triangles
+            .iter()
+            .flat_map(|t| t.vertices.iter().copied())
+            .collect();
+        Solid::hull(&vertices).map_err(bad)
     }
 
     /// The keys of a point mass that pushes objects: its solid, surface and damping.

@@ -101,6 +101,8 @@ pub struct RawObject {
     pub radius: Option<Spanned<f64>>,
     pub half_height: Option<Spanned<f64>>,
     pub half_extents: Option<Spanned<Vec<f64>>>,
+    pub mesh: Option<Spanned<String>>,
+    pub scale: Option<Spanned<Vec<f64>>>,
     pub mass: Option<Spanned<f64>>,
     pub friction: Option<Spanned<f64>>,
     pub restitution: Option<Spanned<f64>>,

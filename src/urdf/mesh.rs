@@ -76,30 +76,34 @@ pub fn resolve(
 
 /// Loads a mesh file as triangles (scaled), or explains why it is not a mesh.
 pub fn load(path: &Path, scale: [f64; 3], link: &str, urdf: &Path) -> Result<Vec<Triangles>> {
-    use rapier3d::prelude::MeshConverter;
-    let not_mesh = |why: String| {
+    read(path, scale).map_err(|why| {
         Error::input(format!(
             "{}: link `{link}`: {} is not a readable mesh: {why}",
             urdf.display(),
             path.display()
         ))
-    };
+    })
+}
+
+/// Reads a mesh file (STL, OBJ or DAE) as triangles (scaled), or says why it is not a mesh.
+pub fn read(path: &Path, scale: [f64; 3]) -> std::result::Result<Vec<Triangles>, String> {
+    use rapier3d::prelude::MeshConverter;
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase)
         .unwrap_or_default();
     if !["stl", "obj", "dae"].contains(&ext.as_str()) {
-        return Err(not_mesh(format!(
+        return Err(format!(
             "the format `.{ext}` is not supported (STL, OBJ and DAE are)"
-        )));
+        ));
     }
     let scale = rapier3d::math::Vector::new(scale[0] as f32, scale[1] as f32, scale[2] as f32);
     let loaded = rapier3d_meshloader::load_from_path(path, &MeshConverter::TriMesh, scale)
-        .map_err(|e| not_mesh(e.to_string()))?;
+        .map_err(|e| e.to_string())?;
     let mut out = Vec::new();
     for mesh in loaded {
-        let mesh = mesh.map_err(|e| not_mesh(e.to_string()))?;
+        let mesh = mesh.map_err(|e| e.to_string())?;
         let raw = &mesh.raw_mesh;
         if raw.faces.is_empty() {
             continue;
@@ -114,7 +118,7 @@ pub fn load(path: &Path, scale: [f64; 3], link: &str, urdf: &Path) -> Result<Vec
         });
     }
     if out.is_empty() {
-        return Err(not_mesh("it holds no triangles".into()));
+        return Err("it holds no triangles".into());
     }
     Ok(out)
 }
