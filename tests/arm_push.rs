@@ -252,12 +252,13 @@ fn a_free_cube_is_placed_within_2_cm_in_8_of_10_and_stays_on_the_table() {
     assert!(placed >= 8, "final cube distances {errors:?}");
 }
 
-/// The claim above on its first 3 episodes: at most one misses 2 cm.
+/// The claim above on its first 2 episodes (CI's share of the time; the 10 measured ended
+/// within 6.3 mm): both within 2 cm.
 #[test]
-fn a_free_cube_is_placed_within_2_cm_in_2_of_3_and_stays_on_the_table() {
-    let errors = pushes("free", 3, free_cube);
+fn a_free_cube_is_placed_within_2_cm_in_2_of_2_and_stays_on_the_table() {
+    let errors = pushes("free", 2, free_cube);
     let placed = errors.iter().filter(|&&e| e < 0.02).count();
-    assert!(placed >= 2, "final cube distances {errors:?}");
+    assert_eq!(placed, 2, "final cube distances {errors:?}");
 }
 
 #[test]

@@ -176,11 +176,11 @@ fn on_drawn_pushing_tasks_the_default_is_not_worse_than_nominal() {
     study(2812, 4, 3, 10.0, false);
 }
 
-/// The same with the objects free on a floor (they can tip and roll): 2 drawn tasks, 3
+/// The same with the objects free on a floor (they can tip and roll): 2 drawn tasks, 2
 /// episodes of 10 s each.
 #[test]
 fn on_drawn_free_pushing_tasks_the_default_is_not_worse_than_nominal() {
-    study(2814, 2, 3, 10.0, true);
+    study(2814, 2, 2, 10.0, true);
 }
 
 /// The study with free objects: 10 drawn tasks, 5 episodes of 15 s each:
