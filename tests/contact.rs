@@ -4,7 +4,7 @@
 //! replicas sharing a world never touch) and across thread counts.
 
 mod common;
-use common::{pushing_episodes, refuses_to_run};
+use common::{pushing_episodes, refuses_to_run, simulate, write_temp as write};
 use pathint::plant::{Plant, PlantState, PointMass, RolloutBatch};
 use pathint::scenario::Scenario;
 use rand::{Rng, SeedableRng};
@@ -47,25 +47,6 @@ fn plant(s: &Scenario) -> PointMass {
     s.point_mass_problem().unwrap().plant
 }
 
-/// `steps` steps of slot 0 of `batch` from `start` under a constant `force`, with the states.
-fn simulate<B: RolloutBatch>(
-    batch: &mut B,
-    start: &PlantState,
-    force: [f64; 2],
-    steps: usize,
-) -> Vec<PlantState> {
-    batch.restore(0, start);
-    let mut out = vec![start.clone()];
-    let mut s = start.clone();
-    for _ in 0..steps {
-        batch.apply(0, &force);
-        batch.step();
-        batch.read(0, &mut s);
-        out.push(s.clone());
-    }
-    out
-}
-
 /// A pusher launched at the object at `speed` (m/s), free of input after.
 fn launched(p: &PointMass, speed: f64) -> PlantState {
     let mut s = p.state_with([-0.6, 0.0, 0.0], &[[0.0; 3]]);
@@ -90,17 +71,17 @@ fn a_restore_through_contact_does_not_depend_on_the_world_s_past() {
         let push = [rng.random_range(0.0..5.0), rng.random_range(-2.0..2.0)];
         let dt = s.dt;
         // The state in the middle of the contact, from a run of its own.
-        let through = simulate(&mut p.batch(1, dt), &launched(&p, speed), push, 40);
+        let through = simulate(&mut p.batch(1, dt), &launched(&p, speed), &push, 40);
         let touching = through
             .iter()
             .position(|x| x.v[3].abs() > 1e-3)
             .unwrap_or_else(|| panic!("case {case}: the object never moved"));
         let mid = &through[(touching + 2).min(40)];
         // A fresh world, and one that simulated another contact just before.
-        let fresh = simulate(&mut p.batch(1, dt), mid, push, 20);
+        let fresh = simulate(&mut p.batch(1, dt), mid, &push, 20);
         let mut used = p.batch(1, dt);
-        simulate(&mut used, &launched(&p, 0.5 * speed), [-push[0], 1.0], 30);
-        let again = simulate(&mut used, mid, push, 20);
+        simulate(&mut used, &launched(&p, 0.5 * speed), &[-push[0], 1.0], 30);
+        let again = simulate(&mut used, mid, &push, 20);
         assert_eq!(fresh, again, "case {case}: the restore depends on the past");
         // And the run that reached `mid` continues as the restored one does, but for the f32
         // rounding of the object's yaw in the state.
@@ -162,7 +143,7 @@ fn a_head_on_push_keeps_the_momentum_it_had() {
         let s = scene(&object, masses, [0.0, 0.0], 0.0);
         let p = plant(&s);
         let v0 = rng.random_range(1.0..3.0);
-        let states = simulate(&mut p.batch(1, s.dt), &launched(&p, v0), [0.0, 0.0], 100);
+        let states = simulate(&mut p.batch(1, s.dt), &launched(&p, v0), &[0.0, 0.0], 100);
         let end = states.last().unwrap();
         let momentum = masses[0] * end.v[0] + masses[1] * end.v[3];
         let before = masses[0] * v0;
@@ -213,12 +194,6 @@ fn episode_starts_are_drawn_on_their_rings_per_episode() {
         .fold((0.0, 0.0), |(c, s), a| (c + a.cos(), s + a.sin()));
     let resultant = c.hypot(s2) / angles.len() as f64;
     assert!(resultant < 0.6, "angles cluster: {angles:?}");
-}
-
-fn write(name: &str, text: &str) -> String {
-    let path = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    std::fs::write(&path, text).unwrap();
-    path.to_string_lossy().into_owned()
 }
 
 #[test]

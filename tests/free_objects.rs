@@ -6,7 +6,7 @@
 //! world's past) and across thread counts.
 
 mod common;
-use common::{pushing_episodes, refuses_to_run};
+use common::{pushing_episodes, refuses_to_run, simulate, write_temp as write};
 use pathint::plant::{Plant, PlantState, PointMass, RolloutBatch};
 use pathint::scenario::Scenario;
 use rand::{Rng, SeedableRng};
@@ -107,17 +107,8 @@ fn plant(s: &Scenario) -> PointMass {
 }
 
 /// `steps` steps of slot 0 of `batch` from `start` without input, with the states.
-fn simulate<B: RolloutBatch>(batch: &mut B, start: &PlantState, steps: usize) -> Vec<PlantState> {
-    batch.restore(0, start);
-    let mut out = vec![start.clone()];
-    let mut s = start.clone();
-    for _ in 0..steps {
-        batch.apply(0, &[0.0, 0.0]);
-        batch.step();
-        batch.read(0, &mut s);
-        out.push(s.clone());
-    }
-    out
+fn coast<B: RolloutBatch>(batch: &mut B, start: &PlantState, steps: usize) -> Vec<PlantState> {
+    simulate(batch, start, &[0.0, 0.0], steps)
 }
 
 /// The object's coordinates: x, y, z, rx, ry, rz after the pusher's x, y, z.
@@ -148,7 +139,7 @@ fn a_free_body_dropped_on_a_table_comes_to_rest_on_its_top() {
         let start = s.start_state(None);
         assert_eq!(start.q.len(), 9, "case {case}: 3 + 6 coordinates");
         assert!((start.q[Z] - (TOP + half + drop)).abs() < 1e-12);
-        let path = simulate(&mut p.batch(1, s.dt), &start, 150);
+        let path = coast(&mut p.batch(1, s.dt), &start, 150);
         // In free fall for the first 0.1 s (it falls at most 5 cm by then): g t^2 / 2.
         let fall_steps = 5;
         let fell = start.q[Z] - path[fall_steps].q[Z];
@@ -194,7 +185,7 @@ fn a_free_body_slides_off_the_edge_and_falls_where_a_planar_one_cannot() {
         let p = plant(&free);
         let mut start = free.start_state(None);
         start.v[3] = speed;
-        let path = simulate(&mut p.batch(1, free.dt), &start, 50);
+        let path = coast(&mut p.batch(1, free.dt), &start, 50);
         let end = path.last().unwrap();
         assert!(
             end.q[3] > 0.5,
@@ -212,7 +203,7 @@ fn a_free_body_slides_off_the_edge_and_falls_where_a_planar_one_cannot() {
         let mut start = planar.start_state(None);
         assert_eq!(start.q.len(), 6, "case {case}: 3 + 3 coordinates");
         start.v[3] = speed;
-        let path = simulate(&mut p.batch(1, planar.dt), &start, 50);
+        let path = coast(&mut p.batch(1, planar.dt), &start, 50);
         assert!(
             path.last().unwrap().q[3] > 0.5,
             "case {case}: the planar one stopped"
@@ -240,18 +231,12 @@ fn a_free_restore_does_not_depend_on_the_world_s_past() {
         let mut tipped = start.clone();
         tipped.q[Z + 1] = rng.random_range(-1.0..1.0);
         tipped.v[3] = rng.random_range(-1.0..1.0);
-        let fresh = simulate(&mut p.batch(1, s.dt), &tipped, 40);
+        let fresh = coast(&mut p.batch(1, s.dt), &tipped, 40);
         let mut used = p.batch(1, s.dt);
-        simulate(&mut used, &start, 60);
-        let again = simulate(&mut used, &tipped, 40);
+        coast(&mut used, &start, 60);
+        let again = coast(&mut used, &tipped, 40);
         assert_eq!(fresh, again, "case {case}: the restore depends on the past");
     }
-}
-
-fn write(name: &str, text: &str) -> String {
-    let path = Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
-    std::fs::write(&path, text).unwrap();
-    path.to_string_lossy().into_owned()
 }
 
 /// cylinder_push with its cart free on a floor: episodes are the same at 1 and 2 threads.

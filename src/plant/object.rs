@@ -524,6 +524,21 @@ pub fn append_at_rest(state: &mut super::PlantState, objects: &[Object], poses: 
     }
 }
 
+/// Where each object's coordinates start among the objects' (in `PlantState::q` after the
+/// plant's own), and how many they are in all.
+pub fn offsets(objects: &[Object]) -> (Vec<usize>, usize) {
+    let mut at = 0;
+    let starts = objects
+        .iter()
+        .map(|o| {
+            let start = at;
+            at += o.coordinate_count();
+            start
+        })
+        .collect();
+    (starts, at)
+}
+
 /// Checks a plant's objects: each one's numbers, and names that are distinct, non-empty,
 /// without a dot and not one of the plant's own coordinates (`taken`).
 pub fn check_objects(objects: &[Object], taken: &[String]) -> Result<()> {
@@ -577,14 +592,7 @@ impl ObjectReplicas {
     ) {
         if self.specs.is_empty() {
             self.specs = specs.to_vec();
-            self.offsets = specs
-                .iter()
-                .scan(0, |at, o| {
-                    let start = *at;
-                    *at += o.coordinate_count();
-                    Some(start)
-                })
-                .collect();
+            self.offsets = offsets(specs).0;
         }
         self.handles
             .extend(specs.iter().map(|o| o.insert(world, slot, groups)));

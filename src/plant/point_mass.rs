@@ -259,8 +259,7 @@ impl Plant for PointMass {
     }
 
     fn check_state(&self, state: &PlantState) -> Result<()> {
-        let own: usize = self.objects.iter().map(Object::coordinate_count).sum();
-        let n = 3 + own;
+        let n = 3 + super::object::offsets(&self.objects).1;
         if state.q.len() != n || state.v.len() != n {
             return Err(Error::input(format!(
                 "this point-mass state has {n} positions and {n} velocities (3 of its own, 3 \

@@ -814,8 +814,7 @@ impl Plant for UrdfArm {
     }
 
     fn check_state(&self, state: &PlantState) -> Result<()> {
-        let own: usize = self.objects.iter().map(Object::coordinate_count).sum();
-        let n = self.dofs.len() + own;
+        let n = self.dofs.len() + super::object::offsets(&self.objects).1;
         if state.q.len() != n || state.v.len() != n {
             return Err(Error::input(format!(
                 "a state of {} has {n} positions and {n} velocities ({} joints, 3 per planar \

@@ -103,19 +103,11 @@ impl Context<'_> {
                 ));
             }
         };
-        let misplaced = [
-            ("mesh", o.mesh.is_some(), "mesh"),
-            ("scale", o.scale.is_some(), "mesh"),
-        ];
-        if let Some((k, _, shape)) = misplaced
-            .iter()
-            .find(|(_, present, shape)| *present && o.shape.get_ref() != shape)
+        let mesh_key = [("mesh", o.mesh.is_some()), ("scale", o.scale.is_some())];
+        if let Some((k, _)) = mesh_key.iter().find(|(_, present)| *present)
+            && o.shape.get_ref() != "mesh"
         {
-            return Err(self.err(
-                raw.span(),
-                &key(k),
-                format!("belongs to a shape = \"{shape}\" object"),
-            ));
+            return Err(self.err(raw.span(), &key(k), "belongs to a shape = \"mesh\" object"));
         }
         let or = |v: &Option<Spanned<f64>>, k: &str, default: f64| -> Result<f64> {
             v.as_ref()

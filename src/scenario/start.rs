@@ -95,12 +95,14 @@ impl StartDraw {
         .rng();
         let tau = std::f64::consts::TAU;
         // Each body's footprint radius and where its coordinates start in `q`.
+        let (starts, _) = crate::plant::object::offsets(objects);
         let mut bodies = vec![(radius, 0)];
-        let mut at = 3;
-        for o in objects {
-            bodies.push((o.solid.plan_radius(), at));
-            at += o.coordinate_count();
-        }
+        bodies.extend(
+            objects
+                .iter()
+                .zip(starts)
+                .map(|(o, at)| (o.solid.plan_radius(), 3 + at)),
+        );
         for _ in 0..ATTEMPTS {
             let mut state = base.clone();
             if let Some(ring) = &self.pusher {

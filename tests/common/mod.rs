@@ -341,3 +341,30 @@ pub fn assert_same_but_timings(whole: &serde_json::Value, merged: &serde_json::V
         panic!("the merged output differs from the unsharded one at {d}");
     }
 }
+
+/// `steps` steps of slot 0 of `batch` from `start` under a constant `input`, with the states
+/// (the start first).
+pub fn simulate<B: pathint::plant::RolloutBatch>(
+    batch: &mut B,
+    start: &PlantState,
+    input: &[f64],
+    steps: usize,
+) -> Vec<PlantState> {
+    batch.restore(0, start);
+    let mut out = vec![start.clone()];
+    let mut s = start.clone();
+    for _ in 0..steps {
+        batch.apply(0, input);
+        batch.step();
+        batch.read(0, &mut s);
+        out.push(s.clone());
+    }
+    out
+}
+
+/// Writes `text` to `name` in the tests' temporary folder: its path.
+pub fn write_temp(name: &str, text: &str) -> String {
+    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(name);
+    std::fs::write(&path, text).unwrap();
+    path.to_string_lossy().into_owned()
+}
