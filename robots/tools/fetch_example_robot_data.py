@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
 """Fetch real robot files (the Franka Panda and the UR5 of example-robot-data) for the
-`panda_reach` and `ur5_reach` scenarios.
+`panda_reach` and `ur5_reach` scenarios, or with `--all` every robot of the package (the
+every-robot-file test, tests/robot_files.rs, loads them all).
 
-    python3 robots/tools/fetch_example_robot_data.py [--cache DIR]
+    python3 robots/tools/fetch_example_robot_data.py [--all] [--cache DIR]
 
 Downloads the `example-robot-data` wheel from PyPI with pip (once: it is kept in the cache,
 default `~/.cache/pathint`), checks its SHA-256 and unpacks the robots' URDF, SRDF and mesh
@@ -44,10 +45,15 @@ def main():
     default_cache = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "pathint"
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--cache", type=Path, default=default_cache, help="where the wheel is kept")
+    ap.add_argument("--all", action="store_true",
+                    help="unpack every robot folder of the package, not only the Panda and the UR")
     args = ap.parse_args()
 
-    if STAMP.is_file() and STAMP.read_text().strip() == VERSION:
-        print(f"{OUT} already holds example-robot-data {VERSION}")
+    # The stamp reads "VERSION" for the scenarios' robots, "VERSION all" for every robot.
+    want = VERSION + (" all" if args.all else "")
+    have = STAMP.read_text().strip() if STAMP.is_file() else ""
+    if have == want or have == VERSION + " all":
+        print(f"{OUT} already holds example-robot-data {have}")
         return 0
     args.cache.mkdir(parents=True, exist_ok=True)
     wheel = args.cache / WHEEL
@@ -65,13 +71,15 @@ def main():
         return 1
     with zipfile.ZipFile(wheel) as z:
         names = [n for n in z.namelist()
-                 if any(n.startswith(PREFIX + r + "/") for r in ROBOTS) and not n.endswith("/")]
+                 if n.startswith(PREFIX) and not n.endswith("/")
+                 and (args.all or any(n.startswith(PREFIX + r + "/") for r in ROBOTS))]
         for n in names:
             target = OUT / n[len(PACKAGE):]
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_bytes(z.read(n))
-    STAMP.write_text(VERSION + "\n")
-    print(f"unpacked {len(names)} files of {', '.join(ROBOTS)} into {OUT}")
+    STAMP.write_text(want + "\n")
+    what = "every robot" if args.all else ", ".join(ROBOTS)
+    print(f"unpacked {len(names)} files of {what} into {OUT}")
     return 0
 
 

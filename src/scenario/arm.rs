@@ -182,6 +182,7 @@ impl Context<'_> {
         if let Some(srdf) = &srdf {
             let (pairs, skipped) = srdf.pairs_for(&model);
             self_collision_ignore.extend(pairs);
+            warnings.extend(srdf.warnings.iter().cloned());
             warnings.extend(skipped);
         }
         let reach = match terminal {

@@ -99,7 +99,8 @@ pub fn read(path: &Path, scale: [f64; 3]) -> std::result::Result<Vec<Triangles>,
         ));
     }
     let scale = rapier3d::math::Vector::new(scale[0] as f32, scale[1] as f32, scale[2] as f32);
-    let loaded = rapier3d_meshloader::load_from_path(path, &MeshConverter::TriMesh, scale)
+    let path = super::stl::readable(path).map_err(|e| e.to_string())?;
+    let loaded = rapier3d_meshloader::load_from_path(&path, &MeshConverter::TriMesh, scale)
         .map_err(|e| e.to_string())?;
     let mut out = Vec::new();
     for mesh in loaded {

@@ -7,6 +7,7 @@ pub mod inspect;
 pub mod mesh;
 mod numbers;
 pub mod srdf;
+pub mod stl;
 pub mod visual;
 pub mod xml;
 
@@ -131,7 +132,17 @@ impl RobotModel {
             return Err(bad("not a URDF: the file is not XML".into()));
         }
         let (text, prefixes) = xml::declare_prefixes(text);
+        let (text, textures) = xml::drop_unnamed_textures(&text);
         let mut warnings = Vec::new();
+        if !textures.is_empty() {
+            let at: Vec<String> = textures.iter().map(usize::to_string).collect();
+            warnings.push(format!(
+                "{}: <texture> without a filename ignored (line {}); the materials keep their \
+                 colours",
+                path.display(),
+                at.join(", ")
+            ));
+        }
         if !prefixes.is_empty() {
             let list: Vec<String> = prefixes.iter().map(|p| format!("{p}:")).collect();
             warnings.push(format!(
@@ -142,6 +153,16 @@ impl RobotModel {
         }
         let mut robot =
             urdf_rs::read_from_string(&text).map_err(|e| bad(format!("not a valid URDF: {e}")))?;
+        let rounded = numbers::zero_rounded_inertias(&mut robot);
+        if !rounded.is_empty() {
+            warnings.push(format!(
+                "{}: links {} have inertia diagonals negative by rounding (above -{:e} kg m^2): \
+                 taken as 0",
+                path.display(),
+                rounded.join(", "),
+                numbers::ROUNDING
+            ));
+        }
         if let Some(problem) = numbers::first_problem(&robot) {
             return Err(bad(problem));
         }
@@ -245,12 +266,18 @@ impl RobotModel {
         }
         for (i, j) in robot.joints.iter().enumerate() {
             let Some(m) = &j.mimic else { continue };
-            let leader = *joint_index.get(m.joint.as_str()).ok_or_else(|| {
-                bad(format!(
-                    "joint `{}` mimics `{}`, which is not a joint of the robot",
-                    j.name, m.joint
-                ))
-            })?;
+            let Some(&leader) = joint_index.get(m.joint.as_str()) else {
+                // urdfdom keeps such a joint; it moves on its own.
+                warnings.push(format!(
+                    "{}: joint `{}`: <mimic joint=\"{}\"> names no joint of the robot: ignored, \
+                     `{}` moves on its own",
+                    path.display(),
+                    j.name,
+                    m.joint,
+                    j.name
+                ));
+                continue;
+            };
             if leader == i
                 || joints[leader].kind == JointKind::Fixed
                 || robot.joints[leader].mimic.is_some()
@@ -402,7 +429,8 @@ fn resolve_meshes(
                         mesh::load(&found, s, &name, path)?;
                         checked.insert(found.clone(), ());
                     }
-                    Ok(found)
+                    // The multibody builder reads the file again, through the same loader.
+                    Ok(stl::readable(&found).map_or(found.clone(), |p| p.into_owned()))
                 });
                 match resolved {
                     Ok(found) => *filename = found.to_string_lossy().into_owned(),

@@ -5,6 +5,30 @@
 
 use rapier3d_urdf::urdf_rs;
 
+/// The magnitude (kg m^2) below which a negative inertia diagonal is the rounding of a zero
+/// (exporters write `-5.42101e-20`): far below any body's, a micro-gram at a micrometre.
+pub const ROUNDING: f64 = 1e-12;
+
+/// Sets to zero the inertia diagonals that are negative by rounding only (above
+/// `-ROUNDING`), and names the links changed. urdfdom takes such a file as it is.
+pub fn zero_rounded_inertias(robot: &mut urdf_rs::Robot) -> Vec<String> {
+    let mut changed = Vec::new();
+    for link in &mut robot.links {
+        let i = &mut link.inertial.inertia;
+        let mut touched = false;
+        for d in [&mut i.ixx, &mut i.iyy, &mut i.izz] {
+            if *d < 0.0 && *d > -ROUNDING {
+                *d = 0.0;
+                touched = true;
+            }
+        }
+        if touched {
+            changed.push(link.name.clone());
+        }
+    }
+    changed
+}
+
 /// The first value that cannot be simulated, as `where: what`.
 pub fn first_problem(robot: &urdf_rs::Robot) -> Option<String> {
     let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());

@@ -50,6 +50,59 @@ pub fn declare_prefixes(text: &str) -> (String, Vec<String>) {
     (out, used)
 }
 
+/// Blanks out every `<texture>` element without a `filename` (exporters write `<texture />`
+/// into materials; urdfdom ignores it, urdf-rs refuses the file). Returns the text, with the
+/// same length and line breaks so that later messages keep their line numbers, and the line
+/// of each texture dropped.
+pub fn drop_unnamed_textures(text: &str) -> (String, Vec<usize>) {
+    let mut out = text.to_string();
+    let mut lines = Vec::new();
+    let mut from = 0;
+    while let Some(i) = text[from..].find("<texture") {
+        let start = from + i;
+        let after = start + "<texture".len();
+        from = after;
+        if !text[after..].starts_with(|c: char| c.is_whitespace() || c == '/' || c == '>') {
+            continue;
+        }
+        let Some(close) = text[after..].find('>') else {
+            break;
+        };
+        let tag_end = after + close + 1;
+        let tag = &text[start + 1..tag_end - 1];
+        if attribute_names(tag).contains(&"filename") {
+            continue;
+        }
+        let end = if tag.ends_with('/') {
+            tag_end
+        } else {
+            match text[tag_end..].find("</texture>") {
+                Some(e) => tag_end + e + "</texture>".len(),
+                None => continue,
+            }
+        };
+        if in_comment(text, start) {
+            continue;
+        }
+        lines.push(text[..start].matches('\n').count() + 1);
+        let blank: String = text[start..end]
+            .chars()
+            .map(|c| if c == '\n' { '\n' } else { ' ' })
+            .collect();
+        out.replace_range(start..end, &blank);
+        from = end;
+    }
+    (out, lines)
+}
+
+/// Whether byte `at` lies inside a `<!-- -->` comment.
+fn in_comment(text: &str, at: usize) -> bool {
+    match text[..at].rfind("<!--") {
+        Some(open) => !text[open..at].contains("-->"),
+        None => false,
+    }
+}
+
 /// The insides of start tags (`name attr="v" ...`), skipping comments, declarations and end
 /// tags.
 fn tags(text: &str) -> impl Iterator<Item = &str> {
@@ -145,6 +198,20 @@ mod tests {
         let (again, none) = declare_prefixes(&out);
         assert!(none.is_empty());
         assert_eq!(again, out);
+    }
+
+    #[test]
+    fn textures_without_a_filename_are_blanked_keeping_the_lines() {
+        let text = "<robot>\n<material name=\"m\"><color rgba=\"1 0 0 1\"/>\n<texture />\n\
+                    <texture\n></texture><texture filename=\"t.png\"/><!-- <texture/> -->\n\
+                    </material></robot>";
+        let (out, lines) = drop_unnamed_textures(text);
+        assert_eq!(lines, [3, 4]);
+        assert_eq!(out.len(), text.len());
+        assert_eq!(out.matches('\n').count(), text.matches('\n').count());
+        assert_eq!(out.matches("<texture").count(), 2, "{out}");
+        assert!(out.contains("<texture filename=\"t.png\"/>"));
+        assert!(out.contains("<!-- <texture/> -->"));
     }
 
     #[test]

@@ -32,19 +32,29 @@ pub fn pathint<S: AsRef<OsStr>>(args: &[S]) -> Output {
 /// once per test binary; it needs pip and the package registry, as CI has.
 pub fn fetch_example_robot_data() {
     static FETCH: std::sync::Once = std::sync::Once::new();
-    FETCH.call_once(|| {
-        let root = Path::new(env!("CARGO_MANIFEST_DIR"));
-        let out = Command::new("python3")
-            .arg(root.join("robots/tools/fetch_example_robot_data.py"))
-            .output()
-            .expect("python3 runs");
-        assert!(
-            out.status.success(),
-            "fetching example-robot-data failed: {}{}",
-            String::from_utf8_lossy(&out.stdout),
-            String::from_utf8_lossy(&out.stderr)
-        );
-    });
+    FETCH.call_once(|| run_fetch(&[]));
+}
+
+/// Fetches every robot of example-robot-data (`--all`), once per test binary (the tests run
+/// in parallel, and two unpacks of one tree would race).
+pub fn fetch_all_example_robot_data() {
+    static FETCH: std::sync::Once = std::sync::Once::new();
+    FETCH.call_once(|| run_fetch(&["--all"]));
+}
+
+fn run_fetch(args: &[&str]) {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let out = Command::new("python3")
+        .arg(root.join("robots/tools/fetch_example_robot_data.py"))
+        .args(args)
+        .output()
+        .expect("python3 runs");
+    assert!(
+        out.status.success(),
+        "fetching example-robot-data failed: {}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 /// The one JSON object a successful command printed; fails with its stderr otherwise.

@@ -110,5 +110,8 @@ fn joint_values(args: &InspectArgs) -> Result<Vec<(String, f64)>> {
         })?,
     };
     let srdf = pathint::urdf::srdf::Srdf::load(&path)?;
+    for w in &srdf.warnings {
+        eprintln!("warning: {w}");
+    }
     Ok(srdf.group_state(state)?.joints.clone())
 }
