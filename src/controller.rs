@@ -130,8 +130,9 @@ impl<P: Plant> Controller<P> {
             .optimise(&self.context(state, time, steps, false, &meter))
     }
 
-    /// One receding-horizon control step: returns the control for `state` at `time` and
-    /// carries the sampler's warm start to the next step. Under `realtime` it returns by the
+    /// One receding-horizon control step: returns the control for `state` at `time`, within
+    /// the plant's drive limits ([`Plant::input_limits`]; `saturated` says whether it was
+    /// clipped there), and carries the sampler's warm start to the next step. Under `realtime` it returns by the
     /// deadline when it can ([`crate::sampler::budget`]).
     pub fn step(&mut self, state: &PlantState, time: f64) -> Result<StepOutcome> {
         let steps = self.steps_at(state, time)?;
@@ -150,9 +151,15 @@ impl<P: Plant> Controller<P> {
             shared: self.settings.realtime.then_some(&self.problem),
         };
         let started = Instant::now();
-        let outcome = self.sampler.optimise(&ctx)?;
+        let mut outcome = self.sampler.optimise(&ctx)?;
         let carrying = Instant::now();
         self.sampler.advance(&ctx, &outcome);
+        // The drives deliver no more than their limits: neither does the control returned
+        // (the rollouts simulated every command saturated, so that the weights are exact).
+        outcome.saturated = crate::plant::saturate(
+            &mut outcome.estimate.control,
+            self.problem.plant.input_limits(),
+        );
         let carry_ms = carrying.elapsed().as_secs_f64() * 1e3;
         let step_ms = (carrying - started).as_secs_f64() * 1e3;
         self.pace = self.pace.updated(&meter, steps, step_ms, carry_ms);

@@ -126,6 +126,8 @@ pub fn run<P: Plant, D: Driver<P>>(
     let mut alive = vec![true; n];
     let mut waiting = vec![false; n];
     let mut input = vec![0.0; driver.problem().channels()];
+    // The drives' limits: the driver sees the commanded input, the world the delivered one.
+    let limits = driver.problem().plant.input_limits().to_vec();
     world.begin();
     let start = |world: &mut P::Batch, s: usize, poses: &mut [Pose], driver: &mut D| {
         world.restore(s, starts[s].state);
@@ -192,6 +194,7 @@ pub fn run<P: Plant, D: Driver<P>>(
             }
             active = true;
             driver.applied(s, k, &input);
+            crate::plant::saturate(&mut input, &limits);
             world.apply(s, &input);
         }
         if !active {

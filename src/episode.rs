@@ -41,6 +41,9 @@ pub struct EpisodeReport {
     /// Control steps in which every rollout of the proposal died and the rollouts were drawn
     /// again from the uncontrolled diffusion (dead steps included if those died too).
     pub fallback_steps: usize,
+    /// Control steps whose control was beyond a drive's limit and was clipped there
+    /// ([`crate::plant::Plant::input_limits`]).
+    pub saturated_steps: usize,
     /// Wall times of the control steps (median, p90, p99, max, ms) and the steps that took
     /// longer than the controller's deadline.
     #[serde(flatten)]
@@ -359,7 +362,7 @@ impl<P: Plant> TruePlant<'_, '_, P> {
         let report = &mut self.report;
         report.control_cost += problem.noise.control_cost_rate(u) * dt;
         report.running_cost += running_rate(problem, at) * dt;
-        problem.noise.sample(&mut self.rng, dt, &mut self.eps);
+        problem.noise.sample_plant(&mut self.rng, dt, &mut self.eps);
         for ((x, u), e) in input.iter_mut().zip(u).zip(&self.eps) {
             *x = u + e;
         }
@@ -435,6 +438,7 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
         report.abandoned_steps += outcome.abandoned as usize;
         report.unestimated_steps += (outcome.abandoned && outcome.draws == 0) as usize;
         report.fallback_steps += outcome.fallback as usize;
+        report.saturated_steps += outcome.saturated as usize;
         report.ess.push(outcome.estimate.ess);
         let weighed = outcome.estimate.samples.max(1) as f64;
         report.ess_fraction.push(outcome.estimate.ess / weighed);
@@ -486,6 +490,8 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
         if let Some(check) = &mut self.check {
             check.input.clear();
             check.input.extend_from_slice(input);
+            // What the drives deliver, as the engine gives the true plant.
+            crate::plant::saturate(&mut check.input, &self.efforts);
         }
     }
 
@@ -568,6 +574,7 @@ pub fn run_episode<P: Plant>(
         steps: 0,
         dead_steps: 0,
         fallback_steps: 0,
+        saturated_steps: 0,
         step_times: crate::timing::StepTimes::default(),
         median_ess: 0.0,
         median_ess_fraction: 0.0,
@@ -599,7 +606,7 @@ pub fn run_episode<P: Plant>(
         start: None,
         death: None,
     };
-    let efforts = problem.plant.effort_limits();
+    let efforts = problem.plant.input_limits().to_vec();
     let poses = vec![Pose::IDENTITY; problem.plant.probes().len()];
     let mut driver = TruePlant {
         controller,

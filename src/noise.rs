@@ -24,6 +24,8 @@ pub struct NoiseModel {
     chol: Vec<f64>,
     /// `R` row-major, for the hot loop.
     r_flat: Vec<f64>,
+    /// The true plant's noise covariance as a share of `nu` ([`NoiseModel::plant_share`]).
+    plant_share: f64,
 }
 
 impl NoiseModel {
@@ -73,7 +75,27 @@ impl NoiseModel {
             nu,
             lambda,
             r,
+            plant_share: 1.0,
         }
+    }
+
+    /// The true plant's noise covariance rate as a share of `nu`: 1 (the default) is the
+    /// paper's plant, which is the diffusion the rollouts sample; 0 is a deterministic plant (a
+    /// robot in simulation, as judo's and MuJoCo MPC's are), the noise then only in the
+    /// rollouts. The rollouts keep `nu` whatever the share: it sets `R = lambda nu^-1`.
+    pub fn with_plant_share(mut self, share: f64) -> Result<Self> {
+        if !(share.is_finite() && (0.0..=1.0).contains(&share)) {
+            return Err(Error::input(format!(
+                "the plant's noise share must be in [0, 1], got {share}"
+            )));
+        }
+        self.plant_share = share;
+        Ok(self)
+    }
+
+    /// See [`NoiseModel::with_plant_share`].
+    pub fn plant_share(&self) -> f64 {
+        self.plant_share
     }
 
     /// Number of actuated channels.
@@ -109,6 +131,17 @@ impl NoiseModel {
                 acc += self.chol[i * m + j] * z[j];
             }
             out[i] = acc * scale;
+        }
+    }
+
+    /// Draws the true plant's noise rate: [`NoiseModel::sample`] scaled to the plant's share
+    /// of `nu`. It takes the same draws from `rng` whatever the share, so that episodes at
+    /// different shares see the same noise, scaled.
+    pub fn sample_plant(&self, rng: &mut impl Rng, dt: f64, out: &mut [f64]) {
+        self.sample(rng, dt, out);
+        if self.plant_share != 1.0 {
+            let scale = self.plant_share.sqrt();
+            out.iter_mut().for_each(|e| *e *= scale);
         }
     }
 

@@ -278,16 +278,23 @@ fn the_srdf_declares_contacts_and_named_starts() {
     );
 }
 
-/// What `run` reports of the URDF's limits in each control mode: the largest speed as a
-/// fraction of `<limit velocity>` always, the largest torque as a fraction of `<limit effort>`
-/// in torque control only. With an effort limit of 1 mN m and torque noise of
-/// `sqrt(nu / dt)` = 0.7 N m per step, the torques the plant received are hundreds of times
-/// the limit, and the report says so (the controller does not clamp them).
+/// The URDF's limits are the drives': in torque control the joints receive at most
+/// `<limit effort>`, in velocity control at most `<limit velocity>`, and `run` reports what
+/// was asked of them. With an effort limit of 1 mN m and torque noise of `sqrt(nu / dt)` =
+/// 0.7 N m per step, the inputs asked are hundreds of times the limit (peak effort), while
+/// the arm, driven by 1 mN m at most for 0.1 s, barely moves (each link has 0.01 kg m^2 or
+/// more about its axis: 1e-3 / 1e-2 * 0.1 = 0.01 rad/s at most, 0.5% of the 2 rad/s limit;
+/// unclipped it would move at up to 0.7 * 0.1 / 0.01 = 7 rad/s). With a velocity limit of
+/// 0.05 rad/s and velocity noise of 0.7 rad/s, the joints move at no more than 0.05 rad/s.
+/// An acceleration has no drive limit: nothing is reported.
 #[test]
-fn run_reports_speed_and_effort_against_the_urdf_limits() {
+fn the_drives_deliver_no_more_than_the_urdf_limits_and_run_reports_what_was_asked() {
     for control in ["velocity", "acceleration", "torque"] {
         let dir = scratch(&format!("limits_{control}"));
-        let urdf = arm_urdf("", 0.45).replace("effort=\"10\"", "effort=\"0.001\"");
+        let mut urdf = arm_urdf("", 0.45).replace("effort=\"10\"", "effort=\"0.001\"");
+        if control == "velocity" {
+            urdf = urdf.replace("velocity=\"2\"", "velocity=\"0.05\"");
+        }
         let scenario = scenario_for(&dir, &urdf);
         let text = std::fs::read_to_string(&scenario).unwrap();
         let text = text.replace(
@@ -306,20 +313,24 @@ fn run_reports_speed_and_effort_against_the_urdf_limits() {
         ]);
         let report = common::json(&out);
         let episode = &report["episodes"][0];
-        assert!(
-            episode["peak_speed_fraction"].as_f64().is_some(),
-            "{control}: {episode}"
-        );
+        let speed = episode["peak_speed_fraction"].as_f64().expect("a speed");
         assert!(
             episode["mean_squared_jerk"].as_f64().is_some(),
             "{control}: {episode}"
         );
         match control {
-            "torque" => {
-                let effort = episode["peak_effort_fraction"].as_f64().expect("an effort");
-                assert!(effort > 100.0, "{effort}");
+            "torque" | "velocity" => {
+                let asked = episode["peak_effort_fraction"].as_f64().expect("an effort");
+                let floor = if control == "torque" { 100.0 } else { 5.0 };
+                assert!(asked > floor, "{control}: asked {asked}");
                 let summary = report["summary"]["peak_effort_fraction"].as_f64();
-                assert_eq!(summary, Some(effort));
+                assert_eq!(summary, Some(asked));
+                let ceiling = if control == "torque" {
+                    0.005
+                } else {
+                    1.0 + 1e-6
+                };
+                assert!(speed <= ceiling, "{control}: speed fraction {speed}");
             }
             _ => assert!(episode.get("peak_effort_fraction").is_none(), "{episode}"),
         }

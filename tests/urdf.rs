@@ -658,10 +658,13 @@ fn speed_limits_kill_in_acceleration_control() {
     let velocity = arm7(ArmControl::Velocity, LimitHandling::Kill);
     assert!(!velocity.forbidden(&Transition::still(&state, &poses)));
     assert_eq!(velocity.speed_limits(), vec![Some(2.0); 7]);
-    assert!(velocity.effort_limits().is_empty());
+    // The drives saturate at the URDF's velocity limits in velocity control, its efforts in
+    // torque control; an acceleration has no drive limit.
+    assert_eq!(velocity.input_limits(), vec![Some(2.0); 7]);
     let torque = arm7(ArmControl::Torque, LimitHandling::Kill);
-    assert_eq!(torque.effort_limits()[0], Some(87.0));
-    assert_eq!(torque.effort_limits()[6], Some(12.0));
+    assert_eq!(torque.input_limits()[0], Some(87.0));
+    assert_eq!(torque.input_limits()[6], Some(12.0));
+    assert!(potential.input_limits().iter().all(Option::is_none));
 }
 
 /// Gravity compensation (torque control): every link receives `-m g` at its centre of mass,

@@ -85,6 +85,21 @@ pub fn check_representable(
     Ok(())
 }
 
+/// Clips each input to its channel's limit (`None`, or a missing entry: unbounded), as a
+/// saturating drive delivers it; whether any input was clipped.
+pub fn saturate(input: &mut [f64], limits: &[Option<f64>]) -> bool {
+    let mut clipped = false;
+    for (x, limit) in input.iter_mut().zip(limits) {
+        if let Some(l) = *limit
+            && x.abs() > l
+        {
+            *x = x.clamp(-l, l);
+            clipped = true;
+        }
+    }
+    clipped
+}
+
 /// One step of a replica: its state and probe poses at the step's start and at its end. A
 /// state alone ([`Transition::still`]) is a step that goes nowhere.
 #[derive(Clone, Copy, Debug)]
@@ -224,10 +239,14 @@ pub trait Plant: Send + Sync + 'static {
         Vec::new()
     }
 
-    /// Limits on the magnitude of each channel's input (an arm's torque efforts), for reports;
-    /// empty when the plant has none.
-    fn effort_limits(&self) -> Vec<Option<f64>> {
-        Vec::new()
+    /// Bounds on the magnitude of each channel's input, where the robot's drives saturate: an
+    /// arm's URDF `<limit effort>` in torque control and `<limit velocity>` in velocity
+    /// control, a point mass's `max_force` or `max_speed`. Empty when no channel has one.
+    /// Every input the plant receives (each rollout's control plus noise, and the true
+    /// plant's) is clipped there ([`saturate`]): the rollouts simulate the saturated plant,
+    /// so that the weights, which see the commanded inputs, stay exact for it.
+    fn input_limits(&self) -> &[Option<f64>] {
+        &[]
     }
 
     /// A Rapier world with room for `capacity` replicas, stepping by `dt` seconds.

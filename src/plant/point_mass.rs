@@ -38,6 +38,8 @@ pub struct PointMass {
     solid: Solid,
     material: Material,
     damping: f64,
+    /// Per channel, the magnitude its drive saturates at ([`Plant::input_limits`]).
+    input_limits: Vec<Option<f64>>,
     objects: Vec<Object>,
     supports: Supports,
     /// Worlds returned by earlier calls (see [`super::pool`]).
@@ -87,6 +89,7 @@ impl PointMass {
                 restitution: 0.0,
             },
             damping: 0.0,
+            input_limits: Vec::new(),
             objects: Vec::new(),
             supports: Supports::default(),
             worlds: Default::default(),
@@ -110,6 +113,25 @@ impl PointMass {
             ));
         }
         self.material = material;
+        Ok(self)
+    }
+
+    /// The largest input magnitude of each actuated axis, in the control's units (a force in
+    /// N, a velocity in m/s): its drive saturates there. Empty: unbounded.
+    pub fn with_input_limits(mut self, limits: Vec<f64>) -> Result<Self> {
+        if !limits.is_empty() && limits.len() != self.channels.len() {
+            return Err(Error::input(format!(
+                "{} input limits for {} actuated axes",
+                limits.len(),
+                self.channels.len()
+            )));
+        }
+        if let Some(l) = limits.iter().find(|l| !(l.is_finite() && **l > 0.0)) {
+            return Err(Error::input(format!(
+                "an input limit must be > 0 and finite, got {l}"
+            )));
+        }
+        self.input_limits = limits.into_iter().map(Some).collect();
         Ok(self)
     }
 
@@ -191,6 +213,10 @@ impl Plant for PointMass {
 
     fn channels(&self) -> &[String] {
         &self.channels
+    }
+
+    fn input_limits(&self) -> &[Option<f64>] {
+        &self.input_limits
     }
 
     fn coordinate_index(&self, name: &str) -> Option<usize> {

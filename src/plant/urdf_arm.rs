@@ -217,6 +217,8 @@ pub struct UrdfArm {
     /// Indices into `dofs` of the locked joints.
     locked: Vec<usize>,
     channels: Vec<String>,
+    /// The actuated joints' drive limits ([`Plant::input_limits`]).
+    input_limits: Vec<Option<f64>>,
     probes: Vec<SharedShape>,
     /// URDF link of each probe and the probe's pose in that link's frame.
     probe_links: Vec<(usize, Pose)>,
@@ -438,6 +440,19 @@ impl UrdfArm {
                 (chain.path(la, lb, &sphere), sphere, chain.lineage(la, lb))
             })
             .collect();
+        let input_limits = actuated
+            .iter()
+            .map(|&a| {
+                let joint = &model.joints[dofs[a].joint];
+                match options.control {
+                    ArmControl::Torque => joint.effort_limit,
+                    ArmControl::Velocity => joint.velocity_limit,
+                    // An acceleration has no drive limit of its own; the speed it builds is
+                    // bounded by the joints' speed limits (see [`ArmOptions::limits`]).
+                    ArmControl::Acceleration => None,
+                }
+            })
+            .collect();
         Ok(Self {
             model: Arc::new(model),
             template,
@@ -447,6 +462,7 @@ impl UrdfArm {
             actuated,
             locked,
             channels,
+            input_limits,
             probes,
             probe_volumes,
             probe_links,
@@ -894,16 +910,10 @@ impl Plant for UrdfArm {
             .collect()
     }
 
-    /// In torque control, the URDF's `<limit effort>` of the actuated joints.
-    fn effort_limits(&self) -> Vec<Option<f64>> {
-        match self.options.control {
-            ArmControl::Torque => self
-                .actuated
-                .iter()
-                .map(|&a| self.model.joints[self.dofs[a].joint].effort_limit)
-                .collect(),
-            _ => Vec::new(),
-        }
+    /// The actuated joints' URDF `<limit effort>` in torque control, `<limit velocity>` in
+    /// velocity control; none in acceleration control.
+    fn input_limits(&self) -> &[Option<f64>] {
+        &self.input_limits
     }
 
     fn batch(&self, capacity: usize, dt: f64) -> Self::Batch {

@@ -839,6 +839,7 @@ impl<P: Plant> Sampler<P> for Adaptive {
                 last_draw_ess,
                 last_draw_size,
                 abandoned,
+                saturated: false,
             };
             let Some((rollouts, estimate)) = ctx.draw_of(size, &proposal, key, true, &u0) else {
                 // The deadline came during the draw: the estimate is the draws' before it

@@ -72,6 +72,7 @@ impl<P: Plant> Sampler<P> for Deterministic {
             laplace: Some(l),
             proposal: Proposal::naive(),
             draws: 0,
+            saturated: false,
         })
     }
 

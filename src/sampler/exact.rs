@@ -55,6 +55,7 @@ impl<P: Plant> Sampler<P> for ExactSlit {
             laplace: None,
             proposal: Proposal::naive(),
             draws: 0,
+            saturated: false,
         })
     }
 

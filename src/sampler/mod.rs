@@ -216,6 +216,7 @@ impl<P: Plant> StepContext<'_, P> {
             proposal,
             draws: 0,
             abandoned: true,
+            saturated: false,
         }
     }
 
@@ -266,6 +267,7 @@ impl<P: Plant> StepContext<'_, P> {
             proposal,
             draws: 1 + (fallback && !abandoned) as usize,
             abandoned,
+            saturated: false,
         }
     }
 }

@@ -103,4 +103,7 @@ pub struct StepOutcome {
     /// none, no estimate at all: the control is the warm start's (`estimate.cost_to_go` is
     /// not finite, and the step is not counted as one where every rollout died).
     pub abandoned: bool,
+    /// The estimate's control was beyond a drive's limit ([`crate::plant::Plant::input_limits`])
+    /// on some channel, and [`crate::controller::Controller::step`] clipped it there.
+    pub saturated: bool,
 }

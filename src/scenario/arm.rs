@@ -42,9 +42,16 @@ impl Context<'_> {
                 raw.restitution.as_ref().map(|v| v.span()),
             ),
             ("plant.damping", raw.damping.as_ref().map(|v| v.span())),
+            ("plant.max_force", raw.max_force.as_ref().map(|v| v.span())),
+            ("plant.max_speed", raw.max_speed.as_ref().map(|v| v.span())),
         ] {
             if let Some(s) = present {
-                return Err(self.err(s, key, "applies only to type = \"point_mass\""));
+                return Err(self.err(
+                    s,
+                    key,
+                    "applies only to type = \"point_mass\" (an arm's drives saturate at its \
+                     URDF's effort or velocity limits)",
+                ));
             }
         }
         let base = self.path.parent().unwrap_or(std::path::Path::new("."));

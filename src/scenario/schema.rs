@@ -40,6 +40,9 @@ pub struct RawPlant {
     pub friction: Option<Spanned<f64>>,
     pub restitution: Option<Spanned<f64>>,
     pub damping: Option<Spanned<f64>>,
+    // A point mass's drive limits: per actuated axis, for its control mode.
+    pub max_force: Option<Spanned<toml::Value>>,
+    pub max_speed: Option<Spanned<toml::Value>>,
     // Keys of `type = "urdf"`.
     pub urdf: Option<Spanned<String>>,
     pub package_paths: Option<Spanned<Vec<String>>>,
@@ -63,6 +66,8 @@ pub struct RawNoise {
     pub lambda: Option<Spanned<f64>>,
     #[serde(rename = "R")]
     pub r: Option<Spanned<toml::Value>>,
+    /// The true plant's noise as a share of `nu` (1: the paper's plant; 0: deterministic).
+    pub plant: Option<Spanned<f64>>,
 }
 
 #[derive(Debug, Deserialize)]

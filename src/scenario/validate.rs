@@ -20,6 +20,8 @@ use toml::Spanned;
 pub const GEOMETRY_LIMIT: f64 = 1e9;
 
 /// The plant a scenario describes.
+// One is built per scenario, and moved a handful of times: the point mass's size costs nothing.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone)]
 pub enum PlantSpec {
     /// A point mass and its start position.
@@ -282,6 +284,41 @@ impl Context<'_> {
             return Err(self.err(v.span(), key, "values must be finite"));
         }
         Ok(xs.clone())
+    }
+
+    /// A positive bound for each of `m` channels: one number for all, or a list of `m`.
+    pub(super) fn positive_per_channel(
+        &self,
+        v: &Spanned<toml::Value>,
+        key: &str,
+        m: usize,
+    ) -> Result<Vec<f64>> {
+        let values: Vec<f64> = match v.get_ref().as_array() {
+            Some(items) => {
+                let xs: Option<Vec<f64>> = items.iter().map(toml_number).collect();
+                let Some(xs) = xs else {
+                    return Err(self.err(v.span(), key, "must be a number or a list of numbers"));
+                };
+                if xs.len() != m {
+                    return Err(self.err(
+                        v.span(),
+                        key,
+                        format!("has {} values but there are {m} actuated axes", xs.len()),
+                    ));
+                }
+                xs
+            }
+            None => match toml_number(v.get_ref()) {
+                Some(x) => vec![x; m],
+                None => {
+                    return Err(self.err(v.span(), key, "must be a number or a list of numbers"));
+                }
+            },
+        };
+        match values.iter().find(|x| !(x.is_finite() && **x > 0.0)) {
+            Some(x) => Err(self.err(v.span(), key, format!("must be positive numbers, got {x}"))),
+            None => Ok(values),
+        }
     }
 
     /// One of a fixed set of names (`default` when the key is absent); anything else is an
@@ -635,13 +672,65 @@ impl Context<'_> {
             None => Place::At([0.0; 3]),
             Some(s) => self.place(s, "plant.start", "point mass")?,
         };
+        let m = actuated.len();
+        let (wanted, other) = match control {
+            ControlMode::Force => (
+                ("plant.max_force", &raw.max_force),
+                ("plant.max_speed", &raw.max_speed),
+            ),
+            ControlMode::Velocity => (
+                ("plant.max_speed", &raw.max_speed),
+                ("plant.max_force", &raw.max_force),
+            ),
+        };
+        if let (key, Some(v)) = other {
+            let mode = match control {
+                ControlMode::Force => "force",
+                ControlMode::Velocity => "velocity",
+            };
+            return Err(self.err(
+                v.span(),
+                key,
+                format!("does not apply to control = \"{mode}\" (give {})", wanted.0),
+            ));
+        }
+        let limits = match wanted.1 {
+            Some(v) => self.positive_per_channel(v, wanted.0, m)?,
+            None => Vec::new(),
+        };
         let plant = PointMass::new(radius, mass, control, actuated, drift)
+            .and_then(|p| p.with_input_limits(limits))
             .map_err(|e| self.err(span, "plant", e))?;
         Ok((plant, start))
     }
 
-    /// `nu` (scalar, per-channel list, matrix or `{ acceleration = s }`) and `lambda` or `R`.
+    /// The noise model and the true plant's share of it (`noise.plant`).
     fn noise(&self, raw: RawNoise, m: usize, plant: &PlantSpec, dt: f64) -> Result<NoiseModel> {
+        let model = self.noise_model(&raw, m, plant, dt)?;
+        match &raw.plant {
+            None => Ok(model),
+            Some(share) => model.with_plant_share(*share.get_ref()).map_err(|_| {
+                self.err(
+                    share.span(),
+                    "noise.plant",
+                    format!(
+                        "is the true plant's noise as a share of nu, from 0 (deterministic) to 1 \
+                         (the model's noise), got {}",
+                        share.get_ref()
+                    ),
+                )
+            }),
+        }
+    }
+
+    /// `nu` (scalar, per-channel list, matrix or `{ acceleration = s }`) and `lambda` or `R`.
+    fn noise_model(
+        &self,
+        raw: &RawNoise,
+        m: usize,
+        plant: &PlantSpec,
+        dt: f64,
+    ) -> Result<NoiseModel> {
         let nu = match raw.nu.get_ref().as_table() {
             Some(table) => self.acceleration_noise(&raw.nu, table, plant, dt)?,
             None => self.channel_matrix(&raw.nu, "noise.nu", m)?,

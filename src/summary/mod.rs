@@ -109,6 +109,8 @@ pub struct RunSummary {
     /// Control steps where every rollout of the proposal died and rollouts were redrawn from
     /// the uncontrolled diffusion.
     pub fallback_steps: usize,
+    /// Control steps whose control was clipped at a drive's limit.
+    pub saturated_steps: usize,
     /// Rollouts whose state or cost stopped being finite.
     pub diverged_rollouts: usize,
     /// Largest `peak_speed_fraction` of any episode (absent without speed limits).
@@ -154,6 +156,9 @@ pub struct RunReport<'a> {
     pub samples: usize,
     /// Seed of every random stream.
     pub seed: u64,
+    /// The true plant's noise covariance as a share of the rollouts' `nu` (`noise.plant`: 1
+    /// is the paper's plant, 0 a deterministic one).
+    pub plant_noise: f64,
     /// The start state's coordinates.
     pub start: &'a [f64],
     /// Each episode.
@@ -268,6 +273,7 @@ pub fn summarize(episodes: &[EpisodeReport], deadline_ms: f64) -> RunSummary {
         unestimated_steps: episodes.iter().map(|e| e.unestimated_steps).sum(),
         dead_steps: episodes.iter().map(|e| e.dead_steps).sum(),
         fallback_steps: episodes.iter().map(|e| e.fallback_steps).sum(),
+        saturated_steps: episodes.iter().map(|e| e.saturated_steps).sum(),
         peak_speed_fraction: largest(|e| e.peak_speed_fraction),
         peak_effort_fraction: largest(|e| e.peak_effort_fraction),
         mean_squared_jerk: (!jerks.is_empty())

@@ -111,6 +111,15 @@ impl Display for RunReport<'_> {
             "scenario  {} (sampler {}, {} rollouts per step, seed {})",
             self.scenario, self.sampler, self.samples, self.seed
         )?;
+        let share = self.plant_noise;
+        let plant = if share == 1.0 {
+            "the rollouts' noise (noise.plant = 1)".to_string()
+        } else if share == 0.0 {
+            "none: a deterministic plant (noise.plant = 0)".to_string()
+        } else {
+            format!("{share} x the rollouts' nu (noise.plant)")
+        };
+        writeln!(f, "plant     noise {plant}")?;
         if self.episodes.iter().any(|e| e.start.is_some()) {
             writeln!(
                 f,
@@ -367,6 +376,13 @@ impl Display for Episodes<'_> {
             "fallback_steps       {} (control steps where every rollout of the proposal died; redrawn from the uncontrolled diffusion)",
             s.fallback_steps
         )?;
+        if s.saturated_steps > 0 {
+            writeln!(
+                f,
+                "saturated_steps      {} (control steps whose control was clipped at a drive's limit)",
+                s.saturated_steps
+            )?;
+        }
         writeln!(
             f,
             "dead_steps           {} (control steps where every rollout died; the warm start was applied)",

@@ -107,6 +107,7 @@ pub(crate) fn run(args: &RunArgs) -> Result<()> {
         total_steps: (scenario.duration / scenario.dt).round() as usize,
         dt: scenario.dt,
         deadline_ms: scenario.settings.deadline_ms(scenario.dt),
+        plant_noise: scenario.noise.plant_share(),
     };
     let shard = sharded.map_or(Shard::WHOLE, |(s, _)| s);
     let share = shard.share(args.episodes);

@@ -65,6 +65,13 @@ pub(crate) struct RunStudy {
         deserialize_with = "pathint::report::number_or_name"
     )]
     pub(crate) deadline_ms: f64,
+    /// The true plant's noise as a share of `nu` (`noise.plant`).
+    #[serde(default = "one")]
+    pub(crate) plant_noise: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 /// One episode of a `run` study: the controller's, and the baseline's on the same noise.
@@ -90,6 +97,7 @@ pub(crate) fn print_run(
         sampler: &study.sampler,
         samples: study.samples,
         seed: study.seed,
+        plant_noise: study.plant_noise,
         start: &study.start,
         episodes,
         summary: summarize(episodes, study.deadline_ms),
