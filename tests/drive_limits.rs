@@ -233,3 +233,36 @@ fn bad_limits_and_shares_are_refused_by_name() {
         "{err}"
     );
 }
+
+/// cylinder_push at seed 77, episode 9, the regression: before the pusher's drive had a
+/// limit and before the behind cost's expansion was capped near the goal, a feedback law of
+/// 5e3 N per metre of the cart threw every rollout of a draw to 1e4 N and more at step 463,
+/// the control at step 464 was (7834, 38208) N, the pusher flew 42 m, and the episode cost
+/// 34 399 (the 20 episodes' median: 3.1). Now every control is within the 20 N drive, the
+/// pusher stays within 3 m of the goal (it starts 1 m from it), the cost is below twice that
+/// median, and the cart ends within 5 cm.
+#[test]
+fn cylinder_push_seed_77_episode_9_stays_within_its_drive() {
+    let s = common::bundled("cylinder_push.toml");
+    let mut settings = s.settings.clone();
+    settings.seed = 77;
+    let start = s.episode_start(&s.start_state(None), 77, 9).unwrap();
+    let mut controller = Controller::new(s.point_mass_problem().unwrap(), settings).unwrap();
+    let report = run_episode(&mut controller, &start, 9, None).unwrap();
+    assert!(report.survived, "{:?}", report.death);
+    let peak = report
+        .controls
+        .iter()
+        .flatten()
+        .fold(0.0f64, |m, u| m.max(u.abs()));
+    assert!(peak <= 20.0, "a control of {peak} N");
+    let farthest = report
+        .states
+        .iter()
+        .map(|x| x.q[0].hypot(x.q[1]))
+        .fold(0.0f64, f64::max);
+    assert!(farthest < 3.0, "the pusher went {farthest} m out");
+    assert!(report.cost < 6.2, "cost {}", report.cost);
+    let error = report.object_error.unwrap();
+    assert!(error < 0.05, "the cart ended {error} m from the goal");
+}
