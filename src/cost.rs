@@ -760,19 +760,10 @@ impl BehindCost {
         matches!(self.pusher, Pusher::Frame { .. })
     }
 
-    /// The Jacobian of the planar residual in the object's coordinates, for the expansions
-    /// only: `-I + k (I - u u^T)` with `k = offset / d` (and `I` in the pusher's), `k` capped
-    /// at 1 within the offset of the goal. There the spot behind turns about the goal as fast
-    /// as `1 / d`, and the true Jacobian's curvature made feedback gains of 5e3 N per metre
-    /// of the cart on cylinder_push (its models have no contact, so nothing restrained them),
-    /// a law that threw every rollout of a draw to forces of 1e4 N and more. The weights use
-    /// the cost itself, so the cap changes proposals, never estimates.
+    /// The Jacobian of the planar residual in the object's coordinates:
+    /// `-I + offset (I - u u^T) / d` (and `I` in the pusher's).
     fn jacobian(&self, u: [f64; 2], d: f64) -> [[f64; 2]; 2] {
-        let k = if d > 1e-9 {
-            self.offset / d.max(self.offset)
-        } else {
-            0.0
-        };
+        let k = if d > 1e-9 { self.offset / d } else { 0.0 };
         let mut j = [[0.0; 2]; 2];
         for (a, row) in j.iter_mut().enumerate() {
             for (b, x) in row.iter_mut().enumerate() {
@@ -1079,8 +1070,6 @@ mod tests {
         assert_eq!(d, far);
     }
 
-    /// Where the object is at least the offset from the goal the expansion's gradient is the
-    /// cost's derivative; within it, its Jacobian is capped (see [`BehindCost::jacobian`]).
     #[test]
     fn the_behind_cost_s_gradient_is_its_derivative() {
         let cost = BehindCost {
@@ -1098,7 +1087,6 @@ mod tests {
         .iter()
         .enumerate()
         {
-            let d = (q[3] - 0.3f64).hypot(q[4] + 0.2);
             let state = PlantState {
                 q: q.to_vec(),
                 v: vec![0.0; 6],
@@ -1112,20 +1100,11 @@ mod tests {
                 let mut down = state.clone();
                 down.q[k] -= h;
                 let numeric = (cost.eval(&up, &[]) - cost.eval(&down, &[])) / (2.0 * h);
-                if d >= cost.offset || k < 3 {
-                    // The pusher's rows never depend on the cap.
-                    assert!(
-                        (g[k] - numeric).abs() < 1e-6,
-                        "case {i}, q{k}: {} vs {numeric}",
-                        g[k]
-                    );
-                } else if k < 5 {
-                    // Capped: |J| <= 2, so the object's rows are at most 2 weight |r|.
-                    let (r, _, _) = cost.planar_residual(&state, [0, 1]);
-                    let bound = 2.0 * cost.weight * r[0].hypot(r[1]) + 1e-12;
-                    assert!(g[k].abs() <= bound, "case {i}, q{k}: {} > {bound}", g[k]);
-                    assert!(numeric.abs() > g[k].abs(), "case {i}: the cap bites here");
-                }
+                assert!(
+                    (g[k] - numeric).abs() < 1e-6,
+                    "case {i}, q{k}: {} vs {numeric}",
+                    g[k]
+                );
             }
             let mut hess = nalgebra::DMatrix::zeros(12, 12);
             cost.add_hessian(&state, &mut hess);

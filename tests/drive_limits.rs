@@ -235,7 +235,7 @@ fn bad_limits_and_shares_are_refused_by_name() {
 }
 
 /// cylinder_push at seed 77, episode 9, the regression: before the pusher's drive had a
-/// limit and before the behind cost's expansion was capped near the goal, a feedback law of
+/// limit, a feedback law of
 /// 5e3 N per metre of the cart threw every rollout of a draw to 1e4 N and more at step 463,
 /// the control at step 464 was (7834, 38208) N, the pusher flew 42 m, and the episode cost
 /// 34 399 (the 20 episodes' median: 3.1). Now every control is within the 20 N drive, the
