@@ -338,7 +338,7 @@ struct TruePlant<'a, 'o, P: Plant> {
     rng: rand_chacha::ChaCha8Rng,
     report: EpisodeReport,
     eps: Vec<f64>,
-    efforts: Vec<Option<f64>>,
+    input_limits: Vec<Option<f64>>,
     links: Vec<Pose>,
     /// The probes' poses at the plant's current state.
     poses: Vec<Pose>,
@@ -366,7 +366,7 @@ impl<P: Plant> TruePlant<'_, '_, P> {
         for ((x, u), e) in input.iter_mut().zip(u).zip(&self.eps) {
             *x = u + e;
         }
-        if let Some(peak) = crate::motion::peak_fraction([&input[..]], &self.efforts) {
+        if let Some(peak) = crate::motion::peak_fraction([&input[..]], &self.input_limits) {
             report.peak_effort_fraction =
                 Some(report.peak_effort_fraction.unwrap_or(0.0).max(peak));
         }
@@ -491,7 +491,7 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
             check.input.clear();
             check.input.extend_from_slice(input);
             // What the drives deliver, as the engine gives the true plant.
-            crate::plant::saturate(&mut check.input, &self.efforts);
+            crate::plant::saturate(&mut check.input, &self.input_limits);
         }
     }
 
@@ -606,7 +606,7 @@ pub fn run_episode<P: Plant>(
         start: None,
         death: None,
     };
-    let efforts = problem.plant.input_limits().to_vec();
+    let input_limits = problem.plant.input_limits().to_vec();
     let poses = vec![Pose::IDENTITY; problem.plant.probes().len()];
     let mut driver = TruePlant {
         controller,
@@ -614,7 +614,7 @@ pub fn run_episode<P: Plant>(
         rng,
         report,
         eps: vec![0.0; m],
-        efforts,
+        input_limits,
         links,
         poses,
         error: None,

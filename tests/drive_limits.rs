@@ -41,6 +41,15 @@ seed = 3
     )
 }
 
+/// The largest magnitude of any control an episode's controller returned.
+fn largest_control(report: &pathint::episode::EpisodeReport) -> f64 {
+    report
+        .controls
+        .iter()
+        .flatten()
+        .fold(0.0f64, |m, u| m.max(u.abs()))
+}
+
 /// `estimate FILE --json` with further arguments: J and its standard error.
 fn estimate(file: &str, extra: &[&str]) -> (f64, f64) {
     let mut args = vec!["estimate", file, "--json", "--quiet"];
@@ -132,11 +141,7 @@ seed = 5
     let mut controller = Controller::new(problem, s.settings.clone()).unwrap();
     let report = run_episode(&mut controller, &s.start_state(None), 0, None).unwrap();
     assert!(report.survived);
-    let peak = report
-        .controls
-        .iter()
-        .flatten()
-        .fold(0.0f64, |m, u| m.max(u.abs()));
+    let peak = largest_control(&report);
     assert!(peak <= 2.0, "a control of {peak} N");
     assert!(report.saturated_steps > 0, "the task needs the whole drive");
     for (k, w) in report.states.windows(2).enumerate() {
@@ -250,11 +255,7 @@ fn cylinder_push_seed_77_episode_9_stays_within_its_drive() {
     let mut controller = Controller::new(s.point_mass_problem().unwrap(), settings).unwrap();
     let report = run_episode(&mut controller, &start, 9, None).unwrap();
     assert!(report.survived, "{:?}", report.death);
-    let peak = report
-        .controls
-        .iter()
-        .flatten()
-        .fold(0.0f64, |m, u| m.max(u.abs()));
+    let peak = largest_control(&report);
     assert!(peak <= 20.0, "a control of {peak} N");
     let farthest = report
         .states
