@@ -56,10 +56,12 @@ pub struct EpisodeReport {
     pub median_ess_fraction: f64,
     /// Control steps whose estimate had an effective sample size below
     /// [`crate::estimator::RELIABLE_ESS`] or a weight tail heavier than
-    /// [`crate::pareto::RELIABLE_K`] (its error bars mean little).
+    /// [`crate::pareto::reliable_k`] allows at its number of rollouts (its error bars mean
+    /// little); steps where every rollout died are among them.
     pub unreliable_steps: usize,
-    /// Control steps whose weights' tail shape exceeded [`crate::pareto::RELIABLE_K`]
-    /// (counted among `unreliable_steps`).
+    /// Control steps with surviving, weighed rollouts whose weights' tail shape exceeded
+    /// [`crate::pareto::reliable_k`] of their number (counted among `unreliable_steps`; not
+    /// the all-dead or unestimated ones).
     pub heavy_tailed_steps: usize,
     /// Median over control steps of the weights' tail shape ([`crate::pareto::pareto_k`]).
     #[serde(
@@ -95,11 +97,16 @@ pub struct EpisodeReport {
     /// limit (an arm's URDF `<limit velocity>`); absent when none has one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub peak_speed_fraction: Option<f64>,
-    /// Largest `|input_i| / limit_i` over the inputs the plant received (control plus noise),
-    /// for the channels with an effort limit (a torque-driven arm's `<limit effort>`); absent
-    /// when none has one.
+    /// Largest `|input_i| / limit_i` over the inputs asked of the plant's drive (control plus
+    /// the plant's noise, before the drive saturates them), for the channels with a drive
+    /// limit (`Plant::input_limits`: an arm's URDF effort or velocity limit, a point mass's
+    /// `max_force` or `max_speed`); absent when none has one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub peak_effort_fraction: Option<f64>,
+    /// As `peak_effort_fraction`, of the controls alone (at most 1: the controller clips
+    /// what it returns at the limits).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub peak_control_fraction: Option<f64>,
     /// Mean squared jerk of the coordinates along the executed path (`(Δ³q/dt³)²`, per step
     /// and coordinate; see [`crate::motion::mean_squared_jerk`]); absent below four states.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -366,10 +373,13 @@ impl<P: Plant> TruePlant<'_, '_, P> {
         for ((x, u), e) in input.iter_mut().zip(u).zip(&self.eps) {
             *x = u + e;
         }
-        if let Some(peak) = crate::motion::peak_fraction([&input[..]], &self.input_limits) {
-            report.peak_effort_fraction =
-                Some(report.peak_effort_fraction.unwrap_or(0.0).max(peak));
-        }
+        let largest = |so_far: Option<f64>, of: &[f64]| {
+            crate::motion::peak_fraction([of], &self.input_limits)
+                .map(|peak| so_far.unwrap_or(0.0).max(peak))
+                .or(so_far)
+        };
+        report.peak_effort_fraction = largest(report.peak_effort_fraction, input);
+        report.peak_control_fraction = largest(report.peak_control_fraction, u);
         report.controls.push(u.to_vec());
     }
 
@@ -436,7 +446,8 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
         let u = outcome.estimate.control.clone();
         report.dead_steps += outcome.all_dead as usize;
         report.abandoned_steps += outcome.abandoned as usize;
-        report.unestimated_steps += (outcome.abandoned && outcome.draws == 0) as usize;
+        let unestimated = outcome.abandoned && outcome.draws == 0;
+        report.unestimated_steps += unestimated as usize;
         report.fallback_steps += outcome.fallback as usize;
         report.saturated_steps += outcome.saturated as usize;
         report.ess.push(outcome.estimate.ess);
@@ -444,8 +455,11 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
         report.ess_fraction.push(outcome.estimate.ess / weighed);
         report.unreliable_steps += !outcome.estimate.reliable as usize;
         report.pareto_k.push(outcome.estimate.pareto_k);
-        report.heavy_tailed_steps +=
-            (outcome.estimate.pareto_k > crate::pareto::RELIABLE_K) as usize;
+        // Heavy-tailed: weighed, some rollout alive, and a tail too heavy for the draw's size
+        // (an all-dead or unestimated step has no tail, and is counted as what it is).
+        report.heavy_tailed_steps += (!(outcome.all_dead || unestimated)
+            && outcome.estimate.pareto_k > crate::pareto::reliable_k(outcome.estimate.samples))
+            as usize;
         report.mean_draws += outcome.draws as f64;
         report.diverged_rollouts += outcome.estimate.diverged;
         // A control that took longer than a step comes late: the plant holds the last one
@@ -591,6 +605,7 @@ pub fn run_episode<P: Plant>(
         diverged_rollouts: 0,
         peak_speed_fraction: None,
         peak_effort_fraction: None,
+        peak_control_fraction: None,
         mean_squared_jerk: None,
         ess: Vec::with_capacity(total_steps),
         ess_fraction: Vec::with_capacity(total_steps),

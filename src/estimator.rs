@@ -41,7 +41,8 @@ pub struct Estimate {
     #[serde(serialize_with = "crate::report::finite_or_string")]
     pub pareto_k: f64,
     /// `ess` is at least [`RELIABLE_ESS`] and `pareto_k` at most
-    /// [`crate::pareto::RELIABLE_K`]: otherwise the standard errors mean little.
+    /// [`crate::pareto::reliable_k`] of the number of rollouts weighed: otherwise the standard
+    /// errors mean little.
     pub reliable: bool,
     /// Fraction of rollouts not killed.
     pub alive_fraction: f64,
@@ -214,7 +215,7 @@ pub fn estimate(rollouts: &[Rollout], lambda: f64, fallback: &[f64], window: usi
         control_std_error,
         ess,
         pareto_k,
-        reliable: ess >= RELIABLE_ESS && pareto_k <= crate::pareto::RELIABLE_K,
+        reliable: ess >= RELIABLE_ESS && pareto_k <= crate::pareto::reliable_k(n),
         alive_fraction,
         diverged,
         std_error: lambda * rel_se,

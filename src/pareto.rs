@@ -5,23 +5,33 @@
 //! Weights whose tail has shape `k` have finite moments of order below `1/k` only. Above
 //! `k = 1/2` their variance is infinite: the sample standard error and the Kish ESS of a
 //! finite draw then look healthy most of the time and collapse now and then, so neither can
-//! vouch for the estimate. Above [`RELIABLE_K`] = 0.7 the estimate is unreliable at any sample
-//! size one can afford (the paper's threshold). A Gaussian proposal `N(0, c S)` against the
-//! base `N(0, S)` under a bounded cost has weights `exp(a |x|^2)` whose tail shape is exactly
-//! `1 - c` for `c < 1`: a proposal narrowed below half the plant's noise has infinite
-//! variance, which is what [`crate::sampler::NoiseShaping`]'s floor prevents.
+//! vouch for the estimate. How large a `k` a finite draw can still be trusted with shrinks
+//! with its size `S`: the paper's rule is `k < min(1 - 1/log10 S, 0.7)` ([`reliable_k`]), 0.34
+//! at S = 32 and 0.57 at S = 200; at S = 10 and below no tail is. A Gaussian proposal
+//! `N(0, c S)` against the base `N(0, S)` under a bounded cost has weights `exp(a |x|^2)` whose
+//! tail shape is exactly `1 - c` for `c < 1`: a proposal narrowed below half the plant's noise
+//! has infinite variance, which a shaped component's defensive part
+//! ([`crate::proposal::NoiseShaping`]) bounds.
 
-/// A step whose weights' tail shape exceeds this is unreliable.
+/// The largest tail shape an estimate of any sample size is trusted with (the paper's).
 pub const RELIABLE_K: f64 = 0.7;
+
+/// The largest tail shape an estimate from `samples` rollouts is trusted with:
+/// `min(1 - 1/log10 S, 0.7)` (Vehtari et al., sec. 3.2); negative, so that no shape passes,
+/// for ten rollouts or fewer.
+pub fn reliable_k(samples: usize) -> f64 {
+    (1.0 - 1.0 / (samples.max(1) as f64).log10()).min(RELIABLE_K)
+}
 
 /// The tail shape `k` of the weights `exp(log_weights)` (dead rollouts: `-inf`, weight 0):
 /// the Zhang-Stephens fit of a generalized Pareto distribution to the exceedances of the
 /// `M = ceil(min(N/5, 3 sqrt N))` largest weights over the next one, with the weakly
 /// informative prior of the paper (its `loo`/ArviZ form).
 ///
-/// `inf` when fewer than five weights are positive (nothing can be said of a tail, and the
-/// estimate rests on a handful of rollouts); `0` when the tail is flat (the largest weights
-/// tie: a bounded tail, e.g. every weight equal).
+/// `inf` when fewer than five weights are positive, or fewer than five stand above the
+/// weight below the tail while the largest does (the estimate rests on a handful of
+/// rollouts, e.g. one weight and the rest underflowing beside it); `0` when the tail is flat
+/// (the largest weights tie with the one below them: a bounded tail, e.g. every weight equal).
 pub fn pareto_k(log_weights: &[f64]) -> f64 {
     let n = log_weights.len();
     let mut alive: Vec<f64> = log_weights
@@ -43,7 +53,8 @@ pub fn pareto_k(log_weights: &[f64]) -> f64 {
         .filter(|x| *x > 0.0)
         .collect();
     if exceedances.len() < 5 {
-        return 0.0;
+        let flat = (max - alive[tail.min(alive.len() - 1)]).abs() <= 1e-12 * max.abs().max(1.0);
+        return if flat { 0.0 } else { f64::INFINITY };
     }
     exceedances.reverse();
     generalized_pareto_shape(&exceedances)
@@ -130,6 +141,31 @@ mod tests {
         let mut few = vec![f64::NEG_INFINITY; 100];
         few[..4].fill(0.0);
         assert_eq!(pareto_k(&few), f64::INFINITY, "four survivors");
+        // One weight 1e300 times the other 31 (they underflow beside it): ESS 1, no tail to fit.
+        let mut one = vec![0.0; 32];
+        one[3] = 700.0;
+        assert_eq!(pareto_k(&one), f64::INFINITY, "one weight carries the draw");
+        // Two levels, the top 30 tied far above the rest (the tail is the 20 largest): flat.
+        let mut two = vec![0.0; 100];
+        two[..30].fill(50.0);
+        assert_eq!(
+            pareto_k(&two),
+            0.0,
+            "the largest weights tie with the one below them"
+        );
+        // The top 20 tied far above the rest: 20 equal exceedances, a bounded tail.
+        two[20..30].fill(0.0);
+        assert!(pareto_k(&two) < 0.0, "a bounded tail: {}", pareto_k(&two));
+    }
+
+    /// The paper's sample-size rule at the sizes the controller uses.
+    #[test]
+    fn the_reliable_shape_shrinks_with_the_sample_size() {
+        assert!((reliable_k(32) - (1.0 - 1.0 / 32f64.log10())).abs() < 1e-12);
+        assert!((reliable_k(32) - 0.3356).abs() < 1e-4);
+        assert!((reliable_k(200) - 0.5654).abs() < 1e-4);
+        assert_eq!(reliable_k(100_000), RELIABLE_K);
+        assert!(reliable_k(16) < 0.17 && reliable_k(10) <= 0.0 && reliable_k(1) < 0.0);
     }
 
     /// The tail of `N(0, S)` against the proposal `N(0, c S)` in one dimension has shape

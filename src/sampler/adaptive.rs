@@ -728,8 +728,11 @@ impl<P: Plant> Sampler<P> for Adaptive {
         self.good = false;
         self.carried_ess = 0.0;
         self.step_models.get_mut().expect("not poisoned").clear();
-        // A search of the last episode is of no use to the next (its thread finishes alone).
-        self.planned = None;
+        // A search of the last episode is of no use to the next; it is waited for here, between
+        // episodes, so that it does not take a core from the next episode's steps.
+        if let Some(search) = self.planned.take() {
+            search.result();
+        }
         self.wants_search.store(false, Ordering::Relaxed);
     }
 

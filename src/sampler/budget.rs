@@ -2,12 +2,15 @@
 //!
 //! A control step that honours its deadline decides, before each draw, how many rollouts it
 //! can afford and whether the draw will be its last: the estimate is then always made of
-//! whole draws whose coefficients were fixed before they were drawn (`combine`), so it stays
-//! exact however early the step has to stop. The costs come from the steps before: the wall
-//! time per rollout-step of their draws, and the time the sampler takes after its estimate
-//! to carry its law forward (reserved at the end of the step). A draw that runs past the
-//! time for draws all the same (a prediction is only a prediction) is abandoned whole
-//! ([`Budget::abandon_at`]): the estimate is then the earlier draws', or none at all.
+//! whole draws whose coefficients were fixed before they were drawn (`combine`), so a step
+//! that ends as planned is unbiased however few rollouts it could afford. The costs come from
+//! the steps before: the wall time per rollout-step of their draws, and the time the sampler
+//! takes after its estimate to carry its law forward (reserved at the end of the step). A
+//! draw that runs past the time for draws all the same (a prediction is only a prediction)
+//! is abandoned whole ([`Budget::abandon_at`]): the estimate is then the earlier draws'
+//! rescaled to sum to one, or none at all. That rescaling depends on wall time, and so on
+//! the draws' contents (dead rollouts end early): such a step's estimate is consistent, with
+//! an `O(1/N)` bias, not exact (`abandoned_steps` counts them).
 //!
 //! Only a controller told to honour the wall clock (`run --realtime`, or
 //! [`crate::controller::Settings::wall_clock`]) gets a deadline: its results then depend on

@@ -76,9 +76,13 @@ impl Combination {
     }
 
     /// The estimate of the draws kept when the next, meant to follow, was abandoned at the
-    /// deadline: their coefficients scaled to sum to one (each was fixed before its draw), as
-    /// [`Combination::pooled`] pools them, with the size of the last one kept if it is of
-    /// `lineage` (else 0). `None` when no draw was kept.
+    /// deadline: their coefficients scaled to sum to one, as [`Combination::pooled`] pools
+    /// them, with the size of the last one kept if it is of `lineage` (else 0). `None` when
+    /// no draw was kept. Each coefficient was fixed before its draw, but the rescaling by
+    /// `1/given` is not: whether a draw is abandoned depends on wall time, and wall time on
+    /// the draws' contents (dead rollouts end early). The estimate is then consistent, with a
+    /// bias of order `1/N`, not unbiased; a step that was not cut short keeps its exact
+    /// coefficients.
     pub(super) fn pooled_so_far(
         mut self,
         lineage: usize,

@@ -39,9 +39,13 @@ impl<T: Send + 'static> Planned<T> {
         self.handle.is_finished()
     }
 
-    /// Its result (`None` if it could not run, or panicked).
+    /// Its result, waiting for it (`None` if no thread pool could be built for it). A panic
+    /// of the job is a bug, and is raised again here rather than read as "no modes".
     pub fn result(self) -> Option<T> {
-        self.handle.join().ok().flatten()
+        match self.handle.join() {
+            Ok(found) => found,
+            Err(panic) => std::panic::resume_unwind(panic),
+        }
     }
 }
 

@@ -95,9 +95,10 @@ pub struct RunSummary {
     /// Control steps run, over every episode.
     pub steps: usize,
     /// Control steps whose estimate was flagged unreliable (ESS below 10, or a weight tail
-    /// shape above 0.7).
+    /// shape above `min(1 - 1/log10 S, 0.7)` for `S` rollouts).
     pub unreliable_steps: usize,
-    /// Control steps whose weight tail shape was above 0.7 (among `unreliable_steps`).
+    /// Control steps whose weight tail shape was above that bound (among
+    /// `unreliable_steps`; steps with no survivor are not).
     pub heavy_tailed_steps: usize,
     /// Median over every control step of every episode of the weights' tail shape.
     #[serde(serialize_with = "crate::report::finite_or_string")]
@@ -119,6 +120,9 @@ pub struct RunSummary {
     /// Largest `peak_effort_fraction` of any episode (absent without effort limits).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub peak_effort_fraction: Option<f64>,
+    /// Largest `peak_control_fraction` of any episode (absent without drive limits).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub peak_control_fraction: Option<f64>,
     /// Mean over the episodes of their `mean_squared_jerk`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub mean_squared_jerk: Option<f64>,
@@ -276,6 +280,7 @@ pub fn summarize(episodes: &[EpisodeReport], deadline_ms: f64) -> RunSummary {
         saturated_steps: episodes.iter().map(|e| e.saturated_steps).sum(),
         peak_speed_fraction: largest(|e| e.peak_speed_fraction),
         peak_effort_fraction: largest(|e| e.peak_effort_fraction),
+        peak_control_fraction: largest(|e| e.peak_control_fraction),
         mean_squared_jerk: (!jerks.is_empty())
             .then(|| jerks.iter().sum::<f64>() / jerks.len() as f64),
         median_object_error: object_median(episodes, |e| {

@@ -58,7 +58,7 @@ impl Display for EstimateReport<'_> {
             f,
             "pareto_k        {}{}",
             Readable(e.pareto_k, 3),
-            if e.pareto_k > crate::pareto::RELIABLE_K {
+            if e.pareto_k > crate::pareto::reliable_k(e.samples) {
                 " (unreliable: a weight tail this heavy has no finite variance, and the std errors and ess mislead)"
             } else {
                 ""
@@ -200,6 +200,66 @@ impl Episodes<'_> {
     }
 }
 
+/// Where a reach counts as arrived (m), as the tests and docs judge the arm tasks.
+const REACHED: f64 = 0.02;
+/// Where an object counts as placed (m), as judo's cylinder_push judges success.
+const PLACED: f64 = 0.3;
+
+/// The median of some values (`None` when there are none).
+fn median_of(mut values: Vec<f64>) -> Option<f64> {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    (n > 0).then(|| 0.5 * (values[(n - 1) / 2] + values[n / 2]))
+}
+
+impl Episodes<'_> {
+    /// The run in one line, by the task's own measure, and a plain warning when the weights
+    /// collapsed (a control resting on one or two rollouts, whatever its error bars say).
+    fn verdict(&self, f: &mut Formatter<'_>) -> fmt::Result {
+        let n = self.episodes.len();
+        let survived = self.episodes.iter().filter(|e| e.survived).count();
+        let mut parts = vec![format!("{survived} of {n} survived")];
+        let within = |value: fn(&EpisodeReport) -> Option<f64>, bound: f64| {
+            let alive: Vec<f64> = self
+                .episodes
+                .iter()
+                .filter(|e| e.survived)
+                .filter_map(value)
+                .collect();
+            let count = alive.iter().filter(|d| **d < bound).count();
+            median_of(alive).map(|m| (count, m))
+        };
+        if let Some((count, m)) = within(|e| e.reach_error, REACHED) {
+            parts.push(format!(
+                "{count} of {n} within {} cm of the target (median {:.1} mm)",
+                100.0 * REACHED,
+                1e3 * m
+            ));
+        }
+        if let Some((count, m)) = within(|e| e.object_error, PLACED) {
+            parts.push(format!(
+                "{count} of {n} placed within {PLACED} m (median {:.2} cm)",
+                100.0 * m
+            ));
+        }
+        writeln!(f, "verdict              {}", parts.join("; "))?;
+        let s = self.summary;
+        let unreliable = s.unreliable_steps as f64 / s.steps.max(1) as f64;
+        if s.mean_draws > 0.0 && (s.median_ess < crate::estimator::RELIABLE_ESS || unreliable > 0.5)
+        {
+            writeln!(
+                f,
+                "warning              the weights collapsed: median ESS {:.1}, {:.0}% of the steps \
+                 unreliable; the controls rest on a few rollouts each (more samples, a longer \
+                 controller.deadline_ms, or a noise nearer the task's scale)",
+                s.median_ess,
+                100.0 * unreliable
+            )?;
+        }
+        Ok(())
+    }
+}
+
 impl Display for Episodes<'_> {
     fn fmt(&self, f: &mut Formatter<'_>) -> fmt::Result {
         let s = self.summary;
@@ -260,8 +320,14 @@ impl Display for Episodes<'_> {
         self.per_episode(
             f,
             "peak effort",
-            "fraction of the URDF effort limit, each episode",
+            "largest control plus plant noise, as a fraction of the drive's limit, each episode",
             |e| e.peak_effort_fraction,
+        )?;
+        self.per_episode(
+            f,
+            "peak control",
+            "largest control, as a fraction of the drive's limit, each episode",
+            |e| e.peak_control_fraction,
         )?;
         for (i, e) in self.episodes.iter().enumerate() {
             if let Some(d) = &e.death {
@@ -354,13 +420,13 @@ impl Display for Episodes<'_> {
         )?;
         writeln!(
             f,
-            "median_pareto_k      {} (the weights' tail shape; above 0.7 a step is unreliable)",
+            "median_pareto_k      {} (the weights' tail shape; above min(1 - 1/log10 S, 0.7) for S rollouts a step is unreliable)",
             Readable(s.median_pareto_k, 3)
         )?;
         if s.unreliable_steps > 0 {
             writeln!(
                 f,
-                "unreliable_steps     {} (control steps with ESS below 10 or pareto_k above 0.7, {} of them the latter: their error bars mean little)",
+                "unreliable_steps     {} (control steps with ESS below 10 or pareto_k above min(1 - 1/log10 S, 0.7), {} of them the latter: their error bars mean little)",
                 s.unreliable_steps, s.heavy_tailed_steps
             )?;
         }
@@ -387,6 +453,7 @@ impl Display for Episodes<'_> {
             f,
             "dead_steps           {} (control steps where every rollout died; the warm start was applied)",
             s.dead_steps
-        )
+        )?;
+        self.verdict(f)
     }
 }

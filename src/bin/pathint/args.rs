@@ -360,7 +360,7 @@ pub(crate) struct RunArgs {
     #[arg(long, value_enum)]
     pub(crate) compare: Option<Baseline>,
     /// Run as a robot would: every control step keeps controller.deadline_ms on the wall
-    /// clock (its draws sized and stopped to fit; the estimate stays exact), and the plant
+    /// clock (its draws sized and stopped to fit, whole draws only), and the plant
     /// advances at wall-clock rate, holding the previous control while a late one is
     /// computed. Results then depend on the machine's speed and load.
     #[arg(long)]
