@@ -11,6 +11,17 @@ use parry3d::math::{Pose, Vector};
 use parry3d::query::{self, NonlinearRigidMotion, ShapeCastOptions};
 use parry3d::shape::{Shape, SharedShape};
 
+/// The clearance an arm's obstacle gets when the scenario gives none (m).
+///
+/// The rollouts die within it; the arm itself dies only on touching the obstacle as it is.
+/// Without it the optimal control passes obstacles at a few millimetres, because a death costs
+/// a rollout only `-lambda log(1 - p)` (docs/theory.md), and the true plant's own one-step
+/// noise then carries a link into the obstacle: of 32 drawn episodes of four real arms past
+/// balls and boxes, 7 died, each 3 to 12 mm from the obstacle one step before, where one
+/// step's noise moves a wrist by 3.7 to 5.5 mm (one standard deviation, at the bundled arm
+/// noises). 1 cm is two to three of those; with it none of the 32 died.
+pub const ARM_CLEARANCE: f64 = 0.01;
+
 /// An axis-aligned primitive in f64, for exact queries of ball probes. parry works in f32,
 /// and a wall much thinner than its extent (a slit wall 2e-5 thick and 1000 long) is below
 /// f32 resolution of its support points; the distance to these primitives is exact.
@@ -445,13 +456,49 @@ impl Hazards {
     }
 
     /// The first probe that touches a killing set, and that set: `(probe, killing index)`.
+    ///
+    /// Within an obstacle's clearance (the probe already inside the grown set where the step
+    /// starts) the step kills only if the probe touches the obstacle itself or ends nearer
+    /// to it than it started. Otherwise a plant that its own noise carried into the margin
+    /// would find every rollout dead from its first step, and the control, blind, would be
+    /// the warm start's: on drawn arm reaches such steps ran in a row until the arm touched
+    /// the obstacle. With this rule the rollouts that leave the margin survive and the
+    /// control takes the arm out. A start inside a clearance is therefore no death either.
     pub fn first_kill(
         &self,
         probes: &ProbeSet,
         from: &[Pose],
         to: &[Pose],
     ) -> Option<(usize, usize)> {
-        first_probe_hit(&self.killing, probes, from, to)
+        let Some(bare) = &self.contact else {
+            return first_probe_hit(&self.killing, probes, from, to);
+        };
+        for (i, ((shape, bounds), (a, b))) in probes.iter().zip(from.iter().zip(to)).enumerate() {
+            let (at_a, at_b) = (
+                world_bounds(&**shape, bounds, a),
+                world_bounds(&**shape, bounds, b),
+            );
+            let swept = at_a.merged(&at_b);
+            for (k, (grown, obstacle)) in self.killing.iter().zip(bare).enumerate() {
+                if !grown.swept_hit(&**shape, a, b, &swept) {
+                    continue;
+                }
+                let within_margin = grown.grown > 0.0 && grown.swept_hit(&**shape, a, a, &at_a);
+                if !within_margin {
+                    return Some((i, k));
+                }
+                if obstacle.swept_hit(&**shape, a, b, &swept) {
+                    return Some((i, k));
+                }
+                let far = 2.0 * grown.grown;
+                let before = obstacle.swept_clearance(&**shape, a, a, &at_a, far);
+                let after = obstacle.swept_clearance(&**shape, b, b, &at_b, far);
+                if after < before {
+                    return Some((i, k));
+                }
+            }
+        }
+        None
     }
 
     /// The first probe that touches an obstacle as it is (not grown by its clearance), and
@@ -1018,6 +1065,39 @@ mod tests {
                     assert!((r[i] / beta - axis[i]).abs() < 1e-9, "beta {beta}: {r:?}");
                 }
             }
+        }
+    }
+
+    /// A clearance of 1 cm about a ball of radius 0.1 at the origin, for a ball probe of radius
+    /// 0.01 and a cuboid probe (a hull-like probe, queried with parry): entering the margin
+    /// kills; within it, a step that moves away or along it (and out) lives, one that ends
+    /// nearer or touches the ball kills; at rest within it a start is no death.
+    #[test]
+    fn within_a_clearance_only_steps_nearer_the_obstacle_kill() {
+        let bare = Region::ball([0.0; 3], 0.1);
+        let hazards = Hazards {
+            killing: vec![bare.grown(0.01).expect("a ball grows")],
+            potentials: Vec::new(),
+            contact: Some(vec![bare]),
+        };
+        for probe in [
+            SharedShape::ball(0.01),
+            SharedShape::cuboid(0.01, 0.01, 0.01),
+        ] {
+            let probes = ProbeSet::new(&[probe]);
+            // The probe's centre at distance r from the obstacle's centre, on the x axis.
+            let at = |r: f64| [pose_at([r, 0.0, 0.0])];
+            let kills = |a: f64, b: f64| hazards.kills_any(&probes, &at(a), &at(b));
+            assert!(!kills(0.2, 0.19), "far outside");
+            assert!(kills(0.2, 0.117), "entering the margin");
+            assert!(!kills(0.117, 0.117), "at rest within it");
+            assert!(!kills(0.115, 0.119), "leaving");
+            assert!(kills(0.117, 0.114), "nearer within it");
+            assert!(kills(0.117, 0.105), "touching the obstacle");
+            // Along the margin and a little out: 0.05 rad about the ball, 0.5 mm farther.
+            let (r, turn) = (0.1175, 0.05f64);
+            let side = [pose_at([r * turn.cos(), r * turn.sin(), 0.0])];
+            assert!(!hazards.kills_any(&probes, &at(0.117), &side), "along it");
         }
     }
 

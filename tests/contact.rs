@@ -214,8 +214,8 @@ fn contact_scenarios_refuse_what_they_cannot_do() {
     let cases = [
         (
             base.replace(
-                "object = \"cart\", target = [0.0, 0.0], weight = 0.5",
-                "object = \"cat\", target = [0.0, 0.0], weight = 0.5",
+                "object = \"cart\", target = [0.0, 0.0], weight = 5.0",
+                "object = \"cat\", target = [0.0, 0.0], weight = 5.0",
             ),
             "no [[object]] is named \"cat\"",
         ),
@@ -259,4 +259,28 @@ fn contact_scenarios_refuse_what_they_cannot_do() {
         let path = write(&format!("bad_contact_{i}.toml"), text);
         refuses_to_run(&path, &format!("case {i}"), needle);
     }
+}
+
+/// A push whose `behind` cost aims elsewhere than its `object` cost is loaded with a warning
+/// that names both targets; the bundled scenario, whose two agree, has none.
+#[test]
+fn a_push_whose_two_goals_disagree_is_warned_of() {
+    let base = std::fs::read_to_string("scenarios/cylinder_push.toml").unwrap();
+    let bundled = common::bundled("cylinder_push.toml");
+    assert!(bundled.warnings.is_empty(), "{:?}", bundled.warnings);
+    let text = base.replace(
+        "target = [0.0, 0.0], offset = 0.25",
+        "target = [0.5, 0.0], offset = 0.25",
+    );
+    assert_ne!(text, base);
+    let path = write("cylinder_push_two_goals.toml", &text);
+    let scenario = Scenario::load(Path::new(&path)).unwrap();
+    assert!(
+        scenario
+            .warnings
+            .iter()
+            .any(|w| w.contains("[0.5, 0]") && w.contains("[0, 0]") && w.contains("same target")),
+        "{:?}",
+        scenario.warnings
+    );
 }

@@ -244,8 +244,9 @@ fn bad_limits_and_shares_are_refused_by_name() {
 /// 5e3 N per metre of the cart threw every rollout of a draw to 1e4 N and more at step 463,
 /// the control at step 464 was (7834, 38208) N, the pusher flew 42 m, and the episode cost
 /// 34 399 (the 20 episodes' median: 3.1). Now every control is within the 20 N drive, the
-/// pusher stays within 3 m of the goal (it starts 1 m from it), the cost is below twice that
-/// median, and the cart ends within 5 cm.
+/// pusher stays within 3 m of the goal (it starts 1 m from it), the cost is below twice the
+/// 20 episodes' median (15.8 since the cart's weight is 5; the episode itself: 18.7), and the
+/// cart ends within 5 cm (0.95 cm).
 #[test]
 fn cylinder_push_seed_77_episode_9_stays_within_its_drive() {
     let s = common::bundled("cylinder_push.toml");
@@ -263,7 +264,7 @@ fn cylinder_push_seed_77_episode_9_stays_within_its_drive() {
         .map(|x| x.q[0].hypot(x.q[1]))
         .fold(0.0f64, f64::max);
     assert!(farthest < 3.0, "the pusher went {farthest} m out");
-    assert!(report.cost < 6.2, "cost {}", report.cost);
+    assert!(report.cost < 31.6, "cost {}", report.cost);
     let error = report.object_error.unwrap();
     assert!(error < 0.05, "the cart ended {error} m from the goal");
 }

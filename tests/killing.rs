@@ -157,10 +157,12 @@ fn slab_scenario(clearance: Option<f64>) -> String {
     path.to_string_lossy().into_owned()
 }
 
-/// Rollouts die within an obstacle's clearance; the plant only on contact: with a 10 cm
-/// clearance every rollout of the steps that pass the slab dies (the steps are counted) and
-/// the plant, 5 cm from it, survives; without one nothing dies. A start within the clearance
-/// is refused, naming it, and a negative clearance, or one on a potential, too.
+/// Rollouts die entering an obstacle's clearance; the plant only on contact: with a 10 cm
+/// clearance every rollout of the steps that enter it beside the slab dies (the steps are
+/// counted) and the plant, 5 cm from it, survives; without one nothing dies. A start within
+/// the clearance is no death (a rollout within it dies only by coming nearer): the episode
+/// runs and the plant, whose noise cannot move it nearer, survives with no step all dead. A
+/// negative clearance, or one on a potential, is refused.
 #[test]
 fn rollouts_keep_the_clearance_and_the_plant_dies_on_contact() {
     let run = |path: &str, start: &str| {
@@ -175,13 +177,10 @@ fn rollouts_keep_the_clearance_and_the_plant_dies_on_contact() {
     assert_eq!(e["survived"], true, "{e}");
     assert_eq!(e["dead_steps"].as_u64(), Some(0), "{e}");
 
-    let out = run(&slab_scenario(Some(0.1)), "0.5,0.1,0");
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(2), "{err}");
-    assert!(
-        err.contains("came within its clearance of obstacle 1"),
-        "{err}"
-    );
+    let inside = json(&run(&slab_scenario(Some(0.1)), "0.5,0.1,0"));
+    let e = &inside["episodes"][0];
+    assert_eq!(e["survived"], true, "{e}");
+    assert_eq!(e["dead_steps"].as_u64(), Some(0), "{e}");
 
     for (bad, needle) in [
         ("clearance = -0.1", "obstacle.clearance"),

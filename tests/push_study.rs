@@ -21,8 +21,9 @@ struct Task {
 /// 2-6/s) and one object (a cylinder or a box of 0.15-0.3 m, 0.5-2 kg, damping 2-6/s), on a
 /// surface of friction 0.01-0.3; the pusher starts on a ring of 0.6-1.2 m about the goal (the
 /// origin), the object on one of 1.5-2.5 m; force noise `nu` 0.1-1 N^2 s with `lambda = 6e-4`
-/// (cylinder_push's); the costs are cylinder_push's: the pusher drawn behind the object (at the
-/// object's radius from its centre) and the object to the goal, each of weight 0.5; 32
+/// (cylinder_push's); the costs: the pusher drawn behind the object (at the object's radius
+/// from its centre) and the object to the goal, each of weight 0.5 (the bundled
+/// cylinder_push weighs its object 5, to resolve its placement to about 1.5 cm); 32
 /// rollouts over 1 s, at most two draws a step, `duration` seconds of 0.02 s steps. `free`:
 /// the object is free (it can tip and roll) and stands on a floor a millimetre below the
 /// pusher's base (which the floor, an obstacle, would kill).

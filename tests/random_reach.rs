@@ -27,6 +27,8 @@ struct Robot {
     ready: &'static [f64],
     tool: &'static str,
     extra: &'static str,
+    /// Whether draws may drive it in torque control (with `nu = { acceleration = 0.03 }`).
+    torque: bool,
 }
 
 const PANDA_READY: [f64; 7] = [0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785];
@@ -41,6 +43,7 @@ const ROBOTS: [Robot; 3] = [
         ready: &PANDA_READY,
         tool: "arm7_tcp",
         extra: "self_collision_ignore = [[\"link5\", \"link7\"]]",
+        torque: true,
     },
     Robot {
         name: "panda",
@@ -57,6 +60,7 @@ const ROBOTS: [Robot; 3] = [
         ready: &PANDA_READY,
         tool: "panda_hand_tcp",
         extra: "locked = [\"panda_finger_joint1\"]",
+        torque: true,
     },
     Robot {
         name: "ur5",
@@ -72,6 +76,36 @@ const ROBOTS: [Robot; 3] = [
         ready: &[0.0, -1.571, 1.571, -1.571, -1.571, 0.0],
         tool: "tool0",
         extra: "",
+        torque: true,
+    },
+];
+
+/// Two more real arms, of example-robot-data, that no bundled scenario uses: Unitree's Z1
+/// (its gripper locked: it starts at its limit) and UFactory's xArm7. The xArm7 is drawn in
+/// velocity control only: its URDF damps every joint at 5 to 10 N m s over link inertias of
+/// 0.01 to 0.1 kg m^2 (time constants of 1 to 20 ms), so acceleration noise of 0.03 moves it a
+/// few millimetres in a second, and the optimal control of a drawn torque reach stops 3 to 4 cm
+/// short (ESS above 90%, the same with 1000 rollouts: the objective's answer, not a sampler's).
+const MORE_ROBOTS: [Robot; 2] = [
+    Robot {
+        name: "z1",
+        urdf: "robots/example-robot-data/robots/z1_description/urdf/z1.urdf",
+        joints: &["joint1", "joint2", "joint3", "joint4", "joint5", "joint6"],
+        ready: &[0.0, 1.5, -1.5, 0.0, 0.0, 0.0],
+        tool: "gripperStator",
+        extra: "locked = [\"jointGripper\"]",
+        torque: true,
+    },
+    Robot {
+        name: "xarm7",
+        urdf: "robots/example-robot-data/robots/xarm_description/urdf/xarm7.urdf",
+        joints: &[
+            "joint1", "joint2", "joint3", "joint4", "joint5", "joint6", "joint7",
+        ],
+        ready: &[0.0, 0.3, 0.0, 1.2, 0.0, 0.9, 0.0],
+        tool: "link_eef",
+        extra: "",
+        torque: false,
     },
 ];
 
@@ -104,9 +138,10 @@ enum Obstacle {
 }
 
 impl Obstacle {
-    /// Its `[[obstacle]]` table, grown by `margin` (m) on every side.
-    fn toml(&self, margin: f64) -> String {
-        match self {
+    /// Its `[[obstacle]]` table, grown by `margin` (m) on every side, with the default
+    /// clearance (`None`) or the one given.
+    fn toml(&self, margin: f64, clearance: Option<f64>) -> String {
+        let table = match self {
             Self::Ball { center: c, radius } => format!(
                 "[[obstacle]]\nshape = \"ball\"\nradius = {}\ncenter = [{}, {}, {}]\n",
                 radius + margin,
@@ -123,6 +158,10 @@ impl Obstacle {
                 c[1],
                 c[2]
             ),
+        };
+        match clearance {
+            Some(c) => format!("{table}clearance = {c}\n"),
+            None => table,
         }
     }
 }
@@ -137,7 +176,10 @@ enum Placement {
     Halfway(f64),
     /// One to three balls (radius 1 to 3 cm) or boxes (half sides 1 to 2.5 cm), each centred
     /// 30 to 70% of the way along the straight line and up to 3 cm off it, clear of the arm by
-    /// 2 cm at the start and at the target configuration.
+    /// 2 cm at the start and at the target configuration; and in half of the draws a table
+    /// (30 by 30 cm, 4 cm thick) under the middle of the path, its top 6 to 12 cm below the
+    /// lower of the two tool points, on which every box stands (its bottom on the table top,
+    /// its top where it was drawn).
     Scattered,
 }
 
@@ -148,6 +190,7 @@ fn scenario_text(
     target: [f32; 3],
     obstacles: &[Obstacle],
     margin: f64,
+    clearance: Option<f64>,
 ) -> String {
     let start: Vec<String> = robot
         .joints
@@ -179,18 +222,28 @@ fn scenario_text(
         z = target[2],
     );
     for o in obstacles {
-        let _ = write!(text, "{}", o.toml(margin));
+        let _ = write!(text, "{}", o.toml(margin, clearance));
     }
     text
 }
 
 /// Draws tasks until one passes the checks above, with obstacles placed as `placement` says.
 fn draw(rng: &mut ChaCha8Rng, index: usize, placement: Placement) -> Drawn {
+    draw_among(rng, index, placement, &ROBOTS.iter().collect::<Vec<_>>())
+}
+
+/// [`draw`] among the given robots.
+fn draw_among(
+    rng: &mut ChaCha8Rng,
+    index: usize,
+    placement: Placement,
+    robots: &[&Robot],
+) -> Drawn {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
     let path = dir.join(format!("random_reach_{index}.toml"));
     loop {
-        let robot = &ROBOTS[rng.random_range(0..ROBOTS.len())];
-        let torque = rng.random_bool(0.5);
+        let robot = robots[rng.random_range(0..robots.len())];
+        let torque = robot.torque && rng.random_bool(0.5);
         let start: Vec<f64> = robot
             .ready
             .iter()
@@ -208,6 +261,7 @@ fn draw(rng: &mut ChaCha8Rng, index: usize, placement: Placement) -> Drawn {
             [0.4, 0.0, 0.4],
             &[],
             0.0,
+            None,
         )) else {
             continue; // the start is outside the joint limits
         };
@@ -248,7 +302,7 @@ fn draw(rng: &mut ChaCha8Rng, index: usize, placement: Placement) -> Drawn {
             ),
             Placement::Scattered => {
                 let count = rng.random_range(1..=3);
-                let obstacles = (0..count)
+                let mut obstacles: Vec<Obstacle> = (0..count)
                     .map(|_| {
                         let along = p0 + (p1 - p0) * rng.random_range(0.3f32..0.7);
                         let off = glam_offset(rng, 0.03);
@@ -266,12 +320,33 @@ fn draw(rng: &mut ChaCha8Rng, index: usize, placement: Placement) -> Drawn {
                         }
                     })
                     .collect();
+                if rng.random_bool(0.5) {
+                    let top = p0.z.min(p1.z) - rng.random_range(0.06f32..0.12);
+                    for o in &mut obstacles {
+                        if let Obstacle::Box { center, half } = o {
+                            let upper = center[2] + half[2] as f32;
+                            center[2] = 0.5 * (upper + top);
+                            half[2] = 0.5 * (upper - top) as f64;
+                        }
+                    }
+                    let middle = (p0 + p1) / 2.0;
+                    obstacles.push(Obstacle::Box {
+                        center: [middle.x, middle.y, top - 0.02],
+                        half: [0.15, 0.15, 0.02],
+                    });
+                }
                 (obstacles, 0.02)
             }
         };
         if !obstacles.is_empty() {
             let grown = parse(&scenario_text(
-                robot, torque, &start, target, &obstacles, margin,
+                robot,
+                torque,
+                &start,
+                target,
+                &obstacles,
+                margin,
+                Some(0.0),
             ))
             .expect("parsed before");
             let grown = grown.arm_problem().expect("an arm");
@@ -281,15 +356,19 @@ fn draw(rng: &mut ChaCha8Rng, index: usize, placement: Placement) -> Drawn {
         }
         std::fs::write(
             &path,
-            scenario_text(robot, torque, &start, target, &obstacles, 0.0),
+            scenario_text(robot, torque, &start, target, &obstacles, 0.0, None),
         )
         .expect("the test writes its scenario");
+        let on_table = obstacles
+            .iter()
+            .any(|o| matches!(o, Obstacle::Box { half, .. } if half[0] == 0.15));
         let summary = format!(
-            "{} {}, {:.0} cm, {} obstacles",
+            "{} {}, {:.0} cm, {} obstacles{}",
             robot.name,
             if torque { "torque" } else { "velocity" },
             100.0 * distance,
-            obstacles.len()
+            obstacles.len() - usize::from(on_table),
+            if on_table { " and a table" } else { "" }
         );
         return Drawn {
             path,
@@ -439,19 +518,20 @@ fn the_laplace_search_reaches_torque_driven_targets() {
 
 /// The same draws with a ball of radius 2 cm in the straight way (halfway, 3 cm clear of the
 /// arm at both ends), twelve of them (seed 7), one episode each, every setting at its
-/// default: at least 11 of the 12 end within 2 cm (the last run: 12; one death is allowed,
-/// since the optimal control itself risks one where no clearance is set, see
-/// docs/theory.md, Clearance). About 25 s; docs/urdf_arms.md quotes the table it prints.
+/// default: none dies (the ball gets the arms' default clearance, 1 cm, docs/theory.md,
+/// Clearance) and at least 11 of the 12 end within 2 cm (the last run: 12 of 12, 1.7 to
+/// 9.3 mm). About 25 s; docs/urdf_arms.md quotes the table it prints.
 #[test]
 fn random_reaches_around_a_ball() {
     fetch_example_robot_data();
     let mut rng = ChaCha8Rng::seed_from_u64(7);
-    let mut reached = 0;
+    let (mut reached, mut deaths) = (0, 0);
     for k in 0..12 {
         let drawn = draw(&mut rng, 100 + k, Placement::Halfway(0.02));
         let started = std::time::Instant::now();
         let (survived, error, ess, ms) = run(&drawn, k + 1);
         reached += usize::from(survived && error < 0.02);
+        deaths += usize::from(!survived);
         println!(
             "{k}: {}: survived {survived}, error {:.1} mm, median ESS {:.0}%, {ms:.0} ms a step, {:.0} s",
             drawn.summary,
@@ -460,82 +540,191 @@ fn random_reaches_around_a_ball() {
             started.elapsed().as_secs_f64()
         );
     }
-    println!("{reached} of 12 within 2 cm");
+    println!("{reached} of 12 within 2 cm, {deaths} deaths");
+    assert_eq!(deaths, 0, "{deaths} of 12 died");
     assert!(reached >= 11, "{reached} of 12 within 2 cm");
 }
 
-/// Whether each episode of a `run` report survived and ended within 2 cm, and its cost.
-fn outcomes(report: &serde_json::Value) -> Vec<(bool, f64)> {
+/// One episode of a `run` report.
+struct Outcome {
+    survived: bool,
+    /// Survived and ended within 2 cm.
+    reached: bool,
+    /// End error (m; infinite if the report has none).
+    error: f64,
+    cost: f64,
+}
+
+impl Outcome {
+    /// The episode in a table: its end error in mm, or that it died.
+    fn mark(&self) -> String {
+        if self.survived {
+            format!("{:.1}", 1e3 * self.error)
+        } else {
+            "dead".to_string()
+        }
+    }
+}
+
+/// The episodes of a `run` report.
+fn outcomes(report: &serde_json::Value) -> Vec<Outcome> {
     report["episodes"]
         .as_array()
         .unwrap()
         .iter()
         .map(|e| {
-            let reached =
-                e["survived"] == true && e["reach_error"].as_f64().is_some_and(|d| d < 0.02);
-            (reached, e["cost"].as_f64().unwrap_or(f64::INFINITY))
+            let survived = e["survived"] == true;
+            let error = e["reach_error"].as_f64().unwrap_or(f64::INFINITY);
+            Outcome {
+                survived,
+                reached: survived && error < 0.02,
+                error,
+                cost: e["cost"].as_f64().unwrap_or(f64::INFINITY),
+            }
         })
         .collect()
 }
 
-/// Reaches past obstacles nobody placed by hand (seed 26): ten drawn tasks, each with one to
-/// three balls or boxes near the straight path ([`Placement::Scattered`]), every controller
-/// setting at its default, three episodes each. At least 23 of the 30 episodes must end
-/// within 2 cm: two draw sets of this test (before and after the self-collision sweep's
-/// change of which starts it accepts) reached in 57 of 60 episodes, whose one-sided 95% lower
-/// confidence bound is a rate of 0.876, at which 23 or more of 30 hold with probability 0.97
-/// (a rate of 0.7 passes with probability 0.24). The misses are brushes with obstacles that
-/// have no clearance (`obstacle.clearance`, docs/theory.md). And the default sampler must be
-/// at least as good as `nominal` on the same plant noise (the same seed gives both the same
-/// noise): it reaches in at least as many of the 30 episodes, and where both reach, its mean
-/// paired cost difference is not above `nominal`'s by more than two standard errors.
-#[test]
-fn random_reaches_past_obstacles_end_within_2_cm() {
+/// What [`past_obstacles`] counts over its draws.
+struct Study {
+    table: String,
+    episodes: usize,
+    deaths: usize,
+    reached: usize,
+    nominal_deaths: usize,
+    nominal_reached: usize,
+    /// Paired cost differences, default - nominal, where both reached.
+    differences: Vec<f64>,
+}
+
+impl Study {
+    /// Mean and standard error of the paired cost differences.
+    fn paired(&self) -> (f64, f64) {
+        let n = self.differences.len() as f64;
+        let mean = self.differences.iter().sum::<f64>() / n;
+        let var = self
+            .differences
+            .iter()
+            .map(|d| (d - mean).powi(2))
+            .sum::<f64>()
+            / (n - 1.0);
+        (mean, (var / n).sqrt())
+    }
+}
+
+/// `draws` reaches past obstacles ([`Placement::Scattered`], seed `seed`), the five robots
+/// in turn (draw `k` the `k mod 5`-th: the robots' checks accept their draws at different
+/// rates, and a free choice gave arm7 six of ten), `episodes` each with every controller
+/// setting at its default and `extra` arguments, and the same episodes (same plant noise)
+/// with `--sampler nominal`.
+fn past_obstacles(seed: u64, draws: usize, episodes: usize, extra: &[&str]) -> Study {
     fetch_example_robot_data();
-    let mut rng = ChaCha8Rng::seed_from_u64(26);
-    let mut table = String::new();
-    let mut passed = 0;
-    let (mut ours, mut theirs) = (0, 0);
-    let mut differences = Vec::new();
-    for k in 0..10 {
-        let drawn = draw(&mut rng, 200 + k, Placement::Scattered);
-        let adaptive = run_json(&drawn, k + 1, 3, &[]);
-        let nominal = run_json(&drawn, k + 1, 3, &["--sampler", "nominal"]);
+    let robots: Vec<&Robot> = ROBOTS.iter().chain(&MORE_ROBOTS).collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut study = Study {
+        table: String::new(),
+        episodes: 0,
+        deaths: 0,
+        reached: 0,
+        nominal_deaths: 0,
+        nominal_reached: 0,
+        differences: Vec::new(),
+    };
+    let nominal_args: Vec<&str> = extra
+        .iter()
+        .copied()
+        .chain(["--sampler", "nominal"])
+        .collect();
+    for k in 0..draws {
+        let robot = robots[k % robots.len()];
+        let drawn = draw_among(&mut rng, 200 + k, Placement::Scattered, &[robot]);
+        let adaptive = run_json(&drawn, k + 1, episodes, extra);
+        let nominal = run_json(&drawn, k + 1, episodes, &nominal_args);
         let (a, b) = (outcomes(&adaptive), outcomes(&nominal));
-        let all = a.iter().all(|(r, _)| *r);
-        passed += usize::from(all);
-        ours += a.iter().filter(|(r, _)| *r).count();
-        theirs += b.iter().filter(|(r, _)| *r).count();
-        for ((ra, ca), (rb, cb)) in a.iter().zip(&b) {
-            if *ra && *rb {
-                differences.push(ca - cb);
+        study.episodes += a.len();
+        study.deaths += a.iter().filter(|o| !o.survived).count();
+        study.reached += a.iter().filter(|o| o.reached).count();
+        study.nominal_deaths += b.iter().filter(|o| !o.survived).count();
+        study.nominal_reached += b.iter().filter(|o| o.reached).count();
+        for (x, y) in a.iter().zip(&b) {
+            if x.reached && y.reached {
+                study.differences.push(x.cost - y.cost);
             }
         }
         let s = &adaptive["summary"];
         let _ = writeln!(
-            table,
-            "{k}: {}: default {:?}, nominal {:?}; step ms median {:.0}, p99 {:.0}, max {:.0}; \
-             median ESS {:.0}%",
+            study.table,
+            "{k}: {}: default {}, nominal {}; step ms median {:.0}, p99 {:.0}, max {:.0}; \
+             median ESS {:.1}%",
             drawn.summary,
-            a.iter().map(|(r, _)| *r).collect::<Vec<_>>(),
-            b.iter().map(|(r, _)| *r).collect::<Vec<_>>(),
+            a.iter().map(Outcome::mark).collect::<Vec<_>>().join(" "),
+            b.iter().map(Outcome::mark).collect::<Vec<_>>().join(" "),
             s["median_step_ms"].as_f64().unwrap(),
             s["p99_step_ms"].as_f64().unwrap(),
             s["max_step_ms"].as_f64().unwrap(),
             100.0 * s["median_ess_fraction"].as_f64().unwrap(),
         );
     }
-    let n = differences.len() as f64;
-    let mean = differences.iter().sum::<f64>() / n;
-    let se = (differences.iter().map(|d| (d - mean).powi(2)).sum::<f64>() / (n - 1.0) / n).sqrt();
+    let (mean, se) = study.paired();
     let _ = writeln!(
-        table,
-        "{passed} of 10 draws within 2 cm in all 3 episodes; episodes within 2 cm: default \
-         {ours}, nominal {theirs} of 30; paired cost difference default - nominal {mean:.4} \
-         +- {se:.4} over {n} episodes"
+        study.table,
+        "default: {} deaths, {} of {} within 2 cm; nominal: {} deaths, {} within 2 cm; paired \
+         cost difference default - nominal {mean:.4} +- {se:.4} over {} episodes",
+        study.deaths,
+        study.reached,
+        study.episodes,
+        study.nominal_deaths,
+        study.nominal_reached,
+        study.differences.len()
     );
-    println!("{table}");
-    assert!(ours >= 23, "{table}");
-    assert!(ours >= theirs, "{table}");
+    println!("{}", study.table);
+    study
+}
+
+/// Reaches past obstacles nobody placed by hand (seed 26): ten drawn tasks, two for each of
+/// five real arms, the Z1 and the xArm7 among them (run by no bundled scenario), each with
+/// one to three balls or boxes near the straight path, half of them with the boxes standing
+/// on a table ([`Placement::Scattered`]), every setting but the task at its default (no
+/// clearance given: an arm's obstacles get [`pathint::cost::ARM_CLEARANCE`]), one episode
+/// each, the true plant at the model's noise. None may touch an obstacle, and at least 9 of
+/// the 10 must end within 2 cm (the study below asks 28 of 30). And the default sampler must
+/// be at least as good as `nominal` on the same plant noise (the same seed gives both the
+/// same noise): as many episodes within 2 cm, no more deaths, and where both reach its mean
+/// paired cost difference not above `nominal`'s by more than two standard errors.
+#[test]
+fn random_reaches_past_obstacles_never_touch_them() {
+    let study = past_obstacles(26, 10, 1, &[]);
+    let (mean, se) = study.paired();
+    let table = &study.table;
+    assert_eq!(study.deaths, 0, "{table}");
+    assert!(study.reached >= 9, "{table}");
+    assert!(study.reached >= study.nominal_reached, "{table}");
+    assert!(study.deaths <= study.nominal_deaths, "{table}");
     assert!(mean <= 2.0 * se, "{table}");
+}
+
+/// The claim at full size, on other draws (seed 27): ten draws, three episodes each, 0 deaths
+/// and at least 28 of 30 within 2 cm, and the default no worse than `nominal` as above.
+/// docs/urdf_arms.md quotes its table.
+#[test]
+#[ignore = "a study of about 20 minutes; run with --ignored"]
+fn random_reaches_past_obstacles_never_touch_them_on_more_draws() {
+    let study = past_obstacles(27, 10, 3, &[]);
+    let (mean, se) = study.paired();
+    let table = &study.table;
+    assert_eq!(study.deaths, 0, "{table}");
+    assert!(study.reached >= 28, "{table}");
+    assert!(study.reached >= study.nominal_reached, "{table}");
+    assert!(mean <= 2.0 * se, "{table}");
+}
+
+/// The same draws under `--realtime` (draws sized to `controller.deadline_ms` on the wall
+/// clock, so its numbers depend on the machine and its load): 0 deaths and at least 28 of 30
+/// within 2 cm. docs/urdf_arms.md quotes its table.
+#[test]
+#[ignore = "a study of about 10 minutes on the wall clock; run with --ignored on a quiet machine"]
+fn random_reaches_past_obstacles_never_touch_them_in_real_time() {
+    let study = past_obstacles(27, 10, 3, &["--realtime"]);
+    assert_eq!(study.deaths, 0, "{}", study.table);
+    assert!(study.reached >= 28, "{}", study.table);
 }

@@ -3,7 +3,7 @@
 use super::schema::*;
 use super::start::{Place, StartDraw};
 use crate::controller::Settings;
-use crate::cost::{Costs, Hazards, QuadraticCost, Region};
+use crate::cost::{Costs, Hazards, ObjectGoal, QuadraticCost, Region, RunningCost};
 use crate::error::{Error, Result};
 use crate::noise::NoiseModel;
 use crate::plant::point_mass::AXES;
@@ -18,6 +18,39 @@ use toml::Spanned;
 /// The largest coordinate or size of an obstacle or potential (m): beyond it parry's f32
 /// bounding volumes overflow.
 pub const GEOMETRY_LIMIT: f64 = 1e9;
+
+/// The clearance of an obstacle the scenario gives none: [`crate::cost::ARM_CLEARANCE`] for an arm that
+/// reaches, none for a point mass (whose paper results are for obstacles as they are) and
+/// none in a pushing task (where the tool works at its object on the table).
+fn default_clearance(plant: &PlantSpec, pushes: bool) -> f64 {
+    match plant {
+        PlantSpec::Urdf { .. } if !pushes => crate::cost::ARM_CLEARANCE,
+        _ => 0.0,
+    }
+}
+
+/// A warning for each `behind` cost whose goal is not its object's `object` cost target: a
+/// push from the spot behind the object as seen from one point moves it toward that point,
+/// and the two costs then pull the object to different places (changing one of them alone
+/// left 0 of 3 episodes placed).
+fn disagreeing_goals(running: &[RunningCost], goal: Option<&ObjectGoal>) -> Vec<String> {
+    let Some(goal) = goal else {
+        return Vec::new();
+    };
+    running
+        .iter()
+        .filter_map(|c| match c {
+            RunningCost::Behind(b) if b.object == goal.indices && b.goal != goal.target => {
+                Some(format!(
+                    "the `behind` cost pushes `{}` toward [{}, {}], its `object` cost draws it \
+                     to [{}, {}]: give both the same target",
+                    goal.object, b.goal[0], b.goal[1], goal.target[0], goal.target[1]
+                ))
+            }
+            _ => None,
+        })
+        .collect()
+}
 
 /// The plant a scenario describes.
 // One is built per scenario, and moved a handful of times: the point mass's size costs nothing.
@@ -459,6 +492,7 @@ impl Context<'_> {
             ));
         }
         let noise = self.noise(raw.noise.into_inner(), channels, &plant, dt)?;
+        let default_clearance = default_clearance(&plant, !raw.object.is_empty());
         let killing = raw
             .obstacle
             .iter()
@@ -473,7 +507,7 @@ impl Context<'_> {
                 let region = self.region(o.get_ref(), "obstacle")?;
                 let clearance = match &o.get_ref().clearance {
                     Some(c) => self.non_negative(c, "obstacle.clearance")?,
-                    None => 0.0,
+                    None => default_clearance,
                 };
                 if clearance > GEOMETRY_LIMIT {
                     let span = o.get_ref().clearance.as_ref().map_or(0..0, |c| c.span());
@@ -491,7 +525,8 @@ impl Context<'_> {
             o.get_ref()
                 .clearance
                 .as_ref()
-                .is_some_and(|c| *c.get_ref() > 0.0)
+                .map_or(default_clearance, |c| *c.get_ref())
+                > 0.0
         });
         let (killing, obstacles): (Vec<Region>, Vec<Region>) = killing.into_iter().unzip();
         // Free objects rest on the obstacles as they are drawn (not grown by a clearance).
@@ -542,6 +577,7 @@ impl Context<'_> {
             })
             .collect::<Result<Vec<_>>>()?;
         let settings = self.controller(raw.controller.as_ref(), dt)?;
+        warnings.extend(disagreeing_goals(&running, object_goal.as_ref()));
         Ok(Scenario {
             name: raw.name.into_inner(),
             description: raw.description,
