@@ -409,7 +409,7 @@ impl Display for Episodes<'_> {
             )?;
         }
         if !sampled {
-            return Ok(());
+            return self.verdict(f);
         }
         writeln!(
             f,
