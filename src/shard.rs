@@ -85,6 +85,11 @@ pub struct Header {
     pub scenario: String,
     /// [`content_hash`] of the scenario file.
     pub scenario_hash: String,
+    /// [`inputs_hash`] of the files the scenario read besides itself (URDF, SRDF, meshes;
+    /// [`crate::scenario::Scenario::inputs`]), their bytes in turn: partials
+    /// made from different robot files do not merge. Empty in partials written before it.
+    #[serde(default)]
+    pub inputs_hash: String,
     /// Every setting the results depend on (seeds, sample counts, grids, overrides), and
     /// what the merged report needs to be made (the command's own structure).
     pub settings: serde_json::Value,
@@ -100,21 +105,44 @@ impl Header {
         command: &str,
         scenario: &Path,
         scenario_text: &str,
+        inputs: &[PathBuf],
         settings: serde_json::Value,
         shard: Shard,
         items: usize,
     ) -> Self {
         Self {
             format: FORMAT.into(),
-            version: env!("CARGO_PKG_VERSION").into(),
+            version: build_version(),
             command: command.into(),
             scenario: scenario.display().to_string(),
             scenario_hash: content_hash(scenario_text.as_bytes()),
+            inputs_hash: inputs_hash(inputs),
             settings,
             shard,
             items,
         }
     }
+}
+
+/// The crate's version and the commit it was built from (`0.1.0+1a2b3c4d5e6f`, `-dirty`
+/// with uncommitted changes, `+unknown` outside a git checkout; build.rs): every commit has
+/// the same package version, and partials of different code must not merge.
+pub fn build_version() -> String {
+    format!("{}+{}", env!("CARGO_PKG_VERSION"), env!("PATHINT_BUILD"))
+}
+
+/// [`content_hash`] of each file's bytes in turn, not their names (a study's shards may run
+/// from checkouts at different paths); a file that cannot be read counts as `unreadable`.
+pub fn inputs_hash(inputs: &[PathBuf]) -> String {
+    let mut bytes = Vec::new();
+    for path in inputs {
+        match std::fs::read(path) {
+            Ok(content) => bytes.extend_from_slice(&content),
+            Err(_) => bytes.extend_from_slice(b"unreadable"),
+        }
+        bytes.push(0);
+    }
+    content_hash(&bytes)
 }
 
 /// FNV-1a (64 bits) of `bytes`, as `fnv1a64:` and 16 hex digits: tells one scenario file's
@@ -423,6 +451,13 @@ fn mismatch(reference: &Header, other: &Header) -> Option<String> {
         return Some(format!(
             "another scenario: {} ({}), the other {} ({})",
             b.scenario, b.scenario_hash, a.scenario, a.scenario_hash
+        ));
+    }
+    if a.inputs_hash != b.inputs_hash {
+        return Some(format!(
+            "the files its scenario read (URDF, SRDF, meshes) differ from the other's ({}, the \
+             other {})",
+            b.inputs_hash, a.inputs_hash
         ));
     }
     if a.settings != b.settings {

@@ -247,6 +247,22 @@ fn mismatched_missing_duplicate_and_incomplete_shards_are_refused() {
         dir.join("version.jsonl").to_str().unwrap(),
         &|t| t.replacen(env!("CARGO_PKG_VERSION"), "0.0.0-other", 1),
     );
+    // Partials of the same scenario text whose robot files (URDF, meshes) differed.
+    let other_inputs = retag(
+        &files[1],
+        dir.join("inputs.jsonl").to_str().unwrap(),
+        &|t| {
+            t.replacen(
+                "\"inputs_hash\":\"fnv1a64:",
+                "\"inputs_hash\":\"fnv1a64:0",
+                1,
+            )
+        },
+    );
+    assert_ne!(
+        std::fs::read_to_string(&other_inputs).unwrap(),
+        std::fs::read_to_string(&files[1]).unwrap()
+    );
     let cut = retag(&files[1], dir.join("cut.jsonl").to_str().unwrap(), &|t| {
         let end = t.trim_end().rfind('\n').unwrap();
         t[..end + 1].to_string()
@@ -288,6 +304,11 @@ fn mismatched_missing_duplicate_and_incomplete_shards_are_refused() {
             vec![files[0].clone(), other_version.clone(), files[2].clone()],
             "another version",
             vec![&other_version, "pathint 0.0.0-other"],
+        ),
+        (
+            vec![files[0].clone(), other_inputs.clone(), files[2].clone()],
+            "other robot files",
+            vec![&other_inputs, "the files its scenario read"],
         ),
         (
             vec![files[0].clone(), cut.clone(), files[2].clone()],
@@ -374,4 +395,50 @@ fn mismatched_missing_duplicate_and_incomplete_shards_are_refused() {
     ]);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("wall clock"));
+}
+
+/// A URDF scenario's inputs are the files it read: the URDF, its SRDF and its meshes, each
+/// once; their hash changes with any of their bytes (a copy of the URDF with one comment
+/// more), not with their names (the same bytes at another path).
+#[test]
+fn a_scenario_lists_the_robot_files_it_read() {
+    common::fetch_example_robot_data();
+    let scenario = pathint::scenario::Scenario::load(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/panda_reach.toml"),
+    )
+    .unwrap();
+    let names: Vec<String> = scenario
+        .inputs
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(
+        names.first().map(String::as_str),
+        Some("panda.urdf"),
+        "{names:?}"
+    );
+    assert!(names.iter().any(|n| n == "panda.srdf"), "{names:?}");
+    let meshes = names
+        .iter()
+        .filter(|n| n.ends_with(".stl") || n.ends_with(".dae") || n.ends_with(".obj"))
+        .count();
+    assert!(meshes >= 8, "{names:?}");
+    let mut unique = scenario.inputs.clone();
+    unique.sort();
+    unique.dedup();
+    assert_eq!(unique.len(), scenario.inputs.len(), "each once");
+
+    let dir = folder("inputs");
+    let urdf = std::fs::read_to_string(&scenario.inputs[0]).unwrap();
+    let (same, edited) = (dir.join("same.urdf"), dir.join("edited.urdf"));
+    std::fs::write(&same, &urdf).unwrap();
+    std::fs::write(&edited, format!("{urdf}<!-- edited -->\n")).unwrap();
+    let with = |first: &Path| {
+        let mut inputs = scenario.inputs.clone();
+        inputs[0] = first.to_path_buf();
+        pathint::shard::inputs_hash(&inputs)
+    };
+    let original = pathint::shard::inputs_hash(&scenario.inputs);
+    assert_eq!(with(&same), original);
+    assert_ne!(with(&edited), original);
 }

@@ -67,6 +67,18 @@ impl Context<'_> {
             .map_err(|e| self.err(urdf.span(), "plant.urdf", e))?;
         let mut warnings = model.warnings.clone();
         let srdf = self.srdf(raw.srdf.as_ref(), base, &urdf_path)?;
+        self.read_input(&urdf_path);
+        if let Some(s) = &srdf {
+            self.read_input(&s.path);
+        }
+        for link in &model.robot.links {
+            let visual = link.visual.iter().map(|v| &v.geometry);
+            for geometry in visual.chain(link.collision.iter().map(|c| &c.geometry)) {
+                if let rapier3d_urdf::urdf_rs::Geometry::Mesh { filename, .. } = geometry {
+                    self.read_input(std::path::Path::new(filename));
+                }
+            }
+        }
 
         let control = self.one_of(
             raw.control.as_ref(),

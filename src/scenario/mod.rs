@@ -46,6 +46,7 @@ impl Scenario {
             source,
             path,
             package_paths,
+            inputs: Default::default(),
         }
         .scenario(raw)
     }

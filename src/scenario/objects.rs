@@ -187,6 +187,7 @@ impl Context<'_> {
         if !path.is_file() {
             return Err(bad("no such file".into()));
         }
+        self.read_input(&path);
         let triangles = crate::urdf::mesh::read(&path, scale).map_err(bad)?;
         let vertices: Vec<[f32; 3]> = triangles
             .iter()

@@ -136,6 +136,9 @@ pub struct Scenario {
     pub warnings: Vec<String>,
     /// The parts of the start each episode draws (see [`Scenario::episode_start`]).
     pub start_draw: StartDraw,
+    /// The files it read besides itself (a URDF, its SRDF and meshes, an object's mesh),
+    /// each once, in the order read: what a sharded study hashes beside the scenario's text.
+    pub inputs: Vec<PathBuf>,
 }
 
 /// Work on a scenario's control problem that does not care which plant it is (see
@@ -271,9 +274,19 @@ pub(super) struct Context<'a> {
     pub path: &'a Path,
     /// Package folders given on the command line, searched before the scenario's own.
     pub package_paths: &'a [PathBuf],
+    /// The files read besides the scenario (see [`Scenario::inputs`]).
+    pub inputs: std::cell::RefCell<Vec<PathBuf>>,
 }
 
 impl Context<'_> {
+    /// Records a file the scenario read (once).
+    pub(super) fn read_input(&self, path: &Path) {
+        let mut inputs = self.inputs.borrow_mut();
+        if !inputs.iter().any(|p| p == path) {
+            inputs.push(path.to_path_buf());
+        }
+    }
+
     fn line(&self, span: Range<usize>) -> usize {
         self.source[..span.start.min(self.source.len())]
             .matches('\n')
@@ -600,6 +613,7 @@ impl Context<'_> {
             settings,
             warnings,
             start_draw,
+            inputs: self.inputs.take(),
         })
     }
 

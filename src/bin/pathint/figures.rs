@@ -44,6 +44,7 @@ pub(crate) fn figure_slit(args: &SlitArgs) -> Result<()> {
             partial_writer(
                 "figure slit",
                 &args.scenario,
+                &scenario.inputs,
                 &study,
                 s,
                 &args.out,
@@ -123,9 +124,12 @@ pub(crate) fn sweep(args: &SweepArgs) -> Result<()> {
         samples: args.samples,
         seed: args.seed,
     };
+    // The sweep rewrites the scenario per value; the files it reads are the scenario's.
+    let inputs = Scenario::load(&args.scenario).map_or_else(|_| Vec::new(), |s| s.inputs);
     let mut writer = partial_writer(
         "sweep",
         &args.scenario,
+        &inputs,
         &study,
         shard,
         out,
@@ -191,6 +195,7 @@ pub(crate) fn figure_symmetry(args: &SymmetryArgs) -> Result<()> {
             partial_writer(
                 "figure symmetry",
                 &args.scenario,
+                &scenario.inputs,
                 &study,
                 s,
                 &args.out,

@@ -112,7 +112,17 @@ pub(crate) fn run(args: &RunArgs) -> Result<()> {
     let shard = sharded.map_or(Shard::WHOLE, |(s, _)| s);
     let share = shard.share(args.episodes);
     let writer = sharded
-        .map(|(s, out)| partial_writer("run", &args.common.scenario, &study, s, out, args.episodes))
+        .map(|(s, out)| {
+            partial_writer(
+                "run",
+                &args.common.scenario,
+                &scenario.inputs,
+                &study,
+                s,
+                out,
+                args.episodes,
+            )
+        })
         .transpose()?;
     let episodes = run_episodes(
         &scenario,

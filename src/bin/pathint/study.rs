@@ -15,6 +15,7 @@ use std::path::Path;
 pub(crate) fn partial_writer(
     command: &str,
     scenario: &Path,
+    inputs: &[std::path::PathBuf],
     settings: &impl Serialize,
     shard: Shard,
     out: &Path,
@@ -25,7 +26,7 @@ pub(crate) fn partial_writer(
         source,
     })?;
     let settings = serde_json::to_value(settings).expect("settings serialise");
-    let header = Header::new(command, scenario, &text, settings, shard, items);
+    let header = Header::new(command, scenario, &text, inputs, settings, shard, items);
     PartialWriter::create(out, &header)
 }
 
