@@ -2,18 +2,16 @@
 //! controller gets the plant, costs, obstacles and noise through the library API, and returns
 //! the control for the current state every step.
 //!
-//! Run with `cargo run --release --example embed`.
+//! Run with `cargo run --release --example embed`; with a file name after `--` it also writes
+//! a Rerun recording of the loop there (`cargo run --release --example embed -- embed.rrd`,
+//! then `rerun embed.rrd`).
+//!
+//! One import brings the controller's types and Rapier's, at the versions pathint is built
+//! with: a program of this kind names only `pathint` in its Cargo.toml.
 
-use nalgebra::DMatrix;
-use pathint::controller::{Controller, Settings};
-use pathint::cost::{Costs, Hazards, QuadraticCost, Region};
-use pathint::noise::NoiseModel;
-use pathint::plant::{ControlMode, PlantState, PointMass};
-use pathint::problem::Problem;
-use pathint::sampler::SamplerKind;
-use rapier3d::prelude::*;
+use pathint::prelude::*;
 
-fn main() -> pathint::error::Result<()> {
+fn main() -> Result<()> {
     // Your simulation: one ball flying along x at 1 m/s, steered in y.
     let dt = 0.02;
     let mut world = PhysicsWorld::new();
@@ -39,31 +37,55 @@ fn main() -> pathint::error::Result<()> {
             target: vec![0.0],
             weight: 1.0,
         }),
-        reach: None,
-        running: vec![],
         hazards: Hazards {
             killing: vec![wall(-1000.0, -6.0), wall(-4.0, 6.0), wall(8.0, 1000.0)],
-            potentials: vec![],
-            contact: None,
+            ..Hazards::default()
         },
-        object_goal: None,
+        ..Costs::default()
     };
     let problem = Problem::new(plant.clone(), noise.clone(), costs, dt, 2.0)?;
-    // The adaptive sampler; the control window is chosen from the problem (Controller::window).
-    let settings = Settings::new(200, SamplerKind::Adaptive, 1);
+    // The adaptive sampler (the default); the control window is chosen from the problem
+    // (Controller::window).
+    let recording = std::env::args().nth(1).map(std::path::PathBuf::from);
+    let settings = Settings::default()
+        .with_samples(200)
+        .with_seed(1)
+        .with_paths(recording.is_some());
     let mut controller = Controller::new(problem, settings)?;
-
-    // The loop: read the state from your world, ask for the control, apply it, step.
-    let mut rng = rand::rng();
-    for k in 0..100 {
-        let time = k as f64 * dt;
+    let state_of = |world: &PhysicsWorld| {
         let body = &world.bodies[ball];
         let (p, v) = (body.translation(), body.linvel());
-        let state = PlantState {
+        PlantState {
             q: vec![p.x as f64, p.y as f64, p.z as f64],
             v: vec![v.x as f64, v.y as f64, v.z as f64],
-        };
+        }
+    };
+    // The recorder draws the obstacles, the ball and each step's rollouts; dropped, it
+    // writes what it was given.
+    let mut recorder = match recording {
+        Some(path) => Some(Recorder::for_controller(
+            &controller,
+            "embed",
+            &state_of(&world),
+            Sink::File(path),
+            0,
+        )?),
+        None => None,
+    };
+
+    // The loop: read the state from your world, ask for the control, apply it, step.
+    let mut rng = pathint::rand::rng();
+    let mut cost = 0.0;
+    let steps = 100;
+    for k in 0..steps {
+        let time = k as f64 * dt;
+        let state = state_of(&world);
         let step = controller.step(&state, time)?;
+        cost += noise.control_cost_rate(&step.estimate.control) * dt;
+        if let Some(r) = &mut recorder {
+            r.record_step(controller.problem(), k, &state, &step, cost)?;
+        }
+        let p = world.bodies[ball].translation();
         let u = step.estimate.control[0];
         // The plant's own noise; a real robot brings its own.
         let mut eps = [0.0];
@@ -76,6 +98,9 @@ fn main() -> pathint::error::Result<()> {
                 p.y, step.estimate.cost_to_go, step.estimate.ess, step.estimate.alive_fraction
             );
         }
+    }
+    if let Some(r) = &mut recorder {
+        r.end_at(controller.problem(), &state_of(&world), steps, false)?;
     }
     let y = world.bodies[ball].translation().y;
     println!("final y = {y:+.3} (the wall's openings are (-6,-4) and (6,8) at x = 1)");

@@ -15,6 +15,12 @@
 //! in a [`controller::Controller`] and call [`controller::Controller::step`] with the current
 //! state every control step. `examples/embed.rs` shows a whole loop in a Rapier program.
 //!
+//! [`prelude`] names what an embedder needs, the crates' types included: `use
+//! pathint::prelude::*;` and a Cargo.toml that names `pathint` only. The crates themselves are
+//! re-exported at the versions this one is built with ([`rapier3d`], [`parry3d`],
+//! [`nalgebra`], [`rapier3d_urdf`] and its `urdf_rs`, and [`rand`] for the noise's draws), so that a world built with them is one
+//! the controller's types accept.
+//!
 //! ## Scenario files
 //!
 //! [`scenario::Scenario::load`] reads the TOML format of the command-line tool and builds the
@@ -24,6 +30,35 @@
 //! ([`controller::StepOutcome`]: the rollouts, their weights, deaths, J and ESS).
 
 #![warn(missing_docs)]
+
+pub use nalgebra;
+pub use parry3d;
+pub use rand;
+pub use rapier3d;
+pub use rapier3d_urdf;
+pub use rapier3d_urdf::urdf_rs;
+
+/// What an embedder needs in one import: the controller and its settings, the problem's
+/// parts (plants, noise, costs, obstacles), scenario files, errors, and the math and physics
+/// types they are written in (`rapier3d`'s own prelude included).
+pub mod prelude {
+    pub use crate::controller::{Controller, Settings, StepOutcome};
+    pub use crate::cost::{Costs, Hazards, QuadraticCost, ReachCost, Region, RunningCost};
+    pub use crate::episode::{EpisodeEnd, EpisodeObserver, StepView};
+    pub use crate::error::{Error, Result};
+    pub use crate::noise::NoiseModel;
+    pub use crate::plant::{
+        ArmControl, ArmOptions, ControlMode, Plant, PlantState, PointMass, UrdfArm,
+    };
+    pub use crate::problem::Problem;
+    #[cfg(feature = "rerun")]
+    pub use crate::record::{RecordSettings, Recorder, Scene, Sink};
+    pub use crate::sampler::SamplerKind;
+    pub use crate::scenario::Scenario;
+    pub use nalgebra::{DMatrix, DVector};
+    pub use parry3d::math::Pose;
+    pub use rapier3d::prelude::*;
+}
 
 pub mod controller;
 pub mod cost;

@@ -12,16 +12,22 @@ fn run_scenario(scenario: &str, args: &[&str]) -> serde_json::Value {
     json(&pathint(&[&["run", scenario, "--json"], args].concat()))
 }
 
-/// A copy of `arm_reach_torque.toml` with `key` added to its plant, written beside the bundled
-/// one (so that its relative paths hold) as `arm_reach_torque_<suffix>.toml`; the caller
-/// removes it.
+/// A copy of `arm_reach_torque.toml` with `key` added to its plant, written to the tests'
+/// scratch folder as `arm_reach_torque_<suffix>.toml`, its robot file named by absolute path
+/// (a test never writes into the bundled `scenarios/`).
 fn torque_reach_with(suffix: &str, key: &str) -> std::path::PathBuf {
-    let dir = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
-    let text = std::fs::read_to_string(dir.join("arm_reach_torque.toml")).unwrap();
-    assert!(text.contains("control = \"torque\"\n"));
-    let path = dir.join(format!("arm_reach_torque_{suffix}.toml"));
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("scenarios/arm_reach_torque.toml")).unwrap();
+    let relative = "urdf = \"../robots/";
+    assert!(text.contains("control = \"torque\"\n") && text.contains(relative));
+    let absolute = format!("urdf = \"{}/", root.join("robots").display());
     let plant = format!("control = \"torque\"\n{key}\n");
-    std::fs::write(&path, text.replace("control = \"torque\"\n", &plant)).unwrap();
+    let text = text
+        .replace("control = \"torque\"\n", &plant)
+        .replace(relative, &absolute);
+    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("arm_reach_torque_{suffix}.toml"));
+    std::fs::write(&path, text).unwrap();
     path
 }
 
@@ -132,7 +138,6 @@ fn torque_reach_holds(seed: &str) {
 fn a_torque_arm_s_true_plant_is_rapier_and_the_model_mismatch_is_reported() {
     let path = torque_reach_with("model_simulator", "simulator = \"joint_space\"");
     let model = run_scenario(path.to_str().unwrap(), &["--episodes", "2"]);
-    std::fs::remove_file(&path).unwrap();
     let rapier = run_scenario("scenarios/arm_reach_torque.toml", &["--episodes", "2"]);
     for e in rapier["episodes"].as_array().unwrap() {
         let m = &e["model_mismatch"];
@@ -304,7 +309,6 @@ fn rapier_dynamics_give_the_joint_space_cost_to_go() {
         ]))
     };
     let rapier = estimate(path.to_str().unwrap());
-    std::fs::remove_file(&path).unwrap();
     let ours = estimate("scenarios/arm_reach_torque.toml");
     let (j, j_rapier) = (
         ours["cost_to_go"].as_f64().unwrap(),

@@ -610,6 +610,22 @@ impl Study {
             / (n - 1.0);
         (mean, (var / n).sqrt())
     }
+
+    /// The claim: no death, at least `reached` episodes within 2 cm, and with `against_nominal`
+    /// the default at least as good as `nominal` on the same noise (as many within 2 cm, no
+    /// more deaths, and its mean paired cost difference not above `nominal`'s by more than
+    /// two standard errors).
+    fn assert_holds(&self, reached: usize, against_nominal: bool) {
+        let table = &self.table;
+        assert_eq!(self.deaths, 0, "{table}");
+        assert!(self.reached >= reached, "{table}");
+        if against_nominal {
+            let (mean, se) = self.paired();
+            assert!(self.reached >= self.nominal_reached, "{table}");
+            assert!(self.deaths <= self.nominal_deaths, "{table}");
+            assert!(mean <= 2.0 * se, "{table}");
+        }
+    }
 }
 
 /// `draws` reaches past obstacles ([`Placement::Scattered`], seed `seed`), the five robots
@@ -693,14 +709,7 @@ fn past_obstacles(seed: u64, draws: usize, episodes: usize, extra: &[&str]) -> S
 /// paired cost difference not above `nominal`'s by more than two standard errors.
 #[test]
 fn random_reaches_past_obstacles_never_touch_them() {
-    let study = past_obstacles(26, 10, 1, &[]);
-    let (mean, se) = study.paired();
-    let table = &study.table;
-    assert_eq!(study.deaths, 0, "{table}");
-    assert!(study.reached >= 9, "{table}");
-    assert!(study.reached >= study.nominal_reached, "{table}");
-    assert!(study.deaths <= study.nominal_deaths, "{table}");
-    assert!(mean <= 2.0 * se, "{table}");
+    past_obstacles(26, 10, 1, &[]).assert_holds(9, true);
 }
 
 /// The claim at full size, on other draws (seed 27): ten draws, three episodes each, 0 deaths
@@ -709,13 +718,7 @@ fn random_reaches_past_obstacles_never_touch_them() {
 #[test]
 #[ignore = "a study of about 20 minutes; run with --ignored"]
 fn random_reaches_past_obstacles_never_touch_them_on_more_draws() {
-    let study = past_obstacles(27, 10, 3, &[]);
-    let (mean, se) = study.paired();
-    let table = &study.table;
-    assert_eq!(study.deaths, 0, "{table}");
-    assert!(study.reached >= 28, "{table}");
-    assert!(study.reached >= study.nominal_reached, "{table}");
-    assert!(mean <= 2.0 * se, "{table}");
+    past_obstacles(27, 10, 3, &[]).assert_holds(28, true);
 }
 
 /// The same draws under `--realtime` (draws sized to `controller.deadline_ms` on the wall
@@ -724,7 +727,5 @@ fn random_reaches_past_obstacles_never_touch_them_on_more_draws() {
 #[test]
 #[ignore = "a study of about 10 minutes on the wall clock; run with --ignored on a quiet machine"]
 fn random_reaches_past_obstacles_never_touch_them_in_real_time() {
-    let study = past_obstacles(27, 10, 3, &["--realtime"]);
-    assert_eq!(study.deaths, 0, "{}", study.table);
-    assert!(study.reached >= 28, "{}", study.table);
+    past_obstacles(27, 10, 3, &["--realtime"]).assert_holds(28, false);
 }

@@ -341,3 +341,59 @@ fn a_pushing_recording_draws_the_object_its_path_and_its_rollouts() {
     );
     assert_eq!(count(&rows, entity::TARGET, "Points3D"), 1, "{rows:?}");
 }
+
+/// A loop of the caller's own (the library API, as examples/embed.rs uses it): the
+/// double-slit scenario's controller stepped 7 times by hand, each step recorded with
+/// `Recorder::record_step`, and the recorder dropped without `end_at` (an early return): the
+/// file holds every one of the 7 steps, rollouts included, and reads back.
+#[test]
+fn a_recorder_dropped_mid_loop_keeps_every_step_it_was_given() {
+    use pathint::prelude::*;
+    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("record");
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("dropped.rrd");
+    let _ = std::fs::remove_file(&file);
+    let scenario = Scenario::load(Path::new("scenarios/double_slit.toml")).unwrap();
+    let problem = scenario.point_mass_problem().unwrap();
+    // Cheap steps (one small draw each), so that the frames are still queued, in the bunch
+    // the recorder hands its writer a few times a second, when it is dropped.
+    let settings = scenario
+        .settings
+        .clone()
+        .with_paths(true)
+        .with_samples(16)
+        .with_sampler(SamplerKind::Nominal)
+        .with_warmup_ms(0.0);
+    let mut controller = Controller::new(problem, settings).unwrap();
+    let start = scenario.start_state(None);
+    let steps = 7;
+    {
+        let mut recorder =
+            Recorder::for_controller(&controller, "dropped", &start, Sink::File(file.clone()), 0)
+                .unwrap();
+        let mut state = start.clone();
+        for k in 0..steps {
+            let dt = controller.problem().dt;
+            let outcome = controller.step(&state, k as f64 * dt).unwrap();
+            recorder
+                .record_step(controller.problem(), k, &state, &outcome, 0.0)
+                .unwrap();
+            // The forward motion only: the test is about the file, not the control.
+            state.q[0] += state.v[0] * dt;
+        }
+    }
+    let verify = rerun(&["rrd", "verify"], &file);
+    assert!(verify.contains("verified without error"), "{verify}");
+    let rows = rows(&rerun(&["rrd", "print"], &file));
+    assert_eq!(
+        count(&rows, entity::ROLLOUTS, "LineStrips3D"),
+        steps,
+        "{rows:?}"
+    );
+    assert_eq!(
+        count(&rows, entity::COST_TO_GO, "Scalars"),
+        steps,
+        "{rows:?}"
+    );
+    assert_eq!(count(&rows, &probe_path(0), "Transform3D"), steps);
+}

@@ -14,7 +14,7 @@
 use crate::cost::{Hazards, Region};
 use crate::episode::{EpisodeEnd, EpisodeObserver, EpisodeReport, StepView};
 use crate::error::{Error, Result};
-use crate::plant::{Plant, PlantState};
+use crate::plant::{Plant, PlantState, RolloutBatch};
 use crate::problem::Problem;
 use crate::rng::{Purpose, StreamKey};
 use crate::rollout::Rollout;
@@ -40,6 +40,9 @@ pub enum Sink {
     /// A running viewer or server: `HOST:PORT` or a full `rerun+http://HOST:PORT/proxy` URL.
     Connect(String),
 }
+
+/// Rollouts drawn per step unless the settings say otherwise (`run --record-rollouts`).
+pub const DEFAULT_MAX_ROLLOUTS: usize = 100;
 
 /// How much a recording holds.
 #[derive(Clone, Debug)]
@@ -345,6 +348,77 @@ struct Frame {
 }
 
 impl Recorder {
+    /// A recorder of the episode `episode` that `controller` runs from `start`, into `sink`,
+    /// named `name`: the controller's problem drawn as its scene, at most
+    /// [`DEFAULT_MAX_ROLLOUTS`] rollouts a step drawn, chosen with the controller's seed. The
+    /// rollouts are drawn when the controller keeps their paths
+    /// ([`crate::controller::Settings::with_paths`]); without them a warning says so.
+    pub fn for_controller<P: Plant>(
+        controller: &crate::controller::Controller<P>,
+        name: &str,
+        start: &PlantState,
+        sink: Sink,
+        episode: u64,
+    ) -> Result<Self> {
+        let settings = controller.settings();
+        if !settings.keep_paths {
+            eprintln!(
+                "warning: the controller keeps no rollout paths (Settings::with_paths(true)): \
+                 the recording draws the plant, not its rollouts"
+            );
+        }
+        let scene = Scene::of(controller.problem(), name, start)?;
+        let record = RecordSettings {
+            sink,
+            max_rollouts: DEFAULT_MAX_ROLLOUTS,
+            seed: settings.seed,
+        };
+        Self::new(scene, record, episode)
+    }
+
+    /// Records control step `step` of a loop of the caller's own: the controller's `outcome`
+    /// for the plant's `state` at `step` dt, with the control and running cost accumulated
+    /// so far. The poses are read from a replica of `problem`'s plant in `state`.
+    pub fn record_step<P: Plant>(
+        &mut self,
+        problem: &Problem<P>,
+        step: usize,
+        state: &PlantState,
+        outcome: &crate::controller::StepOutcome,
+        cost_so_far: f64,
+    ) -> Result<()> {
+        let (probes, links, trace) = posed(problem, state);
+        self.step(&StepView {
+            step,
+            time: step as f64 * self.dt,
+            state,
+            probe_poses: &probes,
+            link_poses: &links,
+            trace,
+            outcome,
+            cost_so_far,
+        })
+    }
+
+    /// Ends a loop of the caller's own after `steps` control steps in `state` (`died`: the
+    /// plant died there), and waits until everything is written ([`Recorder::end`]).
+    pub fn end_at<P: Plant>(
+        &mut self,
+        problem: &Problem<P>,
+        state: &PlantState,
+        steps: usize,
+        died: bool,
+    ) -> Result<()> {
+        let (probes, links, trace) = posed(problem, state);
+        let end = EpisodeEnd {
+            state,
+            probe_poses: &probes,
+            link_poses: &links,
+            trace,
+        };
+        self.end(&end, steps, died)
+    }
+
     /// Opens the sink and sends the layout and the static entities. Episode `episode`
     /// selects the random stream of the drawn rollouts.
     pub fn new(scene: Scene, settings: RecordSettings, episode: u64) -> Result<Self> {
@@ -599,12 +673,22 @@ impl EpisodeObserver for Recorder {
     }
 
     fn finish(&mut self, end: &EpisodeEnd, report: &EpisodeReport) -> Result<()> {
+        self.end(end, report.steps, !report.survived)
+    }
+}
+
+impl Recorder {
+    /// Draws the final state `end`, reached after `steps` control steps (`died`: the plant
+    /// died there), and waits until everything is written. What [`EpisodeObserver::finish`]
+    /// does with an episode's report, for a loop of the caller's own; a recorder dropped
+    /// without it still writes every frame it was given.
+    pub fn end(&mut self, end: &EpisodeEnd, steps: usize, died: bool) -> Result<()> {
         // The final state, one step after the last control.
         self.send(
             Frame {
-                died: !report.survived,
-                step: report.steps,
-                time: report.steps as f64 * self.dt,
+                died,
+                step: steps,
+                time: steps as f64 * self.dt,
                 bounds: None,
                 plant: Some(PlantFrame {
                     probes: end.probe_poses.to_vec(),
@@ -619,6 +703,37 @@ impl EpisodeObserver for Recorder {
             true,
         )?;
         self.close()
+    }
+}
+
+/// The plant's probe and link poses in `state` and its traced point, read from a replica.
+fn posed<P: Plant>(problem: &Problem<P>, state: &PlantState) -> (Vec<Pose>, Vec<Pose>, [f32; 3]) {
+    let plant = &problem.plant;
+    let mut world = plant.batch(1, problem.dt);
+    world.restore(0, state);
+    let mut probes = vec![Pose::IDENTITY; plant.probes().len()];
+    world.probe_poses(0, &mut probes);
+    let mut links = vec![Pose::IDENTITY; plant.link_count()];
+    world.link_poses(0, &mut links);
+    let trace = world.trace_point(0, &probes);
+    (probes, links, trace)
+}
+
+/// A recorder that goes out of scope hands its last frames to the writer and waits for it,
+/// so that a caller's early return or `?` loses nothing already drawn.
+impl Drop for Recorder {
+    fn drop(&mut self) {
+        if self.writer.is_none() {
+            return;
+        }
+        if !self.pending.is_empty()
+            && let Some(frames) = &self.frames
+        {
+            let _ = frames.send(std::mem::take(&mut self.pending));
+        }
+        if let Err(e) = self.close() {
+            eprintln!("warning: the recording may be incomplete: {e}");
+        }
     }
 }
 

@@ -68,6 +68,63 @@ impl Settings {
     pub fn deadline_ms(&self, dt: f64) -> f64 {
         self.deadline_ms.unwrap_or(1e3 * dt)
     }
+
+    /// These settings with `samples` rollouts per control step (per draw, for `adaptive`).
+    pub fn with_samples(self, samples: usize) -> Self {
+        Self { samples, ..self }
+    }
+
+    /// These settings with the rollouts drawn from `sampler`'s proposal.
+    pub fn with_sampler(self, sampler: SamplerKind) -> Self {
+        Self { sampler, ..self }
+    }
+
+    /// These settings with every random stream drawn from `seed`.
+    pub fn with_seed(self, seed: u64) -> Self {
+        Self { seed, ..self }
+    }
+
+    /// These settings with a receding horizon of `seconds` instead of rollouts to `t_f`.
+    pub fn with_horizon(self, seconds: f64) -> Self {
+        Self {
+            horizon: Some(seconds),
+            ..self
+        }
+    }
+
+    /// These settings with a control-step deadline of `ms` (kept under `realtime`; misses
+    /// are counted either way).
+    pub fn with_deadline_ms(self, ms: f64) -> Self {
+        Self {
+            deadline_ms: Some(ms),
+            ..self
+        }
+    }
+
+    /// These settings keeping (`true`) or not the wall-clock deadline of every step.
+    pub fn with_realtime(self, realtime: bool) -> Self {
+        Self { realtime, ..self }
+    }
+
+    /// These settings keeping each rollout's path in the step outcome (for a recording).
+    pub fn with_paths(self, keep_paths: bool) -> Self {
+        Self { keep_paths, ..self }
+    }
+
+    /// These settings with a pre-start plan of `ms` (0 turns it off).
+    pub fn with_warmup_ms(self, ms: f64) -> Self {
+        Self {
+            warmup_ms: ms,
+            ..self
+        }
+    }
+}
+
+/// A scenario file's defaults: 100 rollouts, the `adaptive` sampler, seed 1.
+impl Default for Settings {
+    fn default() -> Self {
+        Self::new(100, SamplerKind::Adaptive, 1)
+    }
 }
 
 /// What one control step (or one estimate) produced: plain data, for printing or recording.

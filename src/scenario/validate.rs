@@ -1139,7 +1139,7 @@ impl Context<'_> {
     }
 
     fn controller(&self, raw: Option<&Spanned<RawController>>, dt: f64) -> Result<Settings> {
-        let mut settings = Settings::new(100, SamplerKind::Adaptive, 1);
+        let mut settings = Settings::default();
         let Some(raw) = raw else { return Ok(settings) };
         let raw = raw.get_ref();
         if let Some(s) = &raw.samples {

@@ -223,8 +223,7 @@ fn recorder<P: Plant>(
     episode: usize,
 ) -> Result<pathint::record::Recorder> {
     use pathint::record::{RecordSettings, Recorder, Scene};
-    let problem = controller.problem();
-    let scene = Scene::of(problem, &scenario.name, start)?;
+    let scene = Scene::of(controller.problem(), &scenario.name, start)?;
     let settings = RecordSettings {
         seed: controller.settings().seed,
         ..recording.settings.clone()
