@@ -157,6 +157,9 @@ pub struct EpisodeReport {
     /// Each step's deviation behind `model_mismatch`, m (empty without a simulator).
     #[serde(skip)]
     pub model_deviations: Vec<f64>,
+    /// Each step's velocity deviation behind `model_mismatch` (empty without a simulator).
+    #[serde(skip)]
+    pub model_velocity_deviations: Vec<f64>,
 }
 
 /// An episode's report with the per-step series its JSON leaves out: everything a summary or
@@ -198,6 +201,12 @@ pub struct EpisodeSeries {
         deserialize_with = "crate::report::number_or_name_vec"
     )]
     model_deviations: Vec<f64>,
+    #[serde(
+        default,
+        serialize_with = "crate::report::finite_or_string_vec",
+        deserialize_with = "crate::report::number_or_name_vec"
+    )]
+    model_velocity_deviations: Vec<f64>,
 }
 
 impl From<EpisodeReport> for EpisodeRecord {
@@ -209,6 +218,7 @@ impl From<EpisodeReport> for EpisodeRecord {
             states: std::mem::take(&mut r.states),
             controls: std::mem::take(&mut r.controls),
             model_deviations: std::mem::take(&mut r.model_deviations),
+            model_velocity_deviations: std::mem::take(&mut r.model_velocity_deviations),
         };
         Self { report: r, series }
     }
@@ -222,6 +232,7 @@ impl From<EpisodeRecord> for EpisodeReport {
         report.states = series.states;
         report.controls = series.controls;
         report.model_deviations = series.model_deviations;
+        report.model_velocity_deviations = series.model_velocity_deviations;
         report
     }
 }
@@ -240,28 +251,52 @@ pub struct ModelMismatch {
     pub p99_m: f64,
     /// Largest, m.
     pub max_m: f64,
+    /// The same for the velocities after the step: the norm of the difference of the
+    /// model's and the simulator's `v` (the state's units: rad/s for revolute joints). A
+    /// step's position deviation is only `dt` times its velocity deviation, which the
+    /// steps after it carry on.
+    #[serde(default)]
+    pub velocity_median: f64,
+    /// 99th percentile of the velocity deviations.
+    #[serde(default)]
+    pub velocity_p99: f64,
+    /// Largest velocity deviation.
+    #[serde(default)]
+    pub velocity_max: f64,
 }
 
 impl ModelMismatch {
-    /// The statistics of per-step deviations (m; those that are not finite are left out),
-    /// `None` without any.
+    /// The statistics of per-step deviations of the traced point (m) and of the velocities
+    /// (those that are not finite are left out), `None` without any.
     pub fn of(
         simulator: impl Into<std::borrow::Cow<'static, str>>,
         deviations: &[f64],
+        velocity_deviations: &[f64],
     ) -> Option<Self> {
-        let mut finite: Vec<f64> = deviations
-            .iter()
-            .copied()
-            .filter(|d| d.is_finite())
-            .collect();
-        finite.sort_by(f64::total_cmp);
-        (!finite.is_empty()).then(|| Self {
+        let (position, velocity) = (spread(deviations)?, spread(velocity_deviations));
+        let velocity = velocity.unwrap_or([f64::NAN; 3]);
+        Some(Self {
             simulator: simulator.into(),
-            median_m: median(&finite),
-            p99_m: crate::timing::quantile(&finite, 0.99),
-            max_m: finite[finite.len() - 1],
+            median_m: position[0],
+            p99_m: position[1],
+            max_m: position[2],
+            velocity_median: velocity[0],
+            velocity_p99: velocity[1],
+            velocity_max: velocity[2],
         })
     }
+}
+
+/// Median, 99th percentile and largest of the finite values, `None` without any.
+fn spread(values: &[f64]) -> Option<[f64; 3]> {
+    let mut finite: Vec<f64> = values.iter().copied().filter(|d| d.is_finite()).collect();
+    finite.sort_by(f64::total_cmp);
+    let last = *finite.last()?;
+    Some([
+        median(&finite),
+        crate::timing::quantile(&finite, 0.99),
+        last,
+    ])
 }
 
 /// The rollouts' model beside an episode's simulator: one replica that repeats each true step.
@@ -272,23 +307,37 @@ struct ModelCheck<B> {
     from: PlantState,
     input: Vec<f64>,
     poses: Vec<Pose>,
-    /// Each step's deviation, m.
+    /// The model's state after its step.
+    after: PlantState,
+    /// Each step's deviation of the traced point, m, and of the velocities.
     deviations: Vec<f64>,
+    velocity_deviations: Vec<f64>,
 }
 
 impl<B: RolloutBatch> ModelCheck<B> {
-    /// The model's step from the true step's start, against where the simulator took it.
-    fn repeat(&mut self, simulated: [f32; 3]) {
+    /// The model's step from the true step's start, against where the simulator took it
+    /// (its traced point at `simulated`, its state `state`).
+    fn repeat(&mut self, simulated: [f32; 3], state: &PlantState) {
         self.world.restore(0, &self.from);
         self.world.apply(0, &self.input);
         self.world.step();
         self.world.probe_poses(0, &mut self.poses);
+        self.world.read(0, &mut self.after);
         let modelled = self.world.trace_point(0, &self.poses);
         let d = (0..3)
             .map(|i| (modelled[i] as f64 - simulated[i] as f64).powi(2))
             .sum::<f64>()
             .sqrt();
         self.deviations.push(d);
+        let dv = self
+            .after
+            .v
+            .iter()
+            .zip(&state.v)
+            .map(|(a, b)| (a - b).powi(2))
+            .sum::<f64>()
+            .sqrt();
+        self.velocity_deviations.push(dv);
     }
 }
 
@@ -517,7 +566,7 @@ impl<P: Plant> crate::engine::Driver<P> for TruePlant<'_, '_, P> {
         if let Some(check) = &mut self.check
             && fate != Fate::Diverged
         {
-            check.repeat(at.world.trace_point(0, to));
+            check.repeat(at.world.trace_point(0, to), state);
         }
         let report = &mut self.report;
         report.states.push(state.clone());
@@ -567,7 +616,9 @@ pub fn run_episode<P: Plant>(
         from: start.clone(),
         input: vec![0.0; m],
         poses: vec![Pose::IDENTITY; problem.plant.probes().len()],
+        after: start.clone(),
         deviations: Vec::with_capacity(total_steps),
+        velocity_deviations: Vec::with_capacity(total_steps),
     });
     let links = vec![Pose::IDENTITY; problem.plant.link_count()];
     let rng = StreamKey {
@@ -618,6 +669,7 @@ pub fn run_episode<P: Plant>(
         object_settle_time: None,
         model_mismatch: None,
         model_deviations: Vec::new(),
+        model_velocity_deviations: Vec::new(),
         start: None,
         death: None,
     };
@@ -673,8 +725,10 @@ pub fn run_episode<P: Plant>(
     );
     report.mean_squared_jerk = crate::motion::mean_squared_jerk(&report.states, dt);
     if let Some(c) = check {
-        report.model_mismatch = ModelMismatch::of(c.simulator, &c.deviations);
+        report.model_mismatch =
+            ModelMismatch::of(c.simulator, &c.deviations, &c.velocity_deviations);
         report.model_deviations = c.deviations;
+        report.model_velocity_deviations = c.velocity_deviations;
     }
     report.median_ess = median(&report.ess);
     report.median_ess_fraction = median(&report.ess_fraction);

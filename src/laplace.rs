@@ -201,7 +201,7 @@ fn simulate_from<P: Plant, L: NoiseFreeLaw>(
 
 /// What a noise-free rollout follows: a control sequence (`steps x channels`), or a
 /// proposal's component (its drift corrected by its feedback). The one noise-free evaluator
-/// of actions ([`simulate`]) serves the mode search and the samplers' line searches alike.
+/// of actions (`simulate`) serves the mode search and the samplers' line searches alike.
 pub trait NoiseFreeLaw: Sync {
     /// The input at `step` in `state` (`out.len()` channels).
     fn input(&self, step: usize, state: &PlantState, out: &mut [f64]);

@@ -5,8 +5,12 @@
 //! Under the noise condition `lambda I = R nu` the cost-to-go is `J = -lambda log psi`, and
 //! `psi` is an expectation over the *uncontrolled* diffusion in which particles touching an
 //! obstacle die. Each control step forks sampled rollouts of the simulated plant
-//! ([`rollout::sample`]), weighs them ([`estimator::estimate`]) and returns the control as the
-//! weighted average of their initial noise.
+//! ([`rollout::sample`]) from a proposal (by default one adapted to the step's own weighted
+//! rollouts, [`sampler::Adaptive`]), weighs them exactly for the uncontrolled diffusion
+//! ([`estimator::estimate`]), and returns the control as the weighted average of their inputs
+//! over the first steps, less the plain mean of their noise there: with the uncontrolled
+//! diffusion as proposal and a one-step window, the paper's weighted average of the initial
+//! noise.
 //!
 //! ## Embedding
 //!

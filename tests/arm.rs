@@ -133,6 +133,10 @@ fn torque_reach_holds(seed: &str) {
 /// model's deviation from the simulator per step, and it is small against the task. Were the
 /// 50 steps' largest deviation to add up in one direction, the tool would drift a tenth of the
 /// reach's 2 cm tolerance (so 0.04 mm a step at most). It is not 0 (another simulator ran).
+/// The velocities after a step are compared too (a position deviation is only `dt` times a
+/// velocity deviation, which the steps after it carry on): a joint velocity off by `dv` for
+/// the rest of the 1 s task moves a tool 0.8 m out by 0.8 `dv` m, so the largest must stay
+/// under a tenth of the tolerance over that lever (2.5e-3 rad/s; measured 1.5e-4).
 /// With `simulator = "joint_space"` the model is the true plant: no mismatch, other numbers.
 #[test]
 fn a_torque_arm_s_true_plant_is_rapier_and_the_model_mismatch_is_reported() {
@@ -148,6 +152,12 @@ fn a_torque_arm_s_true_plant_is_rapier_and_the_model_mismatch_is_reported() {
         );
         assert!(median > 0.0 && median <= max, "{m}");
         assert!(max < 0.1 * 0.02 / 50.0, "{m}");
+        let (v_median, v_max) = (
+            m["velocity_median"].as_f64().unwrap(),
+            m["velocity_max"].as_f64().unwrap(),
+        );
+        assert!(v_median > 0.0 && v_median <= v_max, "{m}");
+        assert!(v_max < 0.1 * 0.02 / 0.8, "{m}");
     }
     assert_eq!(rapier["summary"]["model_mismatch"]["simulator"], "rapier");
     assert!(model["summary"].get("model_mismatch").is_none());

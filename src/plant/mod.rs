@@ -369,7 +369,7 @@ fn input_response<P: Plant>(
 
 /// The input that keeps a second-order plant's velocities unchanged over one step of `dt` from
 /// `state`: for an arm under gravity, the gravity (and Coriolis) compensation a holding controller
-/// applies. Read from the plant's step, not from a model of it ([`input_response`]): the
+/// applies. Read from the plant's step, not from a model of it (`input_response`): the
 /// least-squares solution of `B u = -a0`, `a0` the drift's velocity change. `None` for a
 /// first-order plant, and where no input is needed (the drift changes no velocity, as for a free
 /// point mass).
@@ -391,7 +391,7 @@ pub fn holding_input<P: Plant>(plant: &P, state: &PlantState, dt: f64) -> Option
 
 /// The input noise covariance `nu` whose effect on the accelerations at `state` is
 /// `variance` on every coordinate: with `A = B / dt` the acceleration per unit input
-/// ([`input_response`]; `M^-1` for a torque-driven arm, `1/m` for a force-driven mass), the
+/// (`input_response`; `M^-1` for a torque-driven arm, `1/m` for a force-driven mass), the
 /// accelerations' covariance `A nu A^T` is `variance I` for `nu = variance (A^T A)^-1`. For an
 /// arm that is `variance M^2`: torque noise scaled to each joint's inertia and its couplings,
 /// so that light wrist joints are not swamped by the noise the shoulder needs. `None` for a

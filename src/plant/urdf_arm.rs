@@ -3,7 +3,7 @@
 //! The state is the positions and velocities of the joints that are degrees of freedom
 //! (moving, not mimicking another), in URDF order. Actuated joints carry control and noise:
 //! joint torques (forces on prismatic joints), the generalised forces of the joint-space step
-//! ([`super::joint_space`]; with [`ArmDynamics::Rapier`], equal and opposite torques on the two
+//! (`plant::joint_space`; with [`ArmDynamics::Rapier`], equal and opposite torques on the two
 //! links, which Rapier's multibody maps to exactly that generalised force); or, in velocity mode,
 //! the joint velocity itself (`qd = u + eps`) on a kinematic joint; or, in acceleration mode,
 //! the joint acceleration (`dv = u dt + dxi`, `dq = v dt`) on a kinematic joint whose velocity
@@ -80,7 +80,7 @@ fn name_in<T: PartialEq>(table: &[(&'static str, T)], value: T) -> &'static str 
 /// What computes a torque-driven arm's motion.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum ArmDynamics {
-    /// The joint-space dynamics of [`super::joint_space`] on the links' world poses: `M(q)`,
+    /// The joint-space dynamics of `plant::joint_space` on the links' world poses: `M(q)`,
     /// the bias forces and their velocity Jacobian give each step's velocity change (linearly
     /// implicit Euler, damping implicit), and the joints then move as Rapier integrates
     /// multibody coordinates (`q += v dt`). A dynamic mimic joint moves with its leader's

@@ -13,7 +13,7 @@
 //! an `O(1/N)` bias, not exact (`abandoned_steps` counts them).
 //!
 //! Only a controller told to honour the wall clock (`run --realtime`, or
-//! [`crate::controller::Settings::wall_clock`]) gets a deadline: its results then depend on
+//! [`crate::controller::Settings::realtime`]) gets a deadline: its results then depend on
 //! the machine's speed. Without it every step does the work its settings ask, whatever it
 //! takes, and the same seed gives the same numbers on any machine.
 

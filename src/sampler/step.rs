@@ -19,7 +19,7 @@ pub struct Settings {
     pub seed: u64,
     /// Control window in steps: the control is the weighted average of each rollout's inputs
     /// over its first `window` steps, cut after the step in which the first rollout died.
-    /// `None` chooses it from the problem ([`Controller::window`]).
+    /// `None` chooses it from the problem ([`crate::controller::Controller::window`]).
     pub window: Option<usize>,
     /// Keep each rollout's path in the step outcome (for recording).
     pub keep_paths: bool,

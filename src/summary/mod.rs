@@ -303,11 +303,17 @@ pub fn summarize(episodes: &[EpisodeReport], deadline_ms: f64) -> RunSummary {
             .iter()
             .find_map(|e| e.model_mismatch.as_ref())
             .and_then(|m| {
-                let all: Vec<f64> = episodes
-                    .iter()
-                    .flat_map(|e| e.model_deviations.iter().copied())
-                    .collect();
-                crate::episode::ModelMismatch::of(m.simulator.clone(), &all)
+                let pooled = |series: fn(&EpisodeReport) -> &[f64]| -> Vec<f64> {
+                    episodes
+                        .iter()
+                        .flat_map(|e| series(e).iter().copied())
+                        .collect()
+                };
+                crate::episode::ModelMismatch::of(
+                    m.simulator.clone(),
+                    &pooled(|e| &e.model_deviations),
+                    &pooled(|e| &e.model_velocity_deviations),
+                )
             }),
     }
 }

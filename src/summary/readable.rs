@@ -360,11 +360,15 @@ impl Display for Episodes<'_> {
             writeln!(
                 f,
                 "model_mismatch       the rollouts' model against the simulator ({}): the \
-                 tool parts by {} mm a step (median), p99 {} mm, max {} mm",
+                 tool parts by {} mm a step (median), p99 {} mm, max {} mm; the velocities by \
+                 {} (median), p99 {}, max {} (rad/s or m/s)",
                 m.simulator,
                 Readable(1e3 * m.median_m, 3),
                 Readable(1e3 * m.p99_m, 3),
-                Readable(1e3 * m.max_m, 3)
+                Readable(1e3 * m.max_m, 3),
+                Readable(m.velocity_median, 3),
+                Readable(m.velocity_p99, 3),
+                Readable(m.velocity_max, 3)
             )?;
         }
         let t = &s.step_times;

@@ -95,7 +95,7 @@ fn tool_link(model: &RobotModel) -> usize {
 
 /// Loads `urdf` with mesh hulls cut down to `hull_vertices` (`None`: whole), sets the named
 /// joints (others at 0, or at the nearer limit when 0 is outside them) and reads back the
-/// pose of `link` (the tool frame, [`tool_link`], when `None`).
+/// pose of `link` (the tool frame, `tool_link`, when `None`).
 pub fn inspect(
     urdf: &Path,
     packages: &PackagePaths,
