@@ -77,10 +77,12 @@ fn main() -> Result<()> {
     let mut rng = pathint::rand::rng();
     let mut cost = 0.0;
     let steps = 100;
+    // As `pathint run` starts an episode: the start checked, the pre-start plan made.
+    controller.begin(0, &state_of(&world))?;
     for k in 0..steps {
         let time = k as f64 * dt;
         let state = state_of(&world);
-        let step = controller.step(&state, time)?;
+        let step = controller.step_at(&state, k)?;
         cost += noise.control_cost_rate(&step.estimate.control) * dt;
         if let Some(r) = &mut recorder {
             r.record_step(controller.problem(), k, &state, &step, cost)?;

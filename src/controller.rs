@@ -121,6 +121,22 @@ impl<P: Plant> Controller<P> {
         self.step = 0;
     }
 
+    /// Starts episode `episode` at `start` as `run` does: forgets the warm start
+    /// ([`Controller::reset`]), refuses a start the problem does not allow (outside the
+    /// plant's limits, inside an obstacle), and makes the pre-start plan
+    /// ([`Controller::prepare`]). Returns the plan's wall ms. Call it before the first
+    /// [`Controller::step`] of every episode.
+    pub fn begin(&mut self, episode: u64, start: &PlantState) -> Result<f64> {
+        self.reset(episode);
+        self.problem.check_start(start)?;
+        self.prepare(start)
+    }
+
+    /// [`Controller::step`] at control step `k`, at time `k dt` exactly.
+    pub fn step_at(&mut self, state: &PlantState, k: usize) -> Result<StepOutcome> {
+        self.step(state, k as f64 * self.problem.dt)
+    }
+
     /// Estimates `psi`, `J` and `u` at `state` and `time` without changing the warm start.
     pub fn estimate(&self, state: &PlantState, time: f64) -> Result<StepOutcome> {
         self.problem.check_start(state)?;

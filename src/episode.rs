@@ -596,9 +596,7 @@ pub fn run_episode<P: Plant>(
     episode: u64,
     observer: Option<&mut dyn EpisodeObserver>,
 ) -> Result<EpisodeReport> {
-    controller.reset(episode);
-    controller.problem().check_start(start)?;
-    let warmup_ms = controller.prepare(start)?;
+    let warmup_ms = controller.begin(episode, start)?;
     let problem = controller.problem();
     let dt = problem.dt;
     let m = problem.channels();
