@@ -142,8 +142,10 @@ pub struct EpisodeReport {
     /// With an `object` cost: the object's final planar distance to its target, m.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub object_error: Option<f64>,
-    /// With an `object` cost: the first time the object was within
-    /// [`OBJECT_SETTLED`] of its target, s (`null` if it never was).
+    /// With an `object` cost: the time from which the object stayed within
+    /// [`OBJECT_SETTLED`] of its target to the episode's end, s (`null` if it ended
+    /// farther). An object that arrived and was pushed away again has settled only when it
+    /// came back for good.
     #[serde(
         default,
         skip_serializing_if = "Option::is_none",
@@ -339,6 +341,15 @@ impl<B: RolloutBatch> ModelCheck<B> {
             .sqrt();
         self.velocity_deviations.push(dv);
     }
+}
+
+/// The first step from which every state is `within` to the end; `None` when the last one
+/// is not (or there is none).
+fn settle_step(within: &[bool]) -> Option<usize> {
+    if !*within.last()? {
+        return None;
+    }
+    Some(within.iter().rposition(|w| !w).map_or(0, |k| k + 1))
 }
 
 /// The distance to its target (m) within which an object counts as placed, for
@@ -744,11 +755,12 @@ pub fn run_episode<P: Plant>(
     if let Some(goal) = &controller.problem().costs.object_goal {
         let dt = controller.problem().dt;
         report.object_error = Some(goal.distance(&state)).filter(|d| d.is_finite());
-        let settled = report
+        let within: Vec<bool> = report
             .states
             .iter()
-            .position(|s| goal.distance(s) < OBJECT_SETTLED);
-        report.object_settle_time = Some(settled.map(|k| k as f64 * dt));
+            .map(|s| goal.distance(s) < OBJECT_SETTLED)
+            .collect();
+        report.object_settle_time = Some(settle_step(&within).map(|k| k as f64 * dt));
     }
     if let Some(obs) = observer {
         plant.link_poses(0, &mut links);
@@ -818,5 +830,20 @@ pub fn compare_control_magnitude(
         first: mean_and_std_error(&ma),
         second: mean_and_std_error(&mb),
         difference: mean_and_std_error(&diff),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn an_object_settles_when_it_stays_to_the_end() {
+        use super::settle_step;
+        assert_eq!(settle_step(&[false, true, true]), Some(1));
+        assert_eq!(settle_step(&[true, true]), Some(0));
+        // Arrived, pushed away, back for good: settled at its return.
+        assert_eq!(settle_step(&[false, true, false, true, true]), Some(3));
+        // Arrived and pushed away: never settled.
+        assert_eq!(settle_step(&[true, true, false]), None);
+        assert_eq!(settle_step(&[]), None);
     }
 }

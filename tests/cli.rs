@@ -597,3 +597,52 @@ fn realtime_runs_report_their_pre_start_plan_and_late_controls() {
     let bad = pathint(&["run", &with("warmup_ms = -1", "warmup_bad.toml"), "--json"]);
     assert_input_error(&bad, "controller.warmup_ms");
 }
+
+/// The readable report's episode table adds up: on a push (which has a running cost), each
+/// row's `cost` is `control + running + terminal` to the four decimals printed (so within
+/// 2e-4 of the sum of the rounded parts), the columns say what they count (`all-dead`, not
+/// `dead`), and one episode's standard error is `n/a`, not `inf`.
+#[test]
+fn the_readable_episode_table_adds_up() {
+    let out = pathint(&[
+        "run",
+        "scenarios/cylinder_push.toml",
+        "--episodes",
+        "1",
+        "--quiet",
+    ]);
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    let header = text
+        .lines()
+        .find(|l| l.trim_start().starts_with("episode survived"))
+        .unwrap_or_else(|| panic!("a table header in:\n{text}"));
+    let columns: Vec<&str> = header.split_whitespace().collect();
+    assert_eq!(
+        columns[..8],
+        [
+            "episode", "survived", "cost", "control", "running", "terminal", "steps", "all-dead"
+        ],
+        "{header}"
+    );
+    let row: Vec<f64> = text
+        .lines()
+        .skip_while(|l| *l != header)
+        .nth(1)
+        .expect("a row")
+        .split_whitespace()
+        .filter_map(|x| x.parse().ok())
+        .collect();
+    // episode, cost, control, running, terminal, ... (`true` is not a number).
+    let (cost, parts) = (row[1], row[2] + row[3] + row[4]);
+    assert!(row[3] > 0.0, "a push has a running cost: {row:?}");
+    assert!(
+        (cost - parts).abs() <= 2e-4,
+        "{cost} against {parts}: {text}"
+    );
+    assert!(
+        text.contains("(std error n/a: fewer than two survivors)"),
+        "{text}"
+    );
+    assert!(!text.contains("std error inf"), "{text}");
+}

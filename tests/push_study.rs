@@ -1,7 +1,7 @@
 //! Pushing tasks a user might write, drawn at random (ranges and seeds below), each run with
 //! the default sampler and with `nominal` on the same plant noise (the same seed and episodes).
-//! The default must not be worse: over all the paired episodes, neither its time to bring the
-//! object within 5 cm nor its final distance is larger by more than two standard errors of the
+//! The default must not be worse: over all the paired episodes, neither its settle time (from
+//! when the object stayed within 5 cm to the end) nor its final distance is larger by more than two standard errors of the
 //! paired difference, and it places at least as many objects within 0.3 m.
 
 mod common;
@@ -80,7 +80,8 @@ fn draw(rng: &mut ChaCha8Rng, duration: f64, free: bool) -> Task {
     Task { text, summary }
 }
 
-/// One episode's outcome: final distance (m) and time to 5 cm (s; the duration when never).
+/// One episode's outcome: final distance (m) and settle time (s; the duration when it did not
+/// end within 5 cm).
 #[derive(Clone, Copy)]
 struct Outcome {
     error: f64,
@@ -160,14 +161,14 @@ fn study(seed: u64, tasks: usize, episodes: usize, duration: f64, free: bool) {
     let (ds, ses) = mean_and_std_error(&settle);
     let (de, see) = mean_and_std_error(&error);
     println!(
-        "default - nominal over {} paired episodes: time to 5 cm {ds:.3} s (se {ses:.3}), \
+        "default - nominal over {} paired episodes: settle time {ds:.3} s (se {ses:.3}), \
          final distance {:.3} cm (se {:.3}); placed {placed_default} against {placed_nominal}",
         settle.len(),
         100.0 * de,
         100.0 * see
     );
     assert!(placed_default >= placed_nominal);
-    assert!(ds <= 2.0 * ses, "time to 5 cm: {ds} (se {ses})");
+    assert!(ds <= 2.0 * ses, "settle time: {ds} (se {ses})");
     assert!(de <= 2.0 * see, "final distance: {de} (se {see})");
 }
 

@@ -269,28 +269,29 @@ impl Display for Episodes<'_> {
         writeln!(f, "{}:", self.title)?;
         write!(
             f,
-            "{:>7} {:>8} {:>10} {:>10} {:>10} {:>6}",
-            "episode", "survived", "cost", "control", "terminal", "steps"
+            "{:>7} {:>8} {:>10} {:>10} {:>10} {:>10} {:>6}",
+            "episode", "survived", "cost", "control", "running", "terminal", "steps"
         )?;
         if sampled {
-            write!(f, " {:>6} {:>9} {:>8}", "dead", "step ms", "ESS")?;
+            write!(f, " {:>8} {:>9} {:>8}", "all-dead", "step ms", "ESS")?;
         }
         writeln!(f)?;
         for (i, e) in self.episodes.iter().enumerate() {
             write!(
                 f,
-                "{:>7} {:>8} {:>10} {:>10} {:>10} {:>6}",
+                "{:>7} {:>8} {:>10} {:>10} {:>10} {:>10} {:>6}",
                 i,
                 e.survived,
                 Readable(e.cost, 4),
                 Readable(e.control_cost, 4),
+                Readable(e.running_cost, 4),
                 Readable(e.terminal_cost, 4),
                 e.steps,
             )?;
             if sampled {
                 write!(
                     f,
-                    " {:>6} {:>9.3} {:>8.1}",
+                    " {:>8} {:>9.3} {:>8.1}",
                     e.dead_steps, e.step_times.median_step_ms, e.median_ess
                 )?;
             }
@@ -308,7 +309,7 @@ impl Display for Episodes<'_> {
         self.per_episode(
             f,
             "object settle time",
-            "s, first within 5 cm; - never",
+            "s, from when it stayed within 5 cm to the end; - not at the end",
             |e| e.object_settle_time.flatten(),
         )?;
         self.per_episode(
@@ -339,7 +340,11 @@ impl Display for Episodes<'_> {
             f,
             "mean_cost_survivors  {} (std error {})",
             Readable(s.mean_cost_survivors, 4),
-            Readable(s.std_error_cost, 4)
+            if s.std_error_cost.is_finite() {
+                Readable(s.std_error_cost, 4).to_string()
+            } else {
+                "n/a: fewer than two survivors".to_string()
+            }
         )?;
         if let (Some(d), Some(within)) = (s.median_object_error, s.object_within_30cm) {
             writeln!(
