@@ -646,3 +646,59 @@ fn the_readable_episode_table_adds_up() {
     );
     assert!(!text.contains("std error inf"), "{text}");
 }
+
+/// `--set KEY=VALUE` sets a scenario key as if the file said it: the double slit with
+/// `controller.samples=20` runs exactly as a copy of the file that says so (the same JSON,
+/// timings aside), an unknown key is refused by the file's own check, and a key into an
+/// array of tables is refused by name, each with exit code 2.
+#[test]
+fn set_overrides_a_scenario_key_as_the_file_would() {
+    let text = std::fs::read_to_string("scenarios/double_slit.toml").unwrap();
+    assert!(
+        text.contains("samples = "),
+        "the test edits controller.samples"
+    );
+    let edited: String = text
+        .lines()
+        .map(|l| {
+            if l.trim_start().starts_with("samples = ") {
+                "samples = 20".to_string()
+            } else {
+                l.to_string()
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let copy = write("double_slit_20.toml", &edited);
+    let strip = |mut v: serde_json::Value| {
+        for e in v["episodes"].as_array_mut().unwrap() {
+            let e = e.as_object_mut().unwrap();
+            e.retain(|k, _| !k.contains("ms") && k != "deadline_misses");
+        }
+        v["episodes"].clone()
+    };
+    let by_set = json(&pathint(&[
+        "run",
+        "scenarios/double_slit.toml",
+        "--set",
+        "controller.samples=20",
+        "--json",
+        "--quiet",
+    ]));
+    let by_file = json(&pathint(&["run", &copy, "--json", "--quiet"]));
+    assert_eq!(strip(by_set), strip(by_file));
+    let unknown = pathint(&[
+        "run",
+        "scenarios/double_slit.toml",
+        "--set",
+        "noise.lamda=1",
+    ]);
+    assert_input_error(&unknown, "unknown field `lamda`");
+    let array = pathint(&[
+        "run",
+        "scenarios/double_slit.toml",
+        "--set",
+        "obstacle.radius=1",
+    ]);
+    assert_input_error(&array, "`obstacle` is an array");
+}

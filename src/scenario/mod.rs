@@ -5,6 +5,7 @@
 
 mod arm;
 mod objects;
+pub mod overrides;
 mod schema;
 mod start;
 mod validate;
@@ -30,6 +31,28 @@ impl Scenario {
             source,
         })?;
         Self::parse_with(&source, path, package_paths)
+    }
+
+    /// [`Scenario::load_with`] with scenario keys set as [`overrides::apply`] sets them
+    /// (`pathint run --set KEY=VALUE`).
+    pub fn load_overridden(
+        path: impl AsRef<Path>,
+        package_paths: &[PathBuf],
+        sets: &[(String, String)],
+    ) -> Result<Self> {
+        let path = path.as_ref();
+        let source = std::fs::read_to_string(path).map_err(|source| Error::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+        let source = overrides::apply(&source, sets)
+            .map_err(|e| Error::input(format!("{}: {e}", path.display())))?;
+        Self::parse_with(&source, path, package_paths).map_err(|e| match e {
+            Error::Input(msg) if !sets.is_empty() => Error::Input(format!(
+                "{msg}\n(with --set: the lines are those of the file as --set rewrote it)"
+            )),
+            e => e,
+        })
     }
 
     /// Validates scenario text; `path` names it in errors and anchors relative paths.

@@ -329,6 +329,21 @@ pub(crate) struct Common {
     /// NAME/..., before the scenario's own package_paths; repeatable.
     #[arg(long = "package-path", value_name = "DIR")]
     pub(crate) package_paths: Vec<PathBuf>,
+    /// Set a scenario key as if the file said it: a dotted key and a TOML value, e.g.
+    /// `--set noise.lambda=0.5`, `--set controller.samples=64`, `--set
+    /// task.terminal_cost.target=[0.1,0.2,0.3]` or `--set plant.control=torque` (a bare word
+    /// is a string); repeatable, applied in order, before the file is checked. Not for the
+    /// entries of `[[obstacle]]`-style arrays of tables.
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = parse_setting)]
+    pub(crate) set: Vec<(String, String)>,
+}
+
+/// One `--set KEY=VALUE`.
+pub(crate) fn parse_setting(s: &str) -> std::result::Result<(String, String), String> {
+    let (key, value) = s
+        .split_once('=')
+        .ok_or_else(|| format!("expected KEY=VALUE, got \"{s}\""))?;
+    Ok((key.trim().to_string(), value.trim().to_string()))
 }
 
 #[derive(Args)]

@@ -144,7 +144,8 @@ fn with_threads(threads: Option<usize>, job: impl FnOnce() -> Result<()> + Send)
 
 /// Loads the scenario and applies the command-line overrides.
 fn scenario(common: &Common) -> Result<Scenario> {
-    let mut scenario = Scenario::load_with(&common.scenario, &common.package_paths)?;
+    let mut scenario =
+        Scenario::load_overridden(&common.scenario, &common.package_paths, &common.set)?;
     for w in &scenario.warnings {
         eprintln!("warning: {w}");
     }

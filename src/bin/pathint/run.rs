@@ -108,6 +108,7 @@ pub(crate) fn run(args: &RunArgs) -> Result<()> {
         dt: scenario.dt,
         deadline_ms: scenario.settings.deadline_ms(scenario.dt),
         plant_noise: scenario.noise.plant_share(),
+        set: args.common.set.clone(),
     };
     let shard = sharded.map_or(Shard::WHOLE, |(s, _)| s);
     let share = shard.share(args.episodes);

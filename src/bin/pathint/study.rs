@@ -69,6 +69,9 @@ pub(crate) struct RunStudy {
     /// The true plant's noise as a share of `nu` (`noise.plant`).
     #[serde(default = "one")]
     pub(crate) plant_noise: f64,
+    /// The scenario keys set on the command line (`--set`), in order.
+    #[serde(default)]
+    pub(crate) set: Vec<(String, String)>,
 }
 
 fn one() -> f64 {
