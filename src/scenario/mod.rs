@@ -25,12 +25,7 @@ impl Scenario {
     /// Reads and validates a scenario file; `package_paths` are searched for a URDF's
     /// `package://` meshes before the scenario's own `plant.package_paths`.
     pub fn load_with(path: impl AsRef<Path>, package_paths: &[PathBuf]) -> Result<Self> {
-        let path = path.as_ref();
-        let source = std::fs::read_to_string(path).map_err(|source| Error::Io {
-            path: path.to_path_buf(),
-            source,
-        })?;
-        Self::parse_with(&source, path, package_paths)
+        Self::load_overridden(path, package_paths, &[])
     }
 
     /// [`Scenario::load_with`] with scenario keys set as [`overrides::apply`] sets them
